@@ -1,0 +1,105 @@
+//! Structured errors: what a user needs to fix an input or understand a failed run.
+
+use thiserror::Error;
+
+/// A parameter set or input file that cannot be simulated.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ParamError {
+    /// A field holds a value outside its physical range.
+    #[error("{path} = {value}: {allowed}")]
+    Invalid {
+        /// Dotted path of the field, e.g. `valve.ks`.
+        path: String,
+        /// The offending value as the user wrote it.
+        value: String,
+        /// What is allowed, with the unit, e.g. `must be > 0 N/m`.
+        allowed: String,
+    },
+    /// A parameter file that is not valid TOML or names an unknown field.
+    #[error("{source_name}: {message}")]
+    Parse {
+        /// Where the text came from (a file path, or `<string>`).
+        source_name: String,
+        /// The parser's message, one line.
+        message: String,
+    },
+}
+
+impl ParamError {
+    /// An `Invalid` error for `path` holding `value`.
+    pub fn invalid(path: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
+        ParamError::Invalid {
+            path: path.to_string(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}
+
+/// Why an integration stopped before its end time.
+///
+/// Each variant carries the simulation time `t_s` (s) at which it happened, so a study can count
+/// failures by kind and a user can find the moment in the trajectory.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SolverError {
+    /// The step-size controller asked for a step below `solver.h_min_s`.
+    #[error("step size {h_s:e} s fell below the minimum at t = {t_s} s")]
+    StepSizeTooSmall {
+        /// Time of the failure (s).
+        t_s: f64,
+        /// The step size that was rejected (s).
+        h_s: f64,
+    },
+    /// More than `solver.max_steps` steps were taken.
+    #[error("more than {max_steps} steps before t = {t_s} s")]
+    MaxStepsExceeded {
+        /// Time reached (s).
+        t_s: f64,
+        /// The limit that was hit.
+        max_steps: u64,
+    },
+    /// More than `solver.max_events` events (a chattering, Zeno-like run).
+    #[error("more than {max_events} events before t = {t_s} s (event storm)")]
+    EventStorm {
+        /// Time reached (s).
+        t_s: f64,
+        /// The limit that was hit.
+        max_events: u64,
+    },
+    /// The right-hand side or the state became NaN or infinite.
+    #[error("non-finite state or derivative at t = {t_s} s")]
+    NonFinite {
+        /// Time of the failure (s).
+        t_s: f64,
+    },
+    /// The Newton/Rosenbrock matrix `I/(h γ) − J` could not be factorised.
+    #[error("singular iteration matrix at t = {t_s} s")]
+    SingularMatrix {
+        /// Time of the failure (s).
+        t_s: f64,
+    },
+}
+
+impl SolverError {
+    /// A short machine-readable name of the kind, for tables and JSON.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            SolverError::StepSizeTooSmall { .. } => "step_size_too_small",
+            SolverError::MaxStepsExceeded { .. } => "max_steps_exceeded",
+            SolverError::EventStorm { .. } => "event_storm",
+            SolverError::NonFinite { .. } => "non_finite",
+            SolverError::SingularMatrix { .. } => "singular_matrix",
+        }
+    }
+}
+
+/// Any error of the engine.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PdlError {
+    /// Bad parameters or input.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The solver could not finish the run.
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+}

@@ -1,0 +1,121 @@
+//! Input signals against time (pressure, current): piecewise linear with optional jumps.
+//!
+//! Each knot is a breakpoint: the solver stops exactly there, so a kink or a jump in an input never
+//! sits inside a step. Between knots the value is linear, so its second derivative is zero, which
+//! the analytic `∂f/∂t` relies on.
+
+use crate::params::Profile;
+
+/// A piecewise-linear signal built once from a [`Profile`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signal {
+    /// Knot times (s), strictly increasing.
+    t: Vec<f64>,
+    /// Value just before each knot.
+    left: Vec<f64>,
+    /// Value at and just after each knot.
+    right: Vec<f64>,
+    /// Value before the first knot (and everywhere if there are none).
+    initial: f64,
+}
+
+impl Signal {
+    /// The signal of a profile.
+    pub fn new(profile: &Profile) -> Self {
+        let mut s = Signal {
+            t: Vec::new(),
+            left: Vec::new(),
+            right: Vec::new(),
+            initial: 0.0,
+        };
+        match profile {
+            Profile::Constant { value } => s.initial = *value,
+            Profile::Ramp {
+                t_start_s,
+                t_end_s,
+                from,
+                to,
+            } => {
+                s.initial = *from;
+                s.push(*t_start_s, *from, *from);
+                s.push(*t_end_s, *to, *to);
+            }
+            Profile::Step { t_s, before, after } => {
+                s.initial = *before;
+                s.push(*t_s, *before, *after);
+            }
+            Profile::Table { points } => {
+                s.initial = points[0][1];
+                for p in points {
+                    s.push(p[0], p[1], p[1]);
+                }
+            }
+        }
+        s
+    }
+
+    fn push(&mut self, t: f64, left: f64, right: f64) {
+        self.t.push(t);
+        self.left.push(left);
+        self.right.push(right);
+    }
+
+    /// Index of the last knot at or before `t`, if any.
+    #[inline]
+    fn knot_before(&self, t: f64) -> Option<usize> {
+        let n = self.t.partition_point(|&tk| tk <= t);
+        n.checked_sub(1)
+    }
+
+    /// Value and slope (per second) at time `t`; at a knot, the values just after it.
+    #[inline]
+    pub fn eval(&self, t: f64) -> (f64, f64) {
+        match self.knot_before(t) {
+            None => (self.initial, 0.0),
+            Some(k) if k + 1 == self.t.len() => (self.right[k], 0.0),
+            Some(k) => {
+                let slope = (self.left[k + 1] - self.right[k]) / (self.t[k + 1] - self.t[k]);
+                (self.right[k] + slope * (t - self.t[k]), slope)
+            }
+        }
+    }
+
+    /// The first knot strictly after `t` (s), or +∞.
+    #[inline]
+    pub fn next_breakpoint(&self, t: f64) -> f64 {
+        let n = self.t.partition_point(|&tk| tk <= t);
+        self.t.get(n).copied().unwrap_or(f64::INFINITY)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ramp_step_and_table() {
+        let r = Signal::new(&Profile::paper_ramp(3.5e6));
+        assert_eq!(r.eval(0.05), (0.0, 0.0));
+        let (v, s) = r.eval(0.35);
+        assert!((v - 1.75e6).abs() < 1e-6 && (s - 7e6).abs() < 1e-6);
+        assert_eq!(r.eval(1.0), (3.5e6, 0.0));
+        assert_eq!(r.next_breakpoint(0.0), 0.1);
+        assert_eq!(r.next_breakpoint(0.1), 0.6);
+        assert_eq!(r.next_breakpoint(0.6), f64::INFINITY);
+
+        let st = Signal::new(&Profile::Step {
+            t_s: 0.2,
+            before: 1.0,
+            after: 2.0,
+        });
+        assert_eq!(st.eval(0.199).0, 1.0);
+        assert_eq!(st.eval(0.2).0, 2.0);
+
+        let tb = Signal::new(&Profile::Table {
+            points: vec![[0.0, 0.0], [1.0, 2.0], [2.0, 2.0], [3.0, 1.0]],
+        });
+        assert_eq!(tb.eval(0.5), (1.0, 2.0));
+        assert_eq!(tb.eval(2.5), (1.5, -1.0));
+        assert_eq!(tb.eval(10.0), (1.0, 0.0));
+    }
+}

@@ -1,0 +1,25 @@
+//! `pdl-core`: simulation of pressure-difference-limiting (PDL) brake valves.
+//!
+//! Layers, each depending only on those above it: [`params`] (plain data) → [`physics`]
+//! (component laws) → [`system`] (hybrid ODE systems) → [`solver`] (the integrator) →
+//! [`scenario`] (named runs) → [`metrics`] (KPIs). See `ARCHITECTURE.md` and `docs/model.md`.
+//!
+//! ```
+//! let params = pdl_core::params::Params::default();
+//! let run = pdl_core::valve_run::simulate(&params, &mut ()).unwrap();
+//! // The 140 mA valve limits Δp near the static law's 1.17 MPa.
+//! assert!((run.kpis.dp_final_pa * 1e-6 - 1.17).abs() < 0.06);
+//! ```
+
+pub mod error;
+pub mod input;
+pub mod metrics;
+pub mod params;
+pub mod physics;
+pub mod scenario;
+pub mod solver;
+pub mod system;
+pub mod valve_run;
+
+pub use error::{ParamError, PdlError, SolverError};
+pub use params::Params;

@@ -1,0 +1,665 @@
+//! Parameters: plain data with MODEL.md's defaults, TOML in and out, validation.
+//!
+//! Every field is SI unless its name says otherwise (`phi_deg`). Names follow MODEL.md's symbols
+//! in lower case (`ks`, `x0`, `rv`, ...). A TOML file may name any subset of fields: what it does
+//! not name keeps its default; a field the schema does not know is an error.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ParamError;
+
+/// The whole parameter tree of a valve-level simulation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// The inlet (normally open) solenoid valve.
+    pub valve: ValveParams,
+    /// The brake fluid.
+    pub fluid: FluidParams,
+    /// The wheel cylinder (caliper) pressure-volume law.
+    pub caliper: CaliperParams,
+    /// Inputs: master-cylinder pressure and coil current against time, and the run length.
+    pub inputs: InputParams,
+    /// Integrator settings.
+    pub solver: SolverParams,
+}
+
+/// How the magnet force depends on current and core position.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum MagnetLaw {
+    /// `F_e = K_i·I + K_xv·x` (paper eq 4-5, the default).
+    #[default]
+    Linear,
+    /// `F_e = K_i·I·(l_0/(l_0 + x))²`: force falls as the air gap opens (eq 3 family).
+    Reluctance,
+}
+
+/// How the hard stops of the core are modelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactModel {
+    /// Hybrid automaton: SEATED / FREE / FULL_OPEN with located impact events (exact, default).
+    #[default]
+    Event,
+    /// Stiff spring-damper at each stop (`penalty_k`, `penalty_c`), one smooth mode.
+    Penalty,
+}
+
+/// Inlet valve (Table 1 of the paper unless noted).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValveParams {
+    /// Return-spring stiffness `k_s` (N/m). Default 340, Table 1.
+    pub ks: f64,
+    /// Spring preload travel `x_0` (m). Default 3.1e-3, Table 1.
+    pub x0: f64,
+    /// Stroke `x_m`, seat to open stop (m). Default 0.3e-3, Table 1.
+    pub xm: f64,
+    /// Ball (core tip) radius `R_v` (m). Default 0.794e-3, Table 1.
+    pub rv: f64,
+    /// Bore diameter `d_1` (m); caps the flow area at `π d_1²/4`. Default 0.65e-3, Table 1.
+    pub d1: f64,
+    /// Seat outer diameter `d_2` (m). Default 1.2e-3, Table 1.
+    pub d2: f64,
+    /// Seat cone half angle `φ` (degrees). Default 57 (Table 1 gives the included angle 114°).
+    pub phi_deg: f64,
+    /// Core and plug mass `m` (kg). Default 2.1e-3, Table 1.
+    pub m: f64,
+    /// Viscous damping `B` (N·s/m). Default 1.5, engineering value (MODEL.md §2).
+    pub b: f64,
+    /// Orifice discharge coefficient `C_d` (-). Default 0.62, sharp-edged orifice.
+    pub cd: f64,
+    /// Current-force coefficient `K_i` (N/A). Default 13.15, fit to the paper's three points.
+    pub ki: f64,
+    /// Displacement-force coefficient `K_xv` (N/m), linear magnet law only. Default 0.
+    pub kxv: f64,
+    /// Magnet force law. Default `linear` (the paper's).
+    pub magnet: MagnetLaw,
+    /// Reference air gap `l_0` of the reluctance law (m). Default 1.5e-3.
+    pub l0: f64,
+    /// Damping length `L` of the transient flow force `−ρ L dq/dt` (m). Default 2e-3.
+    pub damping_length: f64,
+    /// Coefficient of restitution `e` at both stops (-). Default 0 (no rebound).
+    pub restitution: f64,
+    /// Rebound speed below which the core sticks to a stop (m/s). Default 1e-4.
+    pub v_stick: f64,
+    /// Leakage area past the closed seat (m²). Default 0.
+    pub leak_area: f64,
+    /// Critical Reynolds number of the laminar-turbulent orifice transition (-). Default 12.
+    pub re_cr: f64,
+    /// Floor of the laminar transition pressure `p_cr` (Pa). Default 100.
+    pub p_cr_floor: f64,
+    /// Stop model. Default `event`.
+    pub contact: ContactModel,
+    /// Penalty contact stiffness (N/m). Default 1e7.
+    pub penalty_k: f64,
+    /// Penalty contact damping (N·s/m). Default 20.
+    pub penalty_c: f64,
+}
+
+impl Default for ValveParams {
+    fn default() -> Self {
+        ValveParams {
+            ks: 340.0,
+            x0: 3.1e-3,
+            xm: 0.3e-3,
+            rv: 0.794e-3,
+            d1: 0.65e-3,
+            d2: 1.2e-3,
+            phi_deg: 57.0,
+            m: 2.1e-3,
+            b: 1.5,
+            cd: 0.62,
+            ki: 13.15,
+            kxv: 0.0,
+            magnet: MagnetLaw::Linear,
+            l0: 1.5e-3,
+            damping_length: 2e-3,
+            restitution: 0.0,
+            v_stick: 1e-4,
+            leak_area: 0.0,
+            re_cr: 12.0,
+            p_cr_floor: 100.0,
+            contact: ContactModel::Event,
+            penalty_k: 1e7,
+            penalty_c: 20.0,
+        }
+    }
+}
+
+/// Brake fluid (DOT 4 at room temperature).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FluidParams {
+    /// Density `ρ` (kg/m³). Default 1040.
+    pub rho: f64,
+    /// Kinematic viscosity `ν` (m²/s). Default 1e-5 (10 mm²/s).
+    pub nu: f64,
+}
+
+impl Default for FluidParams {
+    fn default() -> Self {
+        FluidParams { rho: 1040.0, nu: 1e-5 }
+    }
+}
+
+/// Wheel cylinder: piecewise-linear pressure against piston travel (eq 24-25), or a table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CaliperParams {
+    /// Piston area `A_w` (m²). Default 2.1e-3 (Ø52 mm).
+    pub aw: f64,
+    /// Pad clearance travel `x_wm` (m). Default 0.15e-3.
+    pub xwm: f64,
+    /// Clearance-phase stiffness `k_wp` (Pa/m). Default 6.7e8 (0.1 MPa at the end of clearance).
+    pub kwp: f64,
+    /// Pad-compression stiffness `E/D` (Pa/m). Default 4.5e10 (E 0.5 GPa, D 11 mm).
+    pub e_over_d: f64,
+    /// Optional tabulated law: `[volume m³, pressure Pa]` points, strictly increasing in both,
+    /// starting at `[0, p0]`; extrapolated with the last slope. Empty (default): the piecewise law.
+    pub pv_table_m3_pa: Vec<[f64; 2]>,
+}
+
+impl Default for CaliperParams {
+    fn default() -> Self {
+        CaliperParams {
+            aw: 2.1e-3,
+            xwm: 0.15e-3,
+            kwp: 6.7e8,
+            e_over_d: 4.5e10,
+            pv_table_m3_pa: Vec::new(),
+        }
+    }
+}
+
+/// A scalar input against time. Values are in the unit of the field that holds the profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Profile {
+    /// The same value at all times.
+    Constant {
+        /// The value.
+        value: f64,
+    },
+    /// `from` until `t_start_s`, linear to `to` at `t_end_s`, then held.
+    Ramp {
+        /// Start of the ramp (s).
+        t_start_s: f64,
+        /// End of the ramp (s), after `t_start_s`.
+        t_end_s: f64,
+        /// Value before the ramp.
+        from: f64,
+        /// Value after the ramp (the plateau).
+        to: f64,
+    },
+    /// `before` until `t_s`, `after` from `t_s` on.
+    Step {
+        /// Time of the step (s).
+        t_s: f64,
+        /// Value before the step.
+        before: f64,
+        /// Value from the step on.
+        after: f64,
+    },
+    /// Linear between `[t_s, value]` points (times strictly increasing), held outside them.
+    Table {
+        /// The points.
+        points: Vec<[f64; 2]>,
+    },
+}
+
+impl Profile {
+    /// The paper's valve-level pressure input: 0 until 0.1 s, ramp to `plateau_pa` at 0.6 s.
+    pub fn paper_ramp(plateau_pa: f64) -> Self {
+        Profile::Ramp {
+            t_start_s: 0.1,
+            t_end_s: 0.6,
+            from: 0.0,
+            to: plateau_pa,
+        }
+    }
+
+    /// The largest value the profile takes.
+    pub fn max_value(&self) -> f64 {
+        match self {
+            Profile::Constant { value } => *value,
+            Profile::Ramp { from, to, .. } => from.max(*to),
+            Profile::Step { before, after, .. } => before.max(*after),
+            Profile::Table { points } => points.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+}
+
+/// Inputs and run length of a valve simulation (MODEL.md §6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InputParams {
+    /// Master-cylinder (inlet) pressure `p_m(t)` (Pa). Default: 0 → 3.5 MPa over 0.1-0.6 s.
+    pub pm_pa: Profile,
+    /// Coil current `I(t)` (A), acting directly on the magnet. Default: constant 0.14 A.
+    pub current_a: Profile,
+    /// End of the simulation (s). Default 1.5.
+    pub t_end_s: f64,
+}
+
+impl Default for InputParams {
+    fn default() -> Self {
+        InputParams {
+            pm_pa: Profile::paper_ramp(3.5e6),
+            current_a: Profile::Constant { value: 0.14 },
+            t_end_s: 1.5,
+        }
+    }
+}
+
+/// Integration method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Rodas4: L-stable, stiffly accurate Rosenbrock, order 4(3), dense output of order 3.
+    #[default]
+    Rodas4,
+    /// Rosenbrock23 (Shampine & Reichelt's ode23s): L-stable, order 2(3), cheap at loose tolerances.
+    Rosenbrock23,
+    /// Dormand-Prince 5(4): explicit, for non-stiff runs; dense output of order 4.
+    Dp5,
+}
+
+impl Method {
+    /// All methods, for help texts and benches.
+    pub const ALL: [Method; 3] = [Method::Rodas4, Method::Rosenbrock23, Method::Dp5];
+
+    /// The name used in TOML and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rodas4 => "rodas4",
+            Method::Rosenbrock23 => "rosenbrock23",
+            Method::Dp5 => "dp5",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| ParamError::invalid("solver.method", s, "must be one of rodas4, rosenbrock23, dp5"))
+    }
+}
+
+/// Integrator settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverParams {
+    /// Method. Default `rodas4`.
+    pub method: Method,
+    /// Relative tolerance (-). Default 1e-6.
+    pub rtol: f64,
+    /// Absolute tolerance, as a fraction of each state's nominal scale (-). Default 1e-6.
+    /// The scales are the stroke (m), stroke per ms (m/s) and the clearance volume (m³).
+    pub atol: f64,
+    /// Largest step (s). Default 1e-2.
+    pub h_max_s: f64,
+    /// Smallest step before the run fails with `StepSizeTooSmall` (s). Default 1e-14.
+    pub h_min_s: f64,
+    /// Largest number of steps, accepted and rejected (-). Default 10 000 000.
+    pub max_steps: u64,
+    /// Largest number of discrete events (-). Default 1 000 000.
+    pub max_events: u64,
+    /// Event-time tolerance of the root finder (s). Default 1e-12.
+    pub event_tol_s: f64,
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        SolverParams {
+            method: Method::Rodas4,
+            rtol: 1e-6,
+            atol: 1e-6,
+            h_max_s: 1e-2,
+            h_min_s: 1e-14,
+            max_steps: 10_000_000,
+            max_events: 1_000_000,
+            event_tol_s: 1e-12,
+        }
+    }
+}
+
+impl Params {
+    /// Parse a (possibly partial) TOML document over the defaults and validate the result.
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<Params, ParamError> {
+        let params: Params = toml::from_str(text).map_err(|e| ParamError::Parse {
+            source_name: source_name.to_string(),
+            message: one_line(&e.to_string()),
+        })?;
+        params.validate()?;
+        Ok(params)
+    }
+
+    /// The full parameter set as TOML.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("parameters always serialise")
+    }
+
+    /// Check every field against its physical range; the first violation is returned.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let v = &self.valve;
+        positive("valve.ks", v.ks, "N/m")?;
+        non_negative("valve.x0", v.x0, "m")?;
+        positive("valve.xm", v.xm, "m")?;
+        positive("valve.rv", v.rv, "m")?;
+        positive("valve.d1", v.d1, "m")?;
+        positive("valve.d2", v.d2, "m")?;
+        let d_m = 0.5 * (v.d1 + v.d2);
+        if v.d2 <= v.d1 {
+            return Err(ParamError::invalid(
+                "valve.d2",
+                v.d2,
+                format!("must exceed valve.d1 = {} m", v.d1),
+            ));
+        }
+        if d_m >= 2.0 * v.rv {
+            return Err(ParamError::invalid(
+                "valve.rv",
+                v.rv,
+                format!("must exceed half the mean seat diameter (d1+d2)/4 = {} m", d_m / 2.0),
+            ));
+        }
+        in_open_range("valve.phi_deg", v.phi_deg, 0.0, 90.0, "degrees")?;
+        positive("valve.m", v.m, "kg")?;
+        non_negative("valve.b", v.b, "N·s/m")?;
+        in_half_open_range("valve.cd", v.cd, 0.0, 1.0, "")?;
+        positive("valve.ki", v.ki, "N/A")?;
+        finite("valve.kxv", v.kxv)?;
+        positive("valve.l0", v.l0, "m")?;
+        non_negative("valve.damping_length", v.damping_length, "m")?;
+        if !(0.0..=1.0).contains(&v.restitution) {
+            return Err(ParamError::invalid(
+                "valve.restitution",
+                v.restitution,
+                "must be in [0, 1]",
+            ));
+        }
+        positive("valve.v_stick", v.v_stick, "m/s")?;
+        non_negative("valve.leak_area", v.leak_area, "m²")?;
+        positive("valve.re_cr", v.re_cr, "")?;
+        positive("valve.p_cr_floor", v.p_cr_floor, "Pa")?;
+        positive("valve.penalty_k", v.penalty_k, "N/m")?;
+        non_negative("valve.penalty_c", v.penalty_c, "N·s/m")?;
+        // A stroke of a kilometre is a typo, not a valve.
+        below("valve.xm", v.xm, 0.1, "m")?;
+        below("valve.x0", v.x0, 1.0, "m")?;
+
+        let f = &self.fluid;
+        positive("fluid.rho", f.rho, "kg/m³")?;
+        non_negative("fluid.nu", f.nu, "m²/s")?;
+
+        let c = &self.caliper;
+        positive("caliper.aw", c.aw, "m²")?;
+        positive("caliper.xwm", c.xwm, "m")?;
+        positive("caliper.kwp", c.kwp, "Pa/m")?;
+        positive("caliper.e_over_d", c.e_over_d, "Pa/m")?;
+        validate_pv_table(&c.pv_table_m3_pa)?;
+
+        let i = &self.inputs;
+        validate_profile("inputs.pm_pa", &i.pm_pa, "Pa")?;
+        validate_profile("inputs.current_a", &i.current_a, "A")?;
+        positive("inputs.t_end_s", i.t_end_s, "s")?;
+
+        let s = &self.solver;
+        in_open_range("solver.rtol", s.rtol, 0.0, 1.0, "")?;
+        in_open_range("solver.atol", s.atol, 0.0, 1.0, "")?;
+        positive("solver.h_max_s", s.h_max_s, "s")?;
+        positive("solver.h_min_s", s.h_min_s, "s")?;
+        if s.h_min_s >= s.h_max_s {
+            return Err(ParamError::invalid(
+                "solver.h_min_s",
+                s.h_min_s,
+                format!("must be below solver.h_max_s = {} s", s.h_max_s),
+            ));
+        }
+        if s.max_steps == 0 {
+            return Err(ParamError::invalid("solver.max_steps", 0, "must be ≥ 1"));
+        }
+        positive("solver.event_tol_s", s.event_tol_s, "s")?;
+        Ok(())
+    }
+}
+
+fn one_line(message: &str) -> String {
+    message.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn finite(path: &str, x: f64) -> Result<(), ParamError> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(ParamError::invalid(path, x, "must be a finite number"))
+    }
+}
+
+fn unit_suffix(unit: &str) -> String {
+    if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {unit}")
+    }
+}
+
+fn positive(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
+    finite(path, x)?;
+    if x > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::invalid(
+            path,
+            x,
+            format!("must be > 0{}", unit_suffix(unit)),
+        ))
+    }
+}
+
+fn non_negative(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
+    finite(path, x)?;
+    if x >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::invalid(
+            path,
+            x,
+            format!("must be ≥ 0{}", unit_suffix(unit)),
+        ))
+    }
+}
+
+fn below(path: &str, x: f64, max: f64, unit: &str) -> Result<(), ParamError> {
+    if x < max {
+        Ok(())
+    } else {
+        Err(ParamError::invalid(
+            path,
+            x,
+            format!("must be < {max}{} (physically plausible)", unit_suffix(unit)),
+        ))
+    }
+}
+
+fn in_open_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
+    finite(path, x)?;
+    if x > lo && x < hi {
+        Ok(())
+    } else {
+        Err(ParamError::invalid(
+            path,
+            x,
+            format!("must be in ({lo}, {hi}){}", unit_suffix(unit)),
+        ))
+    }
+}
+
+fn in_half_open_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
+    finite(path, x)?;
+    if x > lo && x <= hi {
+        Ok(())
+    } else {
+        Err(ParamError::invalid(
+            path,
+            x,
+            format!("must be in ({lo}, {hi}]{}", unit_suffix(unit)),
+        ))
+    }
+}
+
+fn validate_pv_table(points: &[[f64; 2]]) -> Result<(), ParamError> {
+    const PATH: &str = "caliper.pv_table_m3_pa";
+    if points.is_empty() {
+        return Ok(());
+    }
+    if points.len() < 2 {
+        return Err(ParamError::invalid(
+            PATH,
+            format!("{points:?}"),
+            "needs at least 2 points",
+        ));
+    }
+    for (k, p) in points.iter().enumerate() {
+        if !p[0].is_finite() || !p[1].is_finite() {
+            return Err(ParamError::invalid(
+                &format!("{PATH}[{k}]"),
+                format!("{p:?}"),
+                "must be finite",
+            ));
+        }
+    }
+    if points[0][0] != 0.0 || points[0][1] < 0.0 {
+        return Err(ParamError::invalid(
+            &format!("{PATH}[0]"),
+            format!("{:?}", points[0]),
+            "must start at volume 0 m³ with a pressure ≥ 0 Pa",
+        ));
+    }
+    for k in 1..points.len() {
+        if points[k][0] <= points[k - 1][0] || points[k][1] <= points[k - 1][1] {
+            return Err(ParamError::invalid(
+                &format!("{PATH}[{k}]"),
+                format!("{:?}", points[k]),
+                "volume and pressure must both increase strictly",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn validate_profile(path: &str, profile: &Profile, unit: &str) -> Result<(), ParamError> {
+    let value_ok = |sub: &str, x: f64| non_negative(&format!("{path}.{sub}"), x, unit);
+    let time_ok = |sub: &str, t: f64| non_negative(&format!("{path}.{sub}"), t, "s");
+    match profile {
+        Profile::Constant { value } => value_ok("value", *value),
+        Profile::Ramp {
+            t_start_s,
+            t_end_s,
+            from,
+            to,
+        } => {
+            time_ok("t_start_s", *t_start_s)?;
+            time_ok("t_end_s", *t_end_s)?;
+            if t_end_s <= t_start_s {
+                return Err(ParamError::invalid(
+                    &format!("{path}.t_end_s"),
+                    t_end_s,
+                    format!("must be after t_start_s = {t_start_s} s"),
+                ));
+            }
+            value_ok("from", *from)?;
+            value_ok("to", *to)
+        }
+        Profile::Step { t_s, before, after } => {
+            time_ok("t_s", *t_s)?;
+            value_ok("before", *before)?;
+            value_ok("after", *after)
+        }
+        Profile::Table { points } => {
+            if points.is_empty() {
+                return Err(ParamError::invalid(
+                    &format!("{path}.points"),
+                    "[]",
+                    "needs at least 1 point",
+                ));
+            }
+            for (k, p) in points.iter().enumerate() {
+                time_ok(&format!("points[{k}] time"), p[0])?;
+                value_ok(&format!("points[{k}] value"), p[1])?;
+                if k > 0 && p[0] <= points[k - 1][0] {
+                    return Err(ParamError::invalid(
+                        &format!("{path}.points[{k}]"),
+                        format!("{p:?}"),
+                        "times must increase strictly",
+                    ));
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip_through_toml() {
+        let p = Params::default();
+        p.validate().unwrap();
+        let text = p.to_toml_string();
+        let back = Params::from_toml_str(&text, "<test>").unwrap();
+        assert_eq!(p, back);
+    }
+
+    #[test]
+    fn partial_file_overrides_only_what_it_names() {
+        let p = Params::from_toml_str("[valve]\nks = 400.0\n", "<test>").unwrap();
+        assert_eq!(p.valve.ks, 400.0);
+        let mut expected = Params::default();
+        expected.valve.ks = 400.0;
+        assert_eq!(p, expected);
+    }
+
+    #[test]
+    fn unknown_field_is_rejected_with_its_name() {
+        let err = Params::from_toml_str("[valve]\nkss = 1.0\n", "f.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("kss"), "{msg}");
+        assert!(msg.starts_with("f.toml"), "{msg}");
+        assert!(!msg.contains('\n'));
+    }
+
+    #[test]
+    fn non_physical_values_name_the_field() {
+        for (text, field) in [
+            ("[valve]\nm = -1.0", "valve.m"),
+            ("[valve]\nxm = 0.0", "valve.xm"),
+            ("[valve]\nxm = 1000.0", "valve.xm"),
+            ("[fluid]\nrho = nan", "fluid.rho"),
+            ("[inputs]\nt_end_s = 0.0", "inputs.t_end_s"),
+            ("[valve]\nd2 = 0.5e-3", "valve.d2"),
+            ("[solver]\nrtol = 0.0", "solver.rtol"),
+            (
+                "[inputs.pm_pa]\nkind = \"ramp\"\nt_start_s = 0.5\nt_end_s = 0.2\nfrom = 0.0\nto = 1e6",
+                "inputs.pm_pa.t_end_s",
+            ),
+            (
+                "[caliper]\npv_table_m3_pa = [[0.0, 0.0], [1e-7, 1e5], [0.5e-7, 2e5]]",
+                "caliper.pv_table_m3_pa[2]",
+            ),
+        ] {
+            let err = Params::from_toml_str(text, "<test>").unwrap_err();
+            match err {
+                ParamError::Invalid { path, .. } => assert_eq!(path, field, "{text}"),
+                other => panic!("{text}: {other}"),
+            }
+        }
+    }
+}

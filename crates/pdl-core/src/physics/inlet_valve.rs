@@ -1,0 +1,85 @@
+//! Geometry of the inlet valve's ball-on-cone seat (paper eq 9, 19) and the static PDL law (eq 12).
+
+use crate::params::ValveParams;
+
+/// Derived geometry of the seat, computed once per parameter set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeatGeometry {
+    /// Pressure area `A_s = π R_v² cos²φ` (m²), eq 9.
+    pub pressure_area_m2: f64,
+    /// Slope of the flow area `dA_j/dx = (π d_m/R_v)·sqrt(R_v² − d_m²/4)` (m), eq 19.
+    pub flow_area_slope_m: f64,
+    /// Bore area `π d_1²/4` (m²): the flow area cannot exceed it.
+    pub bore_area_m2: f64,
+    /// Opening at which the flow area reaches the bore area (m).
+    pub x_cap_m: f64,
+    /// `cos φ` of the half cone angle (-).
+    pub cos_phi: f64,
+}
+
+impl SeatGeometry {
+    /// The geometry of a valve parameter set.
+    pub fn new(p: &ValveParams) -> Self {
+        let phi = p.phi_deg.to_radians();
+        let cos_phi = phi.cos();
+        let d_m = 0.5 * (p.d1 + p.d2);
+        let pressure_area_m2 = std::f64::consts::PI * p.rv * p.rv * cos_phi * cos_phi;
+        let flow_area_slope_m = std::f64::consts::PI * d_m / p.rv * (p.rv * p.rv - 0.25 * d_m * d_m).sqrt();
+        let bore_area_m2 = 0.25 * std::f64::consts::PI * p.d1 * p.d1;
+        SeatGeometry {
+            pressure_area_m2,
+            flow_area_slope_m,
+            bore_area_m2,
+            x_cap_m: bore_area_m2 / flow_area_slope_m,
+            cos_phi,
+        }
+    }
+}
+
+/// The static pressure-difference limit of eq 12 (Pa) at current `current_a` (A):
+/// the `Δp` at which the seated core is in critical balance (seat force 0),
+/// `Δp_lim = (F_e(I, 0) − k_s (x_0 + x_m)) / A_s`. Negative means the valve cannot close.
+pub fn static_dp_limit_pa(p: &ValveParams, current_a: f64) -> f64 {
+    let g = SeatGeometry::new(p);
+    let magnet = crate::physics::magnet::Magnet::new(p).force(current_a, 0.0).force_n;
+    (magnet - p.ks * (p.x0 + p.xm)) / g.pressure_area_m2
+}
+
+/// The inverse of [`static_dp_limit_pa`]: the current (A) that limits `Δp` to `dp_pa` (Pa),
+/// for the linear magnet law (`K_xv` does not act at the seat).
+pub fn current_for_dp_limit_a(p: &ValveParams, dp_pa: f64) -> f64 {
+    let g = SeatGeometry::new(p);
+    (g.pressure_area_m2 * dp_pa + p.ks * (p.x0 + p.xm)) / p.ki
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn geometry_matches_model_md() {
+        let g = SeatGeometry::new(&ValveParams::default());
+        // MODEL.md §2: A_s = 0.5875 mm², cap reached at x ≈ 0.14 mm.
+        assert!(
+            (g.pressure_area_m2 * 1e6 - 0.5875).abs() < 5e-4,
+            "{}",
+            g.pressure_area_m2 * 1e6
+        );
+        assert!((g.x_cap_m * 1e3 - 0.14).abs() < 0.005, "{}", g.x_cap_m * 1e3);
+    }
+
+    #[test]
+    fn static_law_reproduces_paper_points_and_inverts() {
+        let p = ValveParams::default();
+        for (i_ma, dp_mpa) in [(130.0, 0.94), (140.0, 1.17), (190.0, 2.29)] {
+            let dp = static_dp_limit_pa(&p, i_ma * 1e-3) * 1e-6;
+            assert!((dp - dp_mpa).abs() < 0.01, "{i_ma} mA: {dp} MPa");
+            let back = current_for_dp_limit_a(&p, dp * 1e6) * 1e3;
+            assert!((back - i_ma).abs() < 1e-9);
+        }
+        // Slope 22.38 MPa/A and offset −1.968 MPa (MODEL.md §2).
+        let slope = (static_dp_limit_pa(&p, 1.0) - static_dp_limit_pa(&p, 0.0)) * 1e-6;
+        assert!((slope - 22.38).abs() < 0.02, "{slope}");
+        assert!((static_dp_limit_pa(&p, 0.0) * 1e-6 + 1.968).abs() < 0.002);
+    }
+}

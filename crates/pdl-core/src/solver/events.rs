@@ -1,0 +1,88 @@
+//! Event location on the dense output.
+
+use super::DenseOutput;
+use crate::system::{Guards, HybridSystem, MAX_GUARDS};
+
+/// The earliest guard that crossed from `≥ 0` to `< 0` over the step, and the time it did.
+///
+/// Each crossing is bracketed on the step's dense output and narrowed to `tol_s` by the Illinois
+/// variant of regula falsi (superlinear, and it never leaves the bracket). The time returned is
+/// the bracket's far end, where the guard is already negative, so the reset always sees the
+/// crossing as done.
+pub(super) fn first_crossing<S, D, const N: usize>(
+    sys: &S,
+    mode: &S::Mode,
+    dense: &D,
+    g0: &Guards,
+    g1: &Guards,
+    tol_s: f64,
+) -> Option<(f64, usize)>
+where
+    S: HybridSystem<N>,
+    D: DenseOutput<N>,
+{
+    let mut best: Option<(f64, usize)> = None;
+    for i in 0..MAX_GUARDS {
+        if !(g0[i] >= 0.0 && g1[i] < 0.0) {
+            continue;
+        }
+        let t_hi_limit = best.map_or(dense.t1(), |(t, _)| t);
+        let g = |t: f64| sys.guards(t, &dense.eval(t), mode)[i];
+        // A later-found guard only matters if it crosses before the best so far.
+        let g_limit = if t_hi_limit < dense.t1() { g(t_hi_limit) } else { g1[i] };
+        if g_limit >= 0.0 {
+            continue;
+        }
+        let t = locate(g, dense.t0(), g0[i], t_hi_limit, g_limit, tol_s);
+        if best.is_none_or(|(tb, _)| t < tb) {
+            best = Some((t, i));
+        }
+    }
+    best
+}
+
+/// Illinois root finder on a bracket with `g(a) ≥ 0 > g(b)`; returns the end with `g < 0`.
+fn locate(g: impl Fn(f64) -> f64, mut a: f64, mut ga: f64, mut b: f64, mut gb: f64, tol_s: f64) -> f64 {
+    let mut side = 0i8;
+    for _ in 0..200 {
+        if b - a <= tol_s {
+            break;
+        }
+        let mut t = (a * gb - b * ga) / (gb - ga);
+        if !(t > a && t < b) {
+            t = 0.5 * (a + b);
+        }
+        let gt = g(t);
+        if gt < 0.0 {
+            b = t;
+            gb = gt;
+            if side == -1 {
+                ga *= 0.5;
+            }
+            side = -1;
+        } else {
+            a = t;
+            ga = gt;
+            if side == 1 {
+                gb *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::locate;
+
+    #[test]
+    fn illinois_brackets_to_tolerance_from_the_negative_side() {
+        let root = 0.3f64.sqrt();
+        let t = locate(|t| 0.3 - t * t, 0.0, 0.3, 1.0, -0.7, 1e-13);
+        assert!(t >= root && t - root <= 1e-13, "{t} vs {root}");
+        // A guard that is flat then drops (as at a contact) still converges.
+        let t = locate(|t: f64| if t < 0.7 { 1.0 } else { -1.0 }, 0.0, 1.0, 1.0, -1.0, 1e-12);
+        assert!((t - 0.7).abs() <= 1e-12);
+    }
+}

@@ -1,0 +1,380 @@
+//! The hybrid integrator: adaptive one-step methods, dense output, event location and resets.
+//!
+//! Generic over the system and its state size `N`; every vector and matrix is a fixed-size
+//! nalgebra value on the stack, so the step loop does not touch the heap (a test counts it).
+//!
+//! Written here rather than taken from a crate because no Rust ODE crate combines fixed-size stack
+//! state, Rosenbrock methods with an analytic `∂f/∂t`, dense-output event location and mode resets
+//! of a hybrid automaton in one loop; diffsol is the closest and is benchmarked against this one.
+
+mod events;
+mod explicit;
+pub mod lu;
+mod rosenbrock;
+
+use crate::error::SolverError;
+use crate::params::{Method, SolverParams};
+use crate::system::{Guards, HybridSystem, MAX_EVENT_KINDS, MAX_GUARDS, Vector};
+
+pub use explicit::Dp5;
+pub use rosenbrock::{Rodas4, Rosenbrock23};
+
+/// Work counters of one run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Stats {
+    /// Accepted steps.
+    pub accepted: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Right-hand-side evaluations (a fused `f` + Jacobian call counts once here).
+    pub rhs_evals: u64,
+    /// Jacobian evaluations.
+    pub jac_evals: u64,
+    /// LU factorisations of the iteration matrix.
+    pub lu_decomps: u64,
+    /// Events by kind, indexed as the system's `EVENT_KINDS`.
+    pub events: [u64; MAX_EVENT_KINDS],
+}
+
+impl Stats {
+    /// All events of every kind.
+    pub fn total_events(&self) -> u64 {
+        self.events.iter().sum()
+    }
+}
+
+/// A continuous solution over one step, valid on `[t0, t1]`.
+pub trait DenseOutput<const N: usize> {
+    /// Start of the interval (s).
+    fn t0(&self) -> f64;
+    /// End of the interval (s).
+    fn t1(&self) -> f64;
+    /// The interpolated state at `t` in `[t0, t1]`.
+    fn eval(&self, t: f64) -> Vector<N>;
+}
+
+/// Receives the solution as the solver produces it. Every method has an empty default, so a
+/// study that needs only the end state passes `()` and keeps nothing.
+pub trait Recorder<const N: usize, M> {
+    /// The initial state, after the initial mode is chosen.
+    fn on_start(&mut self, _t: f64, _y: &Vector<N>, _mode: &M) {}
+    /// An accepted step over `[dense.t0(), dense.t1()]` in `mode`.
+    fn on_step(&mut self, _mode: &M, _dense: &dyn DenseOutput<N>) {}
+    /// An event of `kind` at `t`: the state before the reset and after it, in the new mode.
+    fn on_event(&mut self, _t: f64, _kind: usize, _before: &Vector<N>, _after: &Vector<N>, _mode: &M) {}
+}
+
+impl<const N: usize, M> Recorder<N, M> for () {}
+
+/// How a finished run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution<const N: usize, M> {
+    /// Final time (s).
+    pub t: f64,
+    /// Final state.
+    pub y: Vector<N>,
+    /// Final mode.
+    pub mode: M,
+    /// Work counters.
+    pub stats: Stats,
+}
+
+/// A run that stopped early: the error, where it happened, and the work done.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure<const N: usize, M> {
+    /// Why it stopped.
+    pub error: SolverError,
+    /// The last accepted state.
+    pub y: Vector<N>,
+    /// The mode then.
+    pub mode: M,
+    /// Work counters until then.
+    pub stats: Stats,
+}
+
+/// One step attempt of a method.
+pub(crate) struct Attempt<const N: usize> {
+    pub y1: Vector<N>,
+    pub err: Vector<N>,
+}
+
+/// An embedded one-step method with dense output of its last attempted step.
+pub(crate) trait Stepper<const N: usize>: DenseOutput<N> + Sized {
+    /// Order of the error estimate plus one: the step-size exponent is `-1/ERROR_EXPONENT`.
+    const ERROR_EXPONENT: u32;
+    fn new() -> Self;
+    fn attempt<S: HybridSystem<N>>(
+        &mut self,
+        sys: &S,
+        mode: &S::Mode,
+        t: f64,
+        y: &Vector<N>,
+        h: f64,
+        stats: &mut Stats,
+    ) -> Result<Attempt<N>, SolverError>;
+    /// The last attempt was accepted: cached values at its start no longer apply.
+    fn accepted(&mut self);
+    /// The state or mode was reset: forget every cached value.
+    fn invalidate(&mut self);
+    /// Shorten the dense interval to end at `t` (an event inside the step).
+    fn truncate(&mut self, t: f64);
+}
+
+/// `err^(-1/k)` without `powf` for the exponents the methods use.
+#[inline]
+fn inverse_root(err: f64, k: u32) -> f64 {
+    match k {
+        3 => 1.0 / err.cbrt(),
+        4 => 1.0 / err.sqrt().sqrt(),
+        _ => err.powf(-1.0 / k as f64),
+    }
+}
+
+/// Integrate `sys` from `(t0, y0)` to `t_end` with the method and tolerances of `opts`.
+pub fn integrate<S, R, const N: usize>(
+    sys: &S,
+    t0: f64,
+    y0: Vector<N>,
+    t_end: f64,
+    opts: &SolverParams,
+    recorder: &mut R,
+) -> Result<Solution<N, S::Mode>, Box<Failure<N, S::Mode>>>
+where
+    S: HybridSystem<N>,
+    R: Recorder<N, S::Mode>,
+{
+    match opts.method {
+        Method::Rodas4 => drive::<S, R, Rodas4<N>, N>(sys, t0, y0, t_end, opts, recorder),
+        Method::Rosenbrock23 => drive::<S, R, Rosenbrock23<N>, N>(sys, t0, y0, t_end, opts, recorder),
+        Method::Dp5 => drive::<S, R, Dp5<N>, N>(sys, t0, y0, t_end, opts, recorder),
+    }
+}
+
+/// Step-size controller constants (Hairer & Wanner's usual values).
+const SAFETY: f64 = 0.9;
+const FAC_MIN: f64 = 0.2;
+const FAC_MAX: f64 = 6.0;
+/// Most events that may fire at one instant before the run is declared an event storm.
+const MAX_CASCADE: usize = 16;
+
+struct Loop<'a, S: HybridSystem<N>, const N: usize> {
+    sys: &'a S,
+    opts: &'a SolverParams,
+    atol: Vector<N>,
+    t: f64,
+    y: Vector<N>,
+    mode: S::Mode,
+    stats: Stats,
+}
+
+impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
+    fn fail(&self, error: SolverError) -> Box<Failure<N, S::Mode>> {
+        Box::new(Failure {
+            error,
+            y: self.y,
+            mode: self.mode,
+            stats: self.stats,
+        })
+    }
+
+    /// Weighted RMS norm of an error estimate (Hairer's `sc_i = atol_i + rtol·max|y_i|`).
+    #[inline]
+    fn error_norm(&self, err: &Vector<N>, y1: &Vector<N>) -> f64 {
+        let mut sum = 0.0;
+        for i in 0..N {
+            let sc = self.atol[i] + self.opts.rtol * self.y[i].abs().max(y1[i].abs());
+            let e = err[i] / sc;
+            sum += e * e;
+        }
+        (sum / N as f64).sqrt()
+    }
+
+    /// Fire every guard already violated at the current state (after a reset or a jump in the
+    /// inputs), until the state is consistent with its mode.
+    fn settle<R: Recorder<N, S::Mode>>(&mut self, recorder: &mut R) -> Result<Guards, Box<Failure<N, S::Mode>>> {
+        for _ in 0..MAX_CASCADE {
+            let g = self.sys.guards(self.t, &self.y, &self.mode);
+            match (0..MAX_GUARDS).find(|&i| g[i] < 0.0) {
+                None => return Ok(g),
+                Some(i) => self.fire(i, recorder)?,
+            }
+        }
+        Err(self.fail(SolverError::EventStorm {
+            t_s: self.t,
+            max_events: self.stats.total_events(),
+        }))
+    }
+
+    fn fire<R: Recorder<N, S::Mode>>(
+        &mut self,
+        guard: usize,
+        recorder: &mut R,
+    ) -> Result<(), Box<Failure<N, S::Mode>>> {
+        let before = self.y;
+        let kind = self.sys.on_event(self.t, &mut self.y, &mut self.mode, guard);
+        self.count_event(kind)?;
+        recorder.on_event(self.t, kind, &before, &self.y, &self.mode);
+        Ok(())
+    }
+
+    fn count_event(&mut self, kind: usize) -> Result<(), Box<Failure<N, S::Mode>>> {
+        self.stats.events[kind] += 1;
+        if self.stats.total_events() > self.opts.max_events {
+            return Err(self.fail(SolverError::EventStorm {
+                t_s: self.t,
+                max_events: self.opts.max_events,
+            }));
+        }
+        Ok(())
+    }
+
+    /// Hairer's starting step: `h ≈ (0.01/max(‖f‖, ‖f'‖))^(1/p)`, capped by the interval.
+    fn initial_step(&mut self, order: u32, span: f64) -> f64 {
+        let f0 = self.sys.rhs(self.t, &self.y, &self.mode);
+        self.stats.rhs_evals += 1;
+        let norm = |v: &Vector<N>, y: &Vector<N>| {
+            let mut s = 0.0;
+            for i in 0..N {
+                let e = v[i] / (self.atol[i] + self.opts.rtol * y[i].abs());
+                s += e * e;
+            }
+            (s / N as f64).sqrt()
+        };
+        let d0 = norm(&self.y, &self.y);
+        let d1 = norm(&f0, &self.y);
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+        let h0 = h0.min(span);
+        let y1 = self.y + f0 * h0;
+        let f1 = self.sys.rhs(self.t + h0, &y1, &self.mode);
+        self.stats.rhs_evals += 1;
+        let d2 = norm(&(f1 - f0), &self.y) / h0;
+        let dmax = d1.max(d2);
+        let h1 = if dmax <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / dmax).powf(1.0 / order as f64)
+        };
+        (100.0 * h0).min(h1).min(span).min(self.opts.h_max_s)
+    }
+}
+
+fn drive<S, R, M, const N: usize>(
+    sys: &S,
+    t0: f64,
+    mut y0: Vector<N>,
+    t_end: f64,
+    opts: &SolverParams,
+    recorder: &mut R,
+) -> Result<Solution<N, S::Mode>, Box<Failure<N, S::Mode>>>
+where
+    S: HybridSystem<N>,
+    R: Recorder<N, S::Mode>,
+    M: Stepper<N>,
+{
+    let mode = sys.initial_mode(t0, &mut y0);
+    let mut lp = Loop {
+        sys,
+        opts,
+        atol: sys.scales() * opts.atol,
+        t: t0,
+        y: y0,
+        mode,
+        stats: Stats::default(),
+    };
+    let mut stepper = M::new();
+    recorder.on_start(lp.t, &lp.y, &lp.mode);
+    let mut g0 = lp.settle(recorder)?;
+    let mut h = lp.initial_step(M::ERROR_EXPONENT, t_end - t0);
+    let mut last_rejected = false;
+
+    while lp.t < t_end {
+        if lp.stats.accepted + lp.stats.rejected >= opts.max_steps {
+            return Err(lp.fail(SolverError::MaxStepsExceeded {
+                t_s: lp.t,
+                max_steps: opts.max_steps,
+            }));
+        }
+        let t_stop = sys.next_breakpoint(lp.t).min(t_end);
+        h = h.min(opts.h_max_s);
+        // Land exactly on a breakpoint rather than leave a sliver step before it.
+        let hits_stop = lp.t + 1.01 * h >= t_stop;
+        let h_try = if hits_stop { t_stop - lp.t } else { h };
+
+        let attempt = stepper.attempt(sys, &lp.mode, lp.t, &lp.y, h_try, &mut lp.stats);
+        let (y1, err_norm) = match attempt {
+            Ok(a) => {
+                let e = lp.error_norm(&a.err, &a.y1);
+                (
+                    a.y1,
+                    if e.is_finite() && a.y1.iter().all(|v| v.is_finite()) {
+                        e
+                    } else {
+                        f64::INFINITY
+                    },
+                )
+            }
+            Err(SolverError::SingularMatrix { .. }) => (lp.y, f64::INFINITY),
+            Err(e) => return Err(lp.fail(e)),
+        };
+
+        if err_norm > 1.0 {
+            lp.stats.rejected += 1;
+            let factor = if err_norm.is_finite() {
+                (SAFETY * inverse_root(err_norm, M::ERROR_EXPONENT)).max(FAC_MIN)
+            } else {
+                0.25
+            };
+            h = h_try * factor;
+            last_rejected = true;
+            if h < opts.h_min_s {
+                let error = if err_norm.is_finite() {
+                    SolverError::StepSizeTooSmall { t_s: lp.t, h_s: h }
+                } else {
+                    SolverError::NonFinite { t_s: lp.t }
+                };
+                return Err(lp.fail(error));
+            }
+            continue;
+        }
+
+        lp.stats.accepted += 1;
+        let fac_max = if last_rejected { 1.0 } else { FAC_MAX };
+        last_rejected = false;
+        let factor = (SAFETY * inverse_root(err_norm.max(1e-10), M::ERROR_EXPONENT)).clamp(FAC_MIN, fac_max);
+        h = h_try * factor;
+
+        let t1 = if hits_stop { t_stop } else { lp.t + h_try };
+        let g1 = sys.guards(t1, &y1, &lp.mode);
+        match events::first_crossing(sys, &lp.mode, &stepper, &g0, &g1, opts.event_tol_s) {
+            Some((t_event, guard)) => {
+                stepper.truncate(t_event);
+                recorder.on_step(&lp.mode, &stepper);
+                lp.t = t_event;
+                lp.y = stepper.eval(t_event);
+                lp.fire(guard, recorder)?;
+                stepper.invalidate();
+                g0 = lp.settle(recorder)?;
+            }
+            None => {
+                recorder.on_step(&lp.mode, &stepper);
+                lp.t = t1;
+                lp.y = y1;
+                stepper.accepted();
+                g0 = g1;
+                if hits_stop && t_stop < t_end {
+                    let y = lp.y;
+                    lp.count_event(S::BREAKPOINT_KIND)?;
+                    recorder.on_event(lp.t, S::BREAKPOINT_KIND, &y, &y, &lp.mode);
+                    stepper.invalidate();
+                    g0 = lp.settle(recorder)?;
+                }
+            }
+        }
+    }
+    Ok(Solution {
+        t: lp.t,
+        y: lp.y,
+        mode: lp.mode,
+        stats: lp.stats,
+    })
+}

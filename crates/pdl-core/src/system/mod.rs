@@ -1,0 +1,57 @@
+//! Assembled hybrid ODE systems on a fixed state size, and the one trait the solver drives.
+
+pub mod valve;
+
+use nalgebra::{SMatrix, SVector};
+
+/// A state vector of `N` components on the stack.
+pub type Vector<const N: usize> = SVector<f64, N>;
+/// An `N × N` matrix on the stack.
+pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
+
+/// Largest number of guard functions a system may have.
+pub const MAX_GUARDS: usize = 8;
+
+/// Largest number of event kinds a system may name.
+pub const MAX_EVENT_KINDS: usize = 8;
+
+/// Guard values: an event fires when a guard goes from `≥ 0` to `< 0`; `+∞` means inactive.
+pub type Guards = [f64; MAX_GUARDS];
+
+/// A hybrid system: smooth dynamics within a discrete mode, guards that end a mode, and resets.
+///
+/// The solver knows nothing else about the physics. All methods are pure in `self`: the mode is
+/// explicit state owned by the solver, which makes a run reproducible and restartable.
+pub trait HybridSystem<const N: usize> {
+    /// The discrete state (e.g. SEATED / FREE / FULL_OPEN and the caliper phase).
+    type Mode: Copy + PartialEq + std::fmt::Debug;
+
+    /// Names of the event kinds that [`HybridSystem::on_event`] returns, by index.
+    const EVENT_KINDS: &'static [&'static str];
+
+    /// The kind index the solver reports when it stops at an input breakpoint.
+    const BREAKPOINT_KIND: usize;
+
+    /// Right-hand side `f(t, y)` in `mode`.
+    fn rhs(&self, t: f64, y: &Vector<N>, mode: &Self::Mode) -> Vector<N>;
+
+    /// `f(t, y)` together with its Jacobian `∂f/∂y` and time derivative `∂f/∂t`, analytically.
+    fn rhs_jac(&self, t: f64, y: &Vector<N>, mode: &Self::Mode, jac: &mut Matrix<N>, dfdt: &mut Vector<N>)
+    -> Vector<N>;
+
+    /// Guard functions of `mode` at `(t, y)`.
+    fn guards(&self, t: f64, y: &Vector<N>, mode: &Self::Mode) -> Guards;
+
+    /// Apply the reset of guard `guard` that fired at `t`: change `y` and `mode` and return the
+    /// event kind. Afterwards every guard of the new mode must be `≥ 0` or fire again at once.
+    fn on_event(&self, t: f64, y: &mut Vector<N>, mode: &mut Self::Mode, guard: usize) -> usize;
+
+    /// The mode a run starts in, projecting `y` onto it where needed.
+    fn initial_mode(&self, t: f64, y: &mut Vector<N>) -> Self::Mode;
+
+    /// The first input breakpoint strictly after `t` (s), or `+∞`.
+    fn next_breakpoint(&self, t: f64) -> f64;
+
+    /// Nominal magnitude of each state component (its unit), for absolute tolerances.
+    fn scales(&self) -> Vector<N>;
+}
