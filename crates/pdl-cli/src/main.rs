@@ -1,1 +1,92 @@
-fn main() {}
+//! `pdl`: simulate pressure-difference-limiting brake valves from the shell.
+//!
+//! Exit status: 0 success, 1 a simulation failed, 2 bad input (nothing is written then).
+
+mod atomic_file;
+mod csv_out;
+mod valve_cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Simulate pressure-difference-limiting (PDL) brake valves (Lv et al. 2014).
+#[derive(Debug, Parser)]
+#[command(name = "pdl", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate the inlet valve and wheel cylinder: one run, or a paper scenario.
+    Valve(valve_cmd::ValveArgs),
+    /// Print the parameter set as TOML: the defaults, or a file merged over them.
+    Params {
+        /// A (partial) parameter file to merge over the defaults.
+        #[arg(long, value_name = "FILE.toml")]
+        params: Option<std::path::PathBuf>,
+    },
+}
+
+/// A failure and the exit status it maps to.
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad input: a flag, a file, a parameter. Exit 2.
+    Input(String),
+    /// A run that could not finish. Exit 1.
+    Simulation(String),
+}
+
+impl CliError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Input(_) => 2,
+            CliError::Simulation(_) => 1,
+        }
+    }
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CliError::Input(m) | CliError::Simulation(m) => f.write_str(m),
+        }
+    }
+}
+
+/// Load defaults, then a parameter file over them.
+pub fn load_params(path: Option<&std::path::Path>) -> Result<pdl_core::Params, CliError> {
+    match path {
+        None => Ok(pdl_core::Params::default()),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| CliError::Input(format!("--params {}: {e}", path.display())))?;
+            pdl_core::Params::from_toml_str(&text, &path.display().to_string())
+                .map_err(|e| CliError::Input(format!("--params {e}")))
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Valve(args) => valve_cmd::run(&args),
+        Command::Params { params } => {
+            let p = load_params(params.as_deref())?;
+            print!("{}", p.to_toml_string());
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

@@ -1,0 +1,312 @@
+//! `pdl valve`: one valve run, or a paper scenario, with CSV trajectories and a summary.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use pdl_core::params::{Method, Params, Profile};
+use pdl_core::scenario::{ValveCase, ValveScenario};
+use pdl_core::system::valve::ValveSystem;
+use pdl_core::valve_run::{self, ValveRun};
+use pdl_core::{ParamError, PdlError};
+use serde_json::{Map, Value, json};
+
+use crate::atomic_file::AtomicFile;
+use crate::csv_out::{CsvRecorder, HEADER};
+use crate::{CliError, load_params};
+
+/// How to print the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SummaryFormat {
+    /// Aligned, human-readable.
+    Table,
+    /// One JSON object (an array of them for a scenario).
+    Json,
+}
+
+/// The paper's valve scenarios.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ScenarioName {
+    /// 140 mA, inlet plateaus 1.5 / 2.5 / 3.5 / 4.5 MPa.
+    Fig7,
+    /// 3 MPa, currents 130 / 150 / 170 / 190 mA.
+    Fig9,
+}
+
+/// Flags of `pdl valve`. Precedence: defaults, then `--params`, then these flags.
+#[derive(Debug, Args)]
+pub struct ValveArgs {
+    /// Plateau of the inlet (master-cylinder) pressure ramp (MPa) [default: 3.5].
+    #[arg(long, value_name = "MPA", conflicts_with = "scenario")]
+    pm_mpa: Option<f64>,
+    /// Coil current, constant from t = 0 (mA) [default: 140].
+    #[arg(long, value_name = "MA", conflicts_with = "scenario")]
+    current_ma: Option<f64>,
+    /// Start of the inlet pressure ramp (s) [default: 0.1].
+    #[arg(long, value_name = "S", conflicts_with = "scenario")]
+    ramp_start_s: Option<f64>,
+    /// End of the inlet pressure ramp, where the plateau is reached (s) [default: 0.6].
+    #[arg(long, value_name = "S", conflicts_with = "scenario")]
+    ramp_end_s: Option<f64>,
+    /// End of the simulation (s) [default: 1.5].
+    #[arg(long, value_name = "S", conflicts_with = "scenario")]
+    t_end_s: Option<f64>,
+    /// Parameter file (TOML); names only what it changes. See `pdl params`.
+    #[arg(long, value_name = "FILE.toml")]
+    params: Option<PathBuf>,
+    /// Relative tolerance (also sets the absolute one, in units of each state's scale) [default: 1e-6].
+    #[arg(long)]
+    rtol: Option<f64>,
+    /// Integration method [default: rodas4].
+    #[arg(long, value_parser = parse_method)]
+    method: Option<Method>,
+    /// Run a paper scenario (several runs) and print a table.
+    #[arg(long, value_enum)]
+    scenario: Option<ScenarioName>,
+    /// Write the trajectory as CSV (a `case` column is added for a scenario).
+    #[arg(long, value_name = "FILE.csv")]
+    out: Option<PathBuf>,
+    /// Output sampling interval of the CSV (s).
+    #[arg(long, value_name = "S", default_value_t = 1e-4)]
+    dt_out_s: f64,
+    /// Summary format.
+    #[arg(long, value_enum, default_value_t = SummaryFormat::Table)]
+    summary: SummaryFormat,
+}
+
+fn parse_method(s: &str) -> Result<Method, String> {
+    s.parse::<Method>().map_err(|e| e.to_string())
+}
+
+/// Which flag set which parameter, so an error can name what the user typed.
+struct FlagOrigin {
+    path: &'static str,
+    flag: &'static str,
+}
+
+fn build_params(args: &ValveArgs) -> Result<(Params, Vec<FlagOrigin>), CliError> {
+    let mut p = load_params(args.params.as_deref())?;
+    let mut origins = Vec::new();
+    let ramp_flags = args.pm_mpa.is_some() || args.ramp_start_s.is_some() || args.ramp_end_s.is_some();
+    if ramp_flags {
+        // The flags describe the paper's ramp; unspecified parts keep the paper's values.
+        let (start, end, plateau) = match &p.inputs.pm_pa {
+            Profile::Ramp { t_start_s, t_end_s, to, .. } => (*t_start_s, *t_end_s, *to),
+            _ => (0.1, 0.6, 3.5e6),
+        };
+        p.inputs.pm_pa = Profile::Ramp {
+            t_start_s: args.ramp_start_s.unwrap_or(start),
+            t_end_s: args.ramp_end_s.unwrap_or(end),
+            from: 0.0,
+            to: args.pm_mpa.map_or(plateau, |v| v * 1e6),
+        };
+        origins.push(FlagOrigin {
+            path: "inputs.pm_pa.to",
+            flag: "--pm-mpa",
+        });
+        origins.push(FlagOrigin {
+            path: "inputs.pm_pa.t_start_s",
+            flag: "--ramp-start-s",
+        });
+        origins.push(FlagOrigin {
+            path: "inputs.pm_pa.t_end_s",
+            flag: "--ramp-end-s",
+        });
+    }
+    if let Some(i) = args.current_ma {
+        p.inputs.current_a = Profile::Constant { value: i * 1e-3 };
+        origins.push(FlagOrigin {
+            path: "inputs.current_a.value",
+            flag: "--current-ma",
+        });
+    }
+    if let Some(t) = args.t_end_s {
+        p.inputs.t_end_s = t;
+        origins.push(FlagOrigin {
+            path: "inputs.t_end_s",
+            flag: "--t-end-s",
+        });
+    }
+    if let Some(r) = args.rtol {
+        p.solver.rtol = r;
+        p.solver.atol = r;
+        origins.push(FlagOrigin {
+            path: "solver.rtol",
+            flag: "--rtol",
+        });
+    }
+    if let Some(m) = args.method {
+        p.solver.method = m;
+    }
+    if !(args.dt_out_s.is_finite() && args.dt_out_s > 0.0) {
+        return Err(CliError::Input(format!("--dt-out-s {}: must be > 0 s", args.dt_out_s)));
+    }
+    Ok((p, origins))
+}
+
+fn param_error(e: ParamError, origins: &[FlagOrigin]) -> CliError {
+    if let ParamError::Invalid { path, .. } = &e
+        && let Some(o) = origins.iter().find(|o| o.path == path)
+    {
+        return CliError::Input(format!("{} ({e})", o.flag));
+    }
+    CliError::Input(e.to_string())
+}
+
+/// Run `pdl valve`.
+pub fn run(args: &ValveArgs) -> Result<(), CliError> {
+    let (params, origins) = build_params(args)?;
+    params.validate().map_err(|e| param_error(e, &origins))?;
+    let cases = match args.scenario {
+        None => vec![ValveCase {
+            label: String::new(),
+            pm_plateau_pa: params.inputs.pm_pa.max_value(),
+            current_a: params.inputs.current_a.max_value(),
+            params,
+        }],
+        Some(ScenarioName::Fig7) => ValveScenario::Fig7.cases(&params),
+        Some(ScenarioName::Fig9) => ValveScenario::Fig9.cases(&params),
+    };
+    let multi = args.scenario.is_some();
+    let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
+    let io_err = |e: std::io::Error| CliError::Input(format!("--out: write failed ({e})"));
+    if let Some(f) = out.as_mut() {
+        let header = if multi { format!("case,{HEADER}") } else { HEADER.to_string() };
+        writeln!(f.writer(), "{header}").map_err(io_err)?;
+    }
+
+    let mut runs = Vec::with_capacity(cases.len());
+    for case in &cases {
+        let sys = ValveSystem::new(&case.params);
+        let result = match out.as_mut() {
+            Some(f) => {
+                let label = multi.then_some(case.label.as_str());
+                let mut rec = CsvRecorder::new(&sys, f.writer(), args.dt_out_s, label);
+                let r = valve_run::simulate_system(&sys, &case.params, &mut rec);
+                if let Some(e) = rec.error.take() {
+                    return Err(io_err(e));
+                }
+                r
+            }
+            None => valve_run::simulate_system(&sys, &case.params, &mut ()),
+        };
+        let run = result.map_err(|e| match e {
+            PdlError::Param(p) => param_error(p, &origins),
+            PdlError::Solver(s) => CliError::Simulation(format!("{}{s}", prefix(&case.label))),
+        })?;
+        runs.push(run);
+    }
+    if let Some(f) = out {
+        f.commit()?;
+    }
+
+    let summaries: Vec<Value> = cases.iter().zip(&runs).map(|(c, r)| summary_json(c, r)).collect();
+    match (args.summary, multi) {
+        (SummaryFormat::Json, false) => println!("{}", summaries[0]),
+        (SummaryFormat::Json, true) => println!("{}", Value::Array(summaries)),
+        (SummaryFormat::Table, false) => print_key_values(&summaries[0]),
+        (SummaryFormat::Table, true) => print_scenario_table(&cases, &runs),
+    }
+    Ok(())
+}
+
+fn prefix(label: &str) -> String {
+    if label.is_empty() { String::new() } else { format!("{label}: ") }
+}
+
+fn summary_json(case: &ValveCase, run: &ValveRun) -> Value {
+    let k = &run.kpis;
+    let s = &run.stats;
+    let mut events = Map::new();
+    for (name, n) in <ValveSystem as pdl_core::system::HybridSystem<4>>::EVENT_KINDS.iter().zip(s.events) {
+        events.insert((*name).to_string(), json!(n));
+    }
+    let finite_or_null = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+    let mut m = Map::new();
+    if !case.label.is_empty() {
+        m.insert("case".into(), json!(case.label));
+    }
+    let entries = [
+        ("pm_plateau_mpa", json!(case.pm_plateau_pa * 1e-6)),
+        ("current_ma", json!(case.current_a * 1e3)),
+        ("dp_final_mpa", json!(k.dp_final_pa * 1e-6)),
+        ("pw_final_mpa", json!(k.pw_final_pa * 1e-6)),
+        ("pm_final_mpa", json!(k.pm_final_pa * 1e-6)),
+        ("dp_lim_static_mpa", json!(k.dp_lim_static_pa * 1e-6)),
+        ("settle_time_s", json!(k.settle_time_s)),
+        ("overshoot_mpa", json!(k.overshoot_pa * 1e-6)),
+        ("openings", json!(k.openings)),
+        ("modulation_period_s", finite_or_null(k.modulation_period_s)),
+        ("final_mode", json!(format!("{:?}", k.final_mode).to_lowercase())),
+        ("x_min_mm", json!(k.x_min_m * 1e3)),
+        ("x_max_mm", json!(k.x_max_m * 1e3)),
+        ("volume_error_rel", json!(k.volume_error_rel)),
+        ("method", json!(case.params.solver.method.name())),
+        ("rtol", json!(case.params.solver.rtol)),
+        ("steps", json!(s.accepted)),
+        ("rejected", json!(s.rejected)),
+        ("rhs_evals", json!(s.rhs_evals)),
+        ("jac_evals", json!(s.jac_evals)),
+        ("lu_decomps", json!(s.lu_decomps)),
+        ("events", Value::Object(events)),
+        ("wall_s", json!(run.wall_s)),
+    ];
+    for (key, v) in entries {
+        m.insert(key.into(), v);
+    }
+    Value::Object(m)
+}
+
+fn print_key_values(summary: &Value) {
+    let Value::Object(m) = summary else { return };
+    for (k, v) in m {
+        let text = match v {
+            Value::Object(inner) => inner
+                .iter()
+                .filter(|(_, n)| n.as_u64() != Some(0))
+                .map(|(name, n)| format!("{name} {n}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            Value::Number(n) => match n.as_f64() {
+                Some(x) if n.is_f64() && x != 0.0 && !(1e-3..1e6).contains(&x.abs()) => format!("{x:.4e}"),
+                Some(x) if n.is_f64() => format!("{x:.6}"),
+                _ => n.to_string(),
+            },
+            Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        println!("{k:<20} {text}");
+    }
+}
+
+fn print_scenario_table(cases: &[ValveCase], runs: &[ValveRun]) {
+    println!(
+        "{:<12} {:>8} {:>6} {:>12} {:>12} {:>17} {:>13} {:>8} {:>6} {:>8}",
+        "case",
+        "pm_mpa",
+        "i_ma",
+        "dp_final_mpa",
+        "pw_final_mpa",
+        "dp_lim_static_mpa",
+        "settle_time_s",
+        "openings",
+        "steps",
+        "wall_ms"
+    );
+    for (c, r) in cases.iter().zip(runs) {
+        let k = &r.kpis;
+        println!(
+            "{:<12} {:>8.2} {:>6.0} {:>12.4} {:>12.4} {:>17.4} {:>13.4} {:>8} {:>6} {:>8.3}",
+            c.label,
+            c.pm_plateau_pa * 1e-6,
+            c.current_a * 1e3,
+            k.dp_final_pa * 1e-6,
+            k.pw_final_pa * 1e-6,
+            k.dp_lim_static_pa * 1e-6,
+            k.settle_time_s,
+            k.openings,
+            r.stats.accepted,
+            r.wall_s * 1e3
+        );
+    }
+}
