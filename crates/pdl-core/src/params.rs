@@ -311,6 +311,9 @@ pub struct SolverParams {
     pub max_events: u64,
     /// Event-time tolerance of the root finder (s). Default 1e-12.
     pub event_tol_s: f64,
+    /// Fixed step (s) for real-time style runs: every step is accepted, no error control; events
+    /// are still located. 0 (default) means adaptive stepping.
+    pub fixed_step_s: f64,
 }
 
 impl Default for SolverParams {
@@ -324,6 +327,7 @@ impl Default for SolverParams {
             max_steps: 10_000_000,
             max_events: 1_000_000,
             event_tol_s: 1e-12,
+            fixed_step_s: 0.0,
         }
     }
 }
@@ -425,6 +429,7 @@ impl Params {
             return Err(ParamError::invalid("solver.max_steps", 0, "must be ≥ 1"));
         }
         positive("solver.event_tol_s", s.event_tol_s, "s")?;
+        non_negative("solver.fixed_step_s", s.fixed_step_s, "s")?;
         Ok(())
     }
 }

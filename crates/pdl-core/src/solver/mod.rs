@@ -284,7 +284,12 @@ where
     let mut stepper = M::new();
     recorder.on_start(lp.t, &lp.y, &lp.mode);
     let mut g0 = lp.settle(recorder)?;
-    let mut h = lp.initial_step(M::ERROR_EXPONENT, t_end - t0);
+    let fixed = opts.fixed_step_s > 0.0;
+    let mut h = if fixed {
+        opts.fixed_step_s
+    } else {
+        lp.initial_step(M::ERROR_EXPONENT, t_end - t0)
+    };
     let mut last_rejected = false;
 
     while lp.t < t_end {
@@ -295,7 +300,7 @@ where
             }));
         }
         let t_stop = sys.next_breakpoint(lp.t).min(t_end);
-        h = h.min(opts.h_max_s);
+        h = if fixed { opts.fixed_step_s } else { h.min(opts.h_max_s) };
         // Land exactly on a breakpoint rather than leave a sliver step before it.
         let hits_stop = lp.t + 1.01 * h >= t_stop;
         let h_try = if hits_stop { t_stop - lp.t } else { h };
@@ -317,7 +322,10 @@ where
             Err(e) => return Err(lp.fail(e)),
         };
 
-        if err_norm > 1.0 {
+        if fixed && !err_norm.is_finite() {
+            return Err(lp.fail(SolverError::NonFinite { t_s: lp.t }));
+        }
+        if err_norm > 1.0 && !fixed {
             lp.stats.rejected += 1;
             let factor = if err_norm.is_finite() {
                 (SAFETY * inverse_root(err_norm, M::ERROR_EXPONENT)).max(FAC_MIN)
