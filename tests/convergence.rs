@@ -29,7 +29,11 @@ fn fig7_pw(method: Method, rtol: f64) -> Vec<f64> {
     p.solver.rtol = rtol;
     p.solver.atol = rtol;
     let sys = ValveSystem::new(&p);
-    let mut rec = PwSampler { sys: &sys, next: 0, pw: Vec::new() };
+    let mut rec = PwSampler {
+        sys: &sys,
+        next: 0,
+        pw: Vec::new(),
+    };
     simulate_system(&sys, &p, &mut rec).unwrap();
     rec.pw
 }
@@ -43,11 +47,17 @@ fn max_error(a: &[f64], b: &[f64]) -> f64 {
 fn fig7_trajectory_converges_monotonically_as_rtol_tightens() {
     let reference = fig7_pw(Method::Rodas4, 1e-10);
     for method in [Method::Rodas4, Method::Rosenbrock23, Method::Dp5] {
-        let errors: Vec<f64> =
-            [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8].iter().map(|&r| max_error(&fig7_pw(method, r), &reference)).collect();
+        let errors: Vec<f64> = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]
+            .iter()
+            .map(|&r| max_error(&fig7_pw(method, r), &reference))
+            .collect();
         println!("{}: max |pw − pw_ref| (Pa) {errors:.3?}", method.name());
         assert!(errors.windows(2).all(|w| w[1] < w[0]), "{}: {errors:?}", method.name());
-        assert!(errors[5] < 3.5, "{}: at rtol 1e-8 within 1e-6 of the 3.5 MPa plateau", method.name());
+        assert!(
+            errors[5] < 3.5,
+            "{}: at rtol 1e-8 within 1e-6 of the 3.5 MPa plateau",
+            method.name()
+        );
     }
     // Independent methods agree on the reference (no method-specific bias).
     let other = fig7_pw(Method::Dp5, 1e-10);
@@ -89,7 +99,11 @@ impl HybridSystem<1> for ProtheroRobinson {
 
 fn fixed_step_error(method: Method, h: f64) -> f64 {
     let sys = ProtheroRobinson { lambda: -2.0 };
-    let opts = SolverParams { method, fixed_step_s: h, ..SolverParams::default() };
+    let opts = SolverParams {
+        method,
+        fixed_step_s: h,
+        ..SolverParams::default()
+    };
     let sol = integrate(&sys, 0.0, Vector::<1>::new(0.0), 2.0, &opts, &mut ()).unwrap();
     (sol.y[0] - 2.0f64.sin()).abs()
 }
@@ -99,8 +113,15 @@ fn each_method_shows_its_order_on_a_smooth_problem() {
     for (method, order) in [(Method::Rodas4, 4.0), (Method::Rosenbrock23, 2.0), (Method::Dp5, 5.0)] {
         let (e1, e2) = (fixed_step_error(method, 0.1), fixed_step_error(method, 0.05));
         let observed = (e1 / e2).log2();
-        println!("{}: errors {e1:.3e} {e2:.3e}, observed order {observed:.2}", method.name());
-        assert!((observed - order).abs() < 0.35, "{}: observed order {observed}", method.name());
+        println!(
+            "{}: errors {e1:.3e} {e2:.3e}, observed order {observed:.2}",
+            method.name()
+        );
+        assert!(
+            (observed - order).abs() < 0.35,
+            "{}: observed order {observed}",
+            method.name()
+        );
     }
 }
 
@@ -110,17 +131,45 @@ fn rosenbrock_methods_are_stable_on_a_very_stiff_problem() {
     let sys = ProtheroRobinson { lambda: -1e6 };
     // Rodas4 is stiffly accurate (error O(h^p/λ)); Rosenbrock23 is L-stable but of stage order 1.
     for (method, tol) in [(Method::Rodas4, 1e-6), (Method::Rosenbrock23, 1e-3)] {
-        let opts = SolverParams { method, fixed_step_s: 0.05, ..SolverParams::default() };
+        let opts = SolverParams {
+            method,
+            fixed_step_s: 0.05,
+            ..SolverParams::default()
+        };
         let sol = integrate(&sys, 0.0, Vector::<1>::new(0.0), 2.0, &opts, &mut ()).unwrap();
         assert!((sol.y[0] - 2.0f64.sin()).abs() < tol, "{}: {}", method.name(), sol.y[0]);
     }
     // The explicit method blows up on the same fixed step and says so with a typed error.
-    let opts = SolverParams { method: Method::Dp5, fixed_step_s: 0.05, ..SolverParams::default() };
+    let opts = SolverParams {
+        method: Method::Dp5,
+        fixed_step_s: 0.05,
+        ..SolverParams::default()
+    };
     let err = integrate(&sys, 0.0, Vector::<1>::new(0.0), 2.0, &opts, &mut ()).unwrap_err();
-    assert!(matches!(err.error, pdl_core::SolverError::NonFinite { .. }), "{:?}", err.error);
+    assert!(
+        matches!(err.error, pdl_core::SolverError::NonFinite { .. }),
+        "{:?}",
+        err.error
+    );
     // Adaptive, it survives by taking tiny steps: stiffness costs an explicit method work, not accuracy.
-    let opts = SolverParams { method: Method::Dp5, ..SolverParams::default() };
+    let opts = SolverParams {
+        method: Method::Dp5,
+        ..SolverParams::default()
+    };
     let adaptive = integrate(&sys, 0.0, Vector::<1>::new(0.0), 0.01, &opts, &mut ()).unwrap();
-    let implicit = integrate(&sys, 0.0, Vector::<1>::new(0.0), 0.01, &SolverParams::default(), &mut ()).unwrap();
-    assert!(adaptive.stats.accepted > 100 * implicit.stats.accepted, "{} vs {}", adaptive.stats.accepted, implicit.stats.accepted);
+    let implicit = integrate(
+        &sys,
+        0.0,
+        Vector::<1>::new(0.0),
+        0.01,
+        &SolverParams::default(),
+        &mut (),
+    )
+    .unwrap();
+    assert!(
+        adaptive.stats.accepted > 100 * implicit.stats.accepted,
+        "{} vs {}",
+        adaptive.stats.accepted,
+        implicit.stats.accepted
+    );
 }

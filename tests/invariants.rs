@@ -42,7 +42,11 @@ fn variants() -> Vec<(String, Params)> {
     };
     out.push(("rise and release".into(), p));
     let mut p = Params::default();
-    p.inputs.pm_pa = Profile::Step { t_s: 0.2, before: 0.0, after: 2.5e6 };
+    p.inputs.pm_pa = Profile::Step {
+        t_s: 0.2,
+        before: 0.0,
+        after: 2.5e6,
+    };
     out.push(("pressure step".into(), p));
     out
 }
@@ -56,14 +60,26 @@ fn every_run_keeps_the_core_within_its_stops_and_conserves_volume() {
         // The located impact lies at most one event tolerance past the stop.
         assert!(k.x_min_m >= -1e-9 * xm, "{name}: x_min {}", k.x_min_m);
         assert!(k.x_max_m <= xm * (1.0 + 1e-9), "{name}: x_max {}", k.x_max_m);
-        assert!(k.volume_error_rel <= 1e-9, "{name}: volume error {}", k.volume_error_rel);
-        for (what, v) in [("dp", k.dp_final_pa), ("pw", k.pw_final_pa), ("settle", k.settle_time_s)] {
+        assert!(
+            k.volume_error_rel <= 1e-9,
+            "{name}: volume error {}",
+            k.volume_error_rel
+        );
+        for (what, v) in [
+            ("dp", k.dp_final_pa),
+            ("pw", k.pw_final_pa),
+            ("settle", k.settle_time_s),
+        ] {
             assert!(v.is_finite(), "{name}: {what} = {v}");
         }
         assert!(run.y_end.iter().all(|v| v.is_finite()), "{name}: {:?}", run.y_end);
         // Pressures stay within [0, max pm] up to the solver tolerance.
         let pm_max = p.inputs.pm_pa.max_value();
-        assert!(k.pw_final_pa >= -1e3 && k.pw_final_pa <= pm_max * (1.0 + 1e-6) + 1e3, "{name}: pw {}", k.pw_final_pa);
+        assert!(
+            k.pw_final_pa >= -1e3 && k.pw_final_pa <= pm_max * (1.0 + 1e-6) + 1e3,
+            "{name}: pw {}",
+            k.pw_final_pa
+        );
     }
 }
 
@@ -82,5 +98,9 @@ fn falling_inlet_pressure_is_trapped_by_the_energised_valve_but_follows_through_
     // De-energised: the valve stays open and the fluid flows back to the master cylinder.
     p.inputs.current_a = Profile::Constant { value: 0.0 };
     let k = simulate(&p, &mut ()).unwrap().kpis;
-    assert!((k.pw_final_pa - 0.5e6).abs() < 0.01e6, "open valve: pw {} must follow pm", k.pw_final_pa);
+    assert!(
+        (k.pw_final_pa - 0.5e6).abs() < 0.01e6,
+        "open valve: pw {} must follow pm",
+        k.pw_final_pa
+    );
 }

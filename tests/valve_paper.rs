@@ -14,7 +14,10 @@ fn static_law_gives_model_md_values() {
     let p = Params::default();
     for (i_ma, expected) in [(130.0, 0.94), (140.0, 1.17), (190.0, 2.29)] {
         let dp = static_dp_limit_pa(&p.valve, i_ma * 1e-3) * 1e-6;
-        assert!((dp - expected).abs() <= 0.01, "{i_ma} mA: {dp:.4} MPa, MODEL.md {expected}");
+        assert!(
+            (dp - expected).abs() <= 0.01,
+            "{i_ma} mA: {dp:.4} MPa, MODEL.md {expected}"
+        );
     }
 }
 
@@ -25,12 +28,24 @@ fn fig7_limits_dp_to_the_same_level_for_every_plateau() {
     let dp_static = static_dp_limit_pa(&base.valve, 0.14);
     let kpis: Vec<_> = cases.iter().map(|c| run(&c.params).kpis).collect();
     let finals: Vec<f64> = kpis.iter().map(|k| k.dp_final_pa).collect();
-    let (lo, hi) = finals.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &d| (l.min(d), h.max(d)));
+    let (lo, hi) = finals
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(l, h), &d| (l.min(d), h.max(d)));
     assert!((hi - lo) / hi <= 0.04, "fig7 final Δp spread {finals:?}");
     // MODEL.md §10: outlet 0.3 / 1.3 / 2.3 / 3.3 MPa, each within 5 % of the static law in Δp.
     for ((c, k), pw_paper) in cases.iter().zip(&kpis).zip([0.3e6, 1.3e6, 2.3e6, 3.3e6]) {
-        assert!((k.dp_final_pa / dp_static - 1.0).abs() <= 0.05, "{}: Δp {} vs static {dp_static}", c.label, k.dp_final_pa);
-        assert!((k.pw_final_pa - pw_paper).abs() <= 0.1e6, "{}: pw {} vs paper {pw_paper}", c.label, k.pw_final_pa);
+        assert!(
+            (k.dp_final_pa / dp_static - 1.0).abs() <= 0.05,
+            "{}: Δp {} vs static {dp_static}",
+            c.label,
+            k.dp_final_pa
+        );
+        assert!(
+            (k.pw_final_pa - pw_paper).abs() <= 0.1e6,
+            "{}: pw {} vs paper {pw_paper}",
+            c.label,
+            k.pw_final_pa
+        );
         assert!(k.openings >= 1, "{}: the valve must modulate", c.label);
     }
 }
@@ -45,7 +60,11 @@ fn fig9_outlet_pressure_falls_linearly_with_current() {
     assert!((pw[3] - 0.7e6).abs() <= 0.1e6, "190 mA: pw {}", pw[3]);
     for (c, pw) in cases.iter().zip(&pw) {
         let expected = 3e6 - static_dp_limit_pa(&base.valve, c.current_a);
-        assert!((pw - expected).abs() <= 0.1e6, "{}: pw {pw} vs static {expected}", c.label);
+        assert!(
+            (pw - expected).abs() <= 0.1e6,
+            "{}: pw {pw} vs static {expected}",
+            c.label
+        );
     }
     assert!(pw.windows(2).all(|w| w[1] < w[0]), "more current, lower outlet: {pw:?}");
 }
@@ -62,7 +81,13 @@ fn penalty_contact_agrees_with_event_contact_on_the_plateau() {
         // The penalty stop bounces (its 20 N·s/m give a restitution near 0.8, the event model's is
         // 0), so the last re-seat differs a little; the plateau must not.
         let rel = (penalty.dp_final_pa / event.dp_final_pa - 1.0).abs();
-        assert!(rel < 0.03, "{}: penalty {} vs event {}", case.label, penalty.dp_final_pa, event.dp_final_pa);
+        assert!(
+            rel < 0.03,
+            "{}: penalty {} vs event {}",
+            case.label,
+            penalty.dp_final_pa,
+            event.dp_final_pa
+        );
     }
 }
 
@@ -76,10 +101,19 @@ fn fixed_step_penalty_run_matches_the_adaptive_event_run() {
     fixed.solver.fixed_step_s = 10e-6;
     let r = run(&fixed);
     assert_eq!(r.stats.rejected, 0);
-    assert!((r.kpis.dp_final_pa / event.dp_final_pa - 1.0).abs() < 0.03, "{} vs {}", r.kpis.dp_final_pa, event.dp_final_pa);
+    assert!(
+        (r.kpis.dp_final_pa / event.dp_final_pa - 1.0).abs() < 0.03,
+        "{} vs {}",
+        r.kpis.dp_final_pa,
+        event.dp_final_pa
+    );
     // One step per 10 µs, plus at most one more for each event that splits a step.
     let grid = (p.inputs.t_end_s / 10e-6).round() as u64;
-    assert!(r.stats.accepted >= grid && r.stats.accepted <= grid + r.stats.total_events(), "{} steps", r.stats.accepted);
+    assert!(
+        r.stats.accepted >= grid && r.stats.accepted <= grid + r.stats.total_events(),
+        "{} steps",
+        r.stats.accepted
+    );
 }
 
 #[test]

@@ -26,7 +26,14 @@ impl AtomicFile {
         let tmp = tempfile::Builder::new()
             .prefix(".pdl-partial-")
             .tempfile_in(dir)
-            .map_err(|e| bad(format!("cannot write there ({e})")))?;
+            .map_err(|e| {
+                // tempfile names its own random path; the user only needs the reason.
+                let reason = e.to_string();
+                bad(format!(
+                    "cannot write there ({})",
+                    reason.split(" at path").next().unwrap_or(&reason)
+                ))
+            })?;
         Ok(AtomicFile {
             target: target.to_path_buf(),
             writer: BufWriter::with_capacity(1 << 16, tmp),
@@ -42,9 +49,15 @@ impl AtomicFile {
     pub fn commit(self) -> Result<(), CliError> {
         let target = self.target;
         let bad = |why: String| CliError::Input(format!("--out {}: {why}", target.display()));
-        let tmp = self.writer.into_inner().map_err(|e| bad(format!("write failed ({})", e.error())))?;
-        tmp.as_file().sync_all().map_err(|e| bad(format!("write failed ({e})")))?;
-        tmp.persist(&target).map_err(|e| bad(format!("cannot rename into place ({})", e.error)))?;
+        let tmp = self
+            .writer
+            .into_inner()
+            .map_err(|e| bad(format!("write failed ({})", e.error())))?;
+        tmp.as_file()
+            .sync_all()
+            .map_err(|e| bad(format!("write failed ({e})")))?;
+        tmp.persist(&target)
+            .map_err(|e| bad(format!("cannot rename into place ({})", e.error)))?;
         Ok(())
     }
 }

@@ -37,25 +37,25 @@ pub enum ScenarioName {
 #[derive(Debug, Args)]
 pub struct ValveArgs {
     /// Plateau of the inlet (master-cylinder) pressure ramp (MPa) [default: 3.5].
-    #[arg(long, value_name = "MPA", conflicts_with = "scenario")]
+    #[arg(long, value_name = "MPA", conflicts_with = "scenario", allow_negative_numbers = true)]
     pm_mpa: Option<f64>,
     /// Coil current, constant from t = 0 (mA) [default: 140].
-    #[arg(long, value_name = "MA", conflicts_with = "scenario")]
+    #[arg(long, value_name = "MA", conflicts_with = "scenario", allow_negative_numbers = true)]
     current_ma: Option<f64>,
     /// Start of the inlet pressure ramp (s) [default: 0.1].
-    #[arg(long, value_name = "S", conflicts_with = "scenario")]
+    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_negative_numbers = true)]
     ramp_start_s: Option<f64>,
     /// End of the inlet pressure ramp, where the plateau is reached (s) [default: 0.6].
-    #[arg(long, value_name = "S", conflicts_with = "scenario")]
+    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_negative_numbers = true)]
     ramp_end_s: Option<f64>,
     /// End of the simulation (s) [default: 1.5].
-    #[arg(long, value_name = "S", conflicts_with = "scenario")]
+    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_negative_numbers = true)]
     t_end_s: Option<f64>,
     /// Parameter file (TOML); names only what it changes. See `pdl params`.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
     /// Relative tolerance (also sets the absolute one, in units of each state's scale) [default: 1e-6].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     rtol: Option<f64>,
     /// Integration method [default: rodas4].
     #[arg(long, value_parser = parse_method)]
@@ -67,7 +67,7 @@ pub struct ValveArgs {
     #[arg(long, value_name = "FILE.csv")]
     out: Option<PathBuf>,
     /// Output sampling interval of the CSV (s).
-    #[arg(long, value_name = "S", default_value_t = 1e-4)]
+    #[arg(long, value_name = "S", default_value_t = 1e-4, allow_negative_numbers = true)]
     dt_out_s: f64,
     /// Summary format.
     #[arg(long, value_enum, default_value_t = SummaryFormat::Table)]
@@ -84,14 +84,36 @@ struct FlagOrigin {
     flag: &'static str,
 }
 
+/// Check a flag's own range, in the unit the user typed, before it is converted to SI.
+fn check_flag(flag: &str, value: Option<f64>, unit: &str, strictly_positive: bool) -> Result<(), CliError> {
+    let Some(v) = value else { return Ok(()) };
+    let ok = v.is_finite() && if strictly_positive { v > 0.0 } else { v >= 0.0 };
+    if ok {
+        Ok(())
+    } else {
+        let rule = if strictly_positive { "> 0" } else { "≥ 0" };
+        Err(CliError::Input(format!(
+            "{flag} {v}: must be a finite number {rule} {unit}"
+        )))
+    }
+}
+
 fn build_params(args: &ValveArgs) -> Result<(Params, Vec<FlagOrigin>), CliError> {
+    check_flag("--pm-mpa", args.pm_mpa, "MPa", false)?;
+    check_flag("--current-ma", args.current_ma, "mA", false)?;
+    check_flag("--ramp-start-s", args.ramp_start_s, "s", false)?;
+    check_flag("--ramp-end-s", args.ramp_end_s, "s", false)?;
+    check_flag("--t-end-s", args.t_end_s, "s", true)?;
+    check_flag("--dt-out-s", Some(args.dt_out_s), "s", true)?;
     let mut p = load_params(args.params.as_deref())?;
     let mut origins = Vec::new();
     let ramp_flags = args.pm_mpa.is_some() || args.ramp_start_s.is_some() || args.ramp_end_s.is_some();
     if ramp_flags {
         // The flags describe the paper's ramp; unspecified parts keep the paper's values.
         let (start, end, plateau) = match &p.inputs.pm_pa {
-            Profile::Ramp { t_start_s, t_end_s, to, .. } => (*t_start_s, *t_end_s, *to),
+            Profile::Ramp {
+                t_start_s, t_end_s, to, ..
+            } => (*t_start_s, *t_end_s, *to),
             _ => (0.1, 0.6, 3.5e6),
         };
         p.inputs.pm_pa = Profile::Ramp {
@@ -138,9 +160,6 @@ fn build_params(args: &ValveArgs) -> Result<(Params, Vec<FlagOrigin>), CliError>
     if let Some(m) = args.method {
         p.solver.method = m;
     }
-    if !(args.dt_out_s.is_finite() && args.dt_out_s > 0.0) {
-        return Err(CliError::Input(format!("--dt-out-s {}: must be > 0 s", args.dt_out_s)));
-    }
     Ok((p, origins))
 }
 
@@ -171,7 +190,11 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
     let io_err = |e: std::io::Error| CliError::Input(format!("--out: write failed ({e})"));
     if let Some(f) = out.as_mut() {
-        let header = if multi { format!("case,{HEADER}") } else { HEADER.to_string() };
+        let header = if multi {
+            format!("case,{HEADER}")
+        } else {
+            HEADER.to_string()
+        };
         writeln!(f.writer(), "{header}").map_err(io_err)?;
     }
 
@@ -211,14 +234,21 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
 }
 
 fn prefix(label: &str) -> String {
-    if label.is_empty() { String::new() } else { format!("{label}: ") }
+    if label.is_empty() {
+        String::new()
+    } else {
+        format!("{label}: ")
+    }
 }
 
 fn summary_json(case: &ValveCase, run: &ValveRun) -> Value {
     let k = &run.kpis;
     let s = &run.stats;
     let mut events = Map::new();
-    for (name, n) in <ValveSystem as pdl_core::system::HybridSystem<4>>::EVENT_KINDS.iter().zip(s.events) {
+    for (name, n) in <ValveSystem as pdl_core::system::HybridSystem<4>>::EVENT_KINDS
+        .iter()
+        .zip(s.events)
+    {
         events.insert((*name).to_string(), json!(n));
     }
     let finite_or_null = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };

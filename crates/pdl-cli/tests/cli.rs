@@ -1,0 +1,221 @@
+//! The `pdl` binary as a user runs it: outputs, formats, and bad input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn pdl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(args)
+        .output()
+        .expect("pdl runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let mut all = args.to_vec();
+    all.extend(["--summary", "json"]);
+    let o = pdl(&all);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).unwrap()
+}
+
+/// Files in `dir`, to check that a failed run left nothing behind (not even a temporary file).
+fn entries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect()
+}
+
+#[test]
+fn default_run_prints_a_summary_with_the_limited_dp() {
+    let o = pdl(&["valve"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("dp_final_mpa"), "{text}");
+    let v = json(&["valve"]);
+    for key in [
+        "dp_final_mpa",
+        "pw_final_mpa",
+        "dp_lim_static_mpa",
+        "settle_time_s",
+        "openings",
+        "steps",
+        "rejected",
+        "rhs_evals",
+        "jac_evals",
+        "events",
+        "wall_s",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    let dp = v["dp_final_mpa"].as_f64().unwrap();
+    assert!((dp - 1.17).abs() < 0.06, "{dp}");
+    assert!(v["wall_s"].as_f64().unwrap() < 1.0);
+}
+
+#[test]
+fn flags_change_the_run_as_the_static_law_says() {
+    let v = json(&["valve", "--current-ma", "190", "--pm-mpa", "3.0"]);
+    let static_dp = v["dp_lim_static_mpa"].as_f64().unwrap();
+    assert!((static_dp - 2.29).abs() < 0.01, "{static_dp}");
+    assert!((v["pw_final_mpa"].as_f64().unwrap() - 0.7).abs() < 0.1);
+    let short = json(&["valve", "--t-end-s", "0.3"]);
+    assert!(
+        (short["pm_final_mpa"].as_f64().unwrap() - 1.4).abs() < 1e-9,
+        "pm on the ramp at 0.3 s"
+    );
+    let r23 = json(&["valve", "--method", "rosenbrock23", "--rtol", "1e-5"]);
+    assert_eq!(r23["method"], "rosenbrock23");
+    assert!((r23["dp_final_mpa"].as_f64().unwrap() - 1.162).abs() < 0.003);
+}
+
+#[test]
+fn csv_has_the_documented_columns_grid_rows_and_event_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.csv");
+    let v = json(&["valve", "--out", out.to_str().unwrap(), "--dt-out-s", "1e-3"]);
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t_s,x_mm,v_mm_s,pm_mpa,pw_mpa,dp_mpa,q_cm3_s,i_ma,mode"
+    );
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    let events: u64 = v["events"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        rows.len() as u64,
+        1501 + events,
+        "1.5 s at 1 ms, plus one row per event"
+    );
+    let mut last_t = -1.0;
+    for r in &rows {
+        assert_eq!(r.len(), 9);
+        let t: f64 = r[0].parse().unwrap();
+        assert!(t >= last_t, "time runs forward");
+        last_t = t;
+        let x: f64 = r[1].parse().unwrap();
+        assert!((-1e-6..=0.3 + 1e-6).contains(&x), "x_mm {x}");
+        let (pm, pw, dp): (f64, f64, f64) = (r[3].parse().unwrap(), r[4].parse().unwrap(), r[5].parse().unwrap());
+        assert!((pm - pw - dp).abs() < 1e-9);
+        assert!(["seated", "free", "full_open"].contains(&r[8].as_str()));
+    }
+    // Between t = 0.7 s and the end the valve holds: seated, no flow, pw constant.
+    let late: Vec<&Vec<String>> = rows.iter().filter(|r| r[0].parse::<f64>().unwrap() > 0.7).collect();
+    assert!(
+        late.iter()
+            .all(|r| r[8] == "seated" && r[6].parse::<f64>().unwrap() == 0.0)
+    );
+}
+
+#[test]
+fn scenarios_print_a_row_per_case() {
+    let o = pdl(&["valve", "--scenario", "fig7"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert_eq!(text.lines().count(), 5, "{text}");
+    let v = json(&["valve", "--scenario", "fig9"]);
+    let cases = v.as_array().unwrap();
+    assert_eq!(cases.len(), 4);
+    let pw: Vec<f64> = cases.iter().map(|c| c["pw_final_mpa"].as_f64().unwrap()).collect();
+    assert!((pw[0] - 2.1).abs() < 0.1 && (pw[3] - 0.7).abs() < 0.1, "{pw:?}");
+    // A scenario fixes the inputs, so an input flag alongside is a usage error.
+    let o = pdl(&["valve", "--scenario", "fig7", "--pm-mpa", "2"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn params_prints_a_complete_file_that_reproduces_the_default_run() {
+    let o = pdl(&["params"]);
+    assert!(o.status.success());
+    let text = stdout(&o);
+    for section in ["[valve]", "[fluid]", "[caliper]", "[inputs", "[solver]"] {
+        assert!(text.contains(section), "{section} missing");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("defaults.toml");
+    std::fs::write(&file, &text).unwrap();
+    let mut a = json(&["valve"]);
+    let mut b = json(&["valve", "--params", file.to_str().unwrap()]);
+    a.as_object_mut().unwrap().remove("wall_s");
+    b.as_object_mut().unwrap().remove("wall_s");
+    assert_eq!(a, b);
+}
+
+/// Run `args` expecting a bad-input failure: exit 2, one line on stderr containing `needle`,
+/// nothing on stdout, and no file created in `dir`.
+fn rejects(dir: &Path, args: &[&str], needle: &str) {
+    let before = entries(dir);
+    let o = pdl(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: one line, got {err}");
+    assert!(err.contains(needle), "{args:?}: {err} should mention {needle}");
+    assert!(stdout(&o).is_empty(), "{args:?}");
+    assert_eq!(entries(dir), before, "{args:?} left files behind");
+}
+
+#[test]
+fn bad_input_is_a_one_line_error_with_exit_2_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = d.join("out.csv");
+    let out_s = out.to_str().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let malformed = write("malformed.toml", "[valve\nks = 1");
+    let unknown = write("unknown.toml", "[valve]\nkss = 400.0\n");
+    let negative = write("negative.toml", "[valve]\nm = -2.1e-3\n");
+    let nan = write("nan.toml", "[fluid]\nrho = nan\n");
+    let zero_stroke = write("stroke.toml", "[valve]\nxm = 0.0\n");
+    let wrong_type = write("type.toml", "[valve]\nks = \"stiff\"\n");
+    rejects(d, &["valve", "--params", &malformed, "--out", out_s], "malformed.toml");
+    rejects(d, &["valve", "--params", &unknown, "--out", out_s], "kss");
+    rejects(d, &["valve", "--params", &negative, "--out", out_s], "valve.m");
+    rejects(d, &["valve", "--params", &nan, "--out", out_s], "fluid.rho");
+    rejects(d, &["valve", "--params", &zero_stroke, "--out", out_s], "valve.xm");
+    rejects(d, &["valve", "--params", &wrong_type, "--out", out_s], "ks");
+    rejects(
+        d,
+        &[
+            "valve",
+            "--params",
+            d.join("missing.toml").to_str().unwrap(),
+            "--out",
+            out_s,
+        ],
+        "missing.toml",
+    );
+    rejects(
+        d,
+        &["valve", "--params", d.to_str().unwrap(), "--out", out_s],
+        "--params",
+    );
+    rejects(d, &["valve", "--t-end-s", "0", "--out", out_s], "--t-end-s");
+    rejects(d, &["valve", "--pm-mpa", "-1", "--out", out_s], "--pm-mpa");
+    rejects(d, &["valve", "--current-ma", "nan", "--out", out_s], "--current-ma");
+    rejects(d, &["valve", "--rtol", "0", "--out", out_s], "--rtol");
+    rejects(d, &["valve", "--method", "euler", "--out", out_s], "rodas4");
+    rejects(d, &["valve", "--dt-out-s", "0", "--out", out_s], "--dt-out-s");
+    rejects(
+        d,
+        &["valve", "--out", d.join("no/such/dir/out.csv").to_str().unwrap()],
+        "--out",
+    );
+    rejects(d, &["valve", "--out", d.to_str().unwrap()], "directory");
+}
