@@ -21,10 +21,12 @@ fn variants() -> Vec<(String, Params)> {
     p.valve.magnet = MagnetLaw::Reluctance;
     p.valve.ki = 16.0;
     out.push(("reluctance magnet".into(), p));
-    let mut p = Params::default();
-    p.caliper = CaliperParams {
-        pv_table_m3_pa: vec![[0.0, 0.0], [2e-7, 0.05e6], [3.2e-7, 0.2e6], [4e-7, 1.5e6], [5e-7, 4e6]],
-        ..CaliperParams::default()
+    let p = Params {
+        caliper: CaliperParams {
+            pv_table_m3_pa: vec![[0.0, 0.0], [2e-7, 0.05e6], [3.2e-7, 0.2e6], [4e-7, 1.5e6], [5e-7, 4e6]],
+            ..CaliperParams::default()
+        },
+        ..Params::default()
     };
     out.push(("tabulated caliper".into(), p));
     let mut p = Params::default();

@@ -6,28 +6,37 @@
 
 use crate::system::{Matrix, Vector};
 
-/// `P A = L U`, stored in place (unit lower triangle implicit).
+/// `P A = L U`, stored in place (unit lower triangle implicit), row-major in plain arrays so the
+/// loops unroll without bounds checks.
 #[derive(Debug, Clone, Copy)]
 pub struct Lu<const N: usize> {
-    lu: Matrix<N>,
+    lu: [[f64; N]; N],
+    /// `1 / U_kk`, so a solve multiplies instead of divides.
+    inv_diag: [f64; N],
     perm: [usize; N],
 }
 
 impl<const N: usize> Lu<N> {
-    /// Factorise `a`; `None` if a pivot is zero or not finite (singular matrix).
+    /// Factorise `m`; `None` if a pivot is zero or not finite (singular matrix).
     #[inline]
-    pub fn factor(mut a: Matrix<N>) -> Option<Self> {
+    pub fn factor(m: Matrix<N>) -> Option<Self> {
+        let mut a = [[0.0; N]; N];
+        for (i, row) in a.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = m[(i, j)];
+            }
+        }
         let mut perm = [0usize; N];
         for (i, p) in perm.iter_mut().enumerate() {
             *p = i;
         }
+        let mut inv_diag = [0.0; N];
         for k in 0..N {
             let mut p = k;
-            let mut best = a[(k, k)].abs();
-            for i in k + 1..N {
-                let v = a[(i, k)].abs();
-                if v > best {
-                    best = v;
+            let mut best = a[k][k].abs();
+            for (i, row) in a.iter().enumerate().skip(k + 1) {
+                if row[k].abs() > best {
+                    best = row[k].abs();
                     p = i;
                 }
             }
@@ -35,40 +44,38 @@ impl<const N: usize> Lu<N> {
                 return None;
             }
             if p != k {
-                a.swap_rows(p, k);
+                a.swap(p, k);
                 perm.swap(p, k);
             }
-            let inv_pivot = 1.0 / a[(k, k)];
-            for i in k + 1..N {
-                let l = a[(i, k)] * inv_pivot;
-                a[(i, k)] = l;
+            let inv_pivot = 1.0 / a[k][k];
+            inv_diag[k] = inv_pivot;
+            let pivot_row = a[k];
+            for row in a.iter_mut().skip(k + 1) {
+                let l = row[k] * inv_pivot;
+                row[k] = l;
                 for j in k + 1..N {
-                    a[(i, j)] -= l * a[(k, j)];
+                    row[j] -= l * pivot_row[j];
                 }
             }
         }
-        Some(Lu { lu: a, perm })
+        Some(Lu { lu: a, inv_diag, perm })
     }
 
     /// Solve `A x = b`.
     #[inline]
     pub fn solve(&self, b: &Vector<N>) -> Vector<N> {
-        let mut x = Vector::<N>::zeros();
+        let mut x = [0.0; N];
         for i in 0..N {
-            let mut s = b[self.perm[i]];
-            for j in 0..i {
-                s -= self.lu[(i, j)] * x[j];
-            }
-            x[i] = s;
+            let row = &self.lu[i];
+            let s: f64 = (0..i).map(|j| row[j] * x[j]).sum();
+            x[i] = b[self.perm[i]] - s;
         }
         for i in (0..N).rev() {
-            let mut s = x[i];
-            for j in i + 1..N {
-                s -= self.lu[(i, j)] * x[j];
-            }
-            x[i] = s / self.lu[(i, i)];
+            let row = &self.lu[i];
+            let s: f64 = (i + 1..N).map(|j| row[j] * x[j]).sum();
+            x[i] = (x[i] - s) * self.inv_diag[i];
         }
-        x
+        Vector::<N>::from(x)
     }
 }
 
