@@ -130,3 +130,43 @@ fn no_current_means_no_limit_and_a_strong_magnet_holds_shut() {
     assert_eq!(k.openings, 0);
     assert!(k.pw_final_pa.abs() < 1.0, "closed valve: pw {}", k.pw_final_pa);
 }
+
+#[test]
+fn auto_switching_pays_off_on_the_stiff_penalty_contact_and_costs_nothing_otherwise() {
+    let with = |contact: ContactModel, method: pdl_core::params::Method| {
+        let mut p = Params::default();
+        p.valve.contact = contact;
+        p.solver.method = method;
+        run(&p)
+    };
+    use pdl_core::params::Method;
+    // Event contact is not stiff: auto stays explicit and takes DP5's steps exactly.
+    let (dp5, auto) = (
+        with(ContactModel::Event, Method::Dp5),
+        with(ContactModel::Event, Method::Auto),
+    );
+    assert_eq!(auto.stats.method_switches, 0);
+    assert_eq!(auto.stats.accepted, dp5.stats.accepted);
+    // Penalty contact (1e7 N/m) is: auto switches to Rodas4 while the core sits in the stop.
+    let (dp5, rodas, auto) = (
+        with(ContactModel::Penalty, Method::Dp5),
+        with(ContactModel::Penalty, Method::Rodas4),
+        with(ContactModel::Penalty, Method::Auto),
+    );
+    assert!(auto.stats.method_switches >= 1);
+    assert!(
+        auto.stats.rhs_evals * 10 < dp5.stats.rhs_evals,
+        "{} vs {}",
+        auto.stats.rhs_evals,
+        dp5.stats.rhs_evals
+    );
+    assert!(
+        auto.stats.rhs_evals < rodas.stats.rhs_evals,
+        "{} vs {}",
+        auto.stats.rhs_evals,
+        rodas.stats.rhs_evals
+    );
+    for r in [&dp5, &rodas] {
+        assert!((auto.kpis.dp_final_pa / r.kpis.dp_final_pa - 1.0).abs() < 1e-3);
+    }
+}

@@ -278,6 +278,7 @@ fn summary_json(case: &ValveCase, run: &ValveRun) -> Value {
         ("rhs_evals", json!(s.rhs_evals)),
         ("jac_evals", json!(s.jac_evals)),
         ("lu_decomps", json!(s.lu_decomps)),
+        ("method_switches", json!(s.method_switches)),
         ("events", Value::Object(events)),
         ("wall_s", json!(run.wall_s)),
     ];

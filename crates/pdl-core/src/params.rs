@@ -264,11 +264,13 @@ pub enum Method {
     Rosenbrock23,
     /// Dormand-Prince 5(4): explicit, for non-stiff runs; dense output of order 4.
     Dp5,
+    /// DP5 while the run is non-stiff, Rodas4 while it is stiff, switched on a stiffness estimate.
+    Auto,
 }
 
 impl Method {
     /// All methods, for help texts and benches.
-    pub const ALL: [Method; 3] = [Method::Rodas4, Method::Rosenbrock23, Method::Dp5];
+    pub const ALL: [Method; 4] = [Method::Rodas4, Method::Rosenbrock23, Method::Dp5, Method::Auto];
 
     /// The name used in TOML and on the command line.
     pub fn name(self) -> &'static str {
@@ -276,6 +278,7 @@ impl Method {
             Method::Rodas4 => "rodas4",
             Method::Rosenbrock23 => "rosenbrock23",
             Method::Dp5 => "dp5",
+            Method::Auto => "auto",
         }
     }
 }
@@ -286,7 +289,7 @@ impl std::str::FromStr for Method {
         Method::ALL
             .into_iter()
             .find(|m| m.name() == s)
-            .ok_or_else(|| ParamError::invalid("solver.method", s, "must be one of rodas4, rosenbrock23, dp5"))
+            .ok_or_else(|| ParamError::invalid("solver.method", s, "must be one of rodas4, rosenbrock23, dp5, auto"))
     }
 }
 

@@ -51,6 +51,10 @@ pub struct Dp5<const N: usize> {
     h: f64,
     /// `contd5` coefficients `r1..r5`.
     r: [Vector<N>; 5],
+    /// Compute `h·ρ`, Hairer's estimate of the step times the dominant eigenvalue, each attempt.
+    pub(crate) track_stiffness: bool,
+    /// The last `h·ρ` (when tracked); above about 3.3 the step is outside the stability region.
+    pub(crate) h_rho: f64,
 }
 
 impl<const N: usize> DenseOutput<N> for Dp5<N> {
@@ -70,7 +74,9 @@ impl<const N: usize> DenseOutput<N> for Dp5<N> {
 }
 
 impl<const N: usize> Stepper<N> for Dp5<N> {
-    const ERROR_EXPONENT: u32 = 5;
+    fn error_exponent(&self) -> u32 {
+        5
+    }
 
     fn new() -> Self {
         Dp5 {
@@ -81,6 +87,8 @@ impl<const N: usize> Stepper<N> for Dp5<N> {
             t1: 0.0,
             h: 1.0,
             r: [Vector::zeros(); 5],
+            track_stiffness: false,
+            h_rho: 0.0,
         }
     }
 
@@ -104,13 +112,17 @@ impl<const N: usize> Stepper<N> for Dp5<N> {
         let k3 = sys.rhs(t + C3 * h, &(y + (k1 * A31 + k2 * A32) * h), mode);
         let k4 = sys.rhs(t + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h), mode);
         let k5 = sys.rhs(t + C5 * h, &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h), mode);
-        let k6 = sys.rhs(
-            t + h,
-            &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
-            mode,
-        );
+        let y6 = y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h;
+        let k6 = sys.rhs(t + h, &y6, mode);
         let y1 = y + (k1 * B1 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * h;
         let k7 = sys.rhs(t + h, &y1, mode);
+        if self.track_stiffness {
+            // Stages 6 and 7 are both at t + h: ‖f(y1) − f(y6)‖ / ‖y1 − y6‖ estimates ρ(J) (DOPRI5).
+            let scales = sys.scales();
+            let dk = (k7 - k6).component_div(&scales).norm();
+            let dy = (y1 - y6).component_div(&scales).norm();
+            self.h_rho = if dy > 0.0 { h * dk / dy } else { 0.0 };
+        }
         stats.rhs_evals += 6;
         let err = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
 

@@ -7,6 +7,7 @@
 //! state, Rosenbrock methods with an analytic `∂f/∂t`, dense-output event location and mode resets
 //! of a hybrid automaton in one loop; diffsol is the closest and is benchmarked against this one.
 
+mod auto;
 mod events;
 mod explicit;
 pub mod lu;
@@ -16,6 +17,7 @@ use crate::error::SolverError;
 use crate::params::{Method, SolverParams};
 use crate::system::{Guards, HybridSystem, MAX_EVENT_KINDS, MAX_GUARDS, Vector};
 
+pub use auto::Auto;
 pub use explicit::Dp5;
 pub use rosenbrock::{Rodas4, Rosenbrock23};
 
@@ -34,6 +36,8 @@ pub struct Stats {
     pub lu_decomps: u64,
     /// Events by kind, indexed as the system's `EVENT_KINDS`.
     pub events: [u64; MAX_EVENT_KINDS],
+    /// Switches between the explicit and the implicit method (`auto` only).
+    pub method_switches: u64,
 }
 
 impl Stats {
@@ -100,8 +104,8 @@ pub(crate) struct Attempt<const N: usize> {
 
 /// An embedded one-step method with dense output of its last attempted step.
 pub(crate) trait Stepper<const N: usize>: DenseOutput<N> + Sized {
-    /// Order of the error estimate plus one: the step-size exponent is `-1/ERROR_EXPONENT`.
-    const ERROR_EXPONENT: u32;
+    /// Order of the error estimate plus one: the step-size exponent is `-1/error_exponent()`.
+    fn error_exponent(&self) -> u32;
     fn new() -> Self;
     fn attempt<S: HybridSystem<N>>(
         &mut self,
@@ -147,6 +151,7 @@ where
         Method::Rodas4 => drive::<S, R, Rodas4<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Rosenbrock23 => drive::<S, R, Rosenbrock23<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Dp5 => drive::<S, R, Dp5<N>, N>(sys, t0, y0, t_end, opts, recorder),
+        Method::Auto => drive::<S, R, Auto<N>, N>(sys, t0, y0, t_end, opts, recorder),
     }
 }
 
@@ -288,7 +293,7 @@ where
     let mut h = if fixed {
         opts.fixed_step_s
     } else {
-        lp.initial_step(M::ERROR_EXPONENT, t_end - t0)
+        lp.initial_step(stepper.error_exponent(), t_end - t0)
     };
     let mut last_rejected = false;
 
@@ -328,7 +333,7 @@ where
         if err_norm > 1.0 && !fixed {
             lp.stats.rejected += 1;
             let factor = if err_norm.is_finite() {
-                (SAFETY * inverse_root(err_norm, M::ERROR_EXPONENT)).max(FAC_MIN)
+                (SAFETY * inverse_root(err_norm, stepper.error_exponent())).max(FAC_MIN)
             } else {
                 0.25
             };
@@ -348,7 +353,7 @@ where
         lp.stats.accepted += 1;
         let fac_max = if last_rejected { 1.0 } else { FAC_MAX };
         last_rejected = false;
-        let factor = (SAFETY * inverse_root(err_norm.max(1e-10), M::ERROR_EXPONENT)).clamp(FAC_MIN, fac_max);
+        let factor = (SAFETY * inverse_root(err_norm.max(1e-10), stepper.error_exponent())).clamp(FAC_MIN, fac_max);
         h = h_try * factor;
 
         let t1 = if hits_stop { t_stop } else { lp.t + h_try };

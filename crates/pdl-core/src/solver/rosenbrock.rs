@@ -57,9 +57,9 @@ mod rodas4 {
 }
 
 /// Function value, Jacobian and time derivative at the start of a step, reused after a rejection.
-struct Linearisation<const N: usize> {
+pub(crate) struct Linearisation<const N: usize> {
     f0: Vector<N>,
-    jac: Matrix<N>,
+    pub(crate) jac: Matrix<N>,
     dfdt: Vector<N>,
     fresh: bool,
 }
@@ -102,7 +102,7 @@ fn solve<const N: usize>(lu: &Lu<N>, b: Vector<N>) -> Vector<N> {
 
 /// Rodas4: order 4 with an embedded order-3 estimate, stiffly accurate, L-stable, 6 stages.
 pub struct Rodas4<const N: usize> {
-    lin: Linearisation<N>,
+    pub(crate) lin: Linearisation<N>,
     t0: f64,
     t1: f64,
     h: f64,
@@ -129,7 +129,9 @@ impl<const N: usize> DenseOutput<N> for Rodas4<N> {
 }
 
 impl<const N: usize> Stepper<N> for Rodas4<N> {
-    const ERROR_EXPONENT: u32 = 4;
+    fn error_exponent(&self) -> u32 {
+        4
+    }
 
     fn new() -> Self {
         Rodas4 {
@@ -236,7 +238,9 @@ impl<const N: usize> DenseOutput<N> for Rosenbrock23<N> {
 }
 
 impl<const N: usize> Stepper<N> for Rosenbrock23<N> {
-    const ERROR_EXPONENT: u32 = 3;
+    fn error_exponent(&self) -> u32 {
+        3
+    }
 
     fn new() -> Self {
         Rosenbrock23 {
