@@ -58,6 +58,7 @@ impl<const N: usize> DenseOutput<N> for Auto<N> {
 }
 
 impl<const N: usize> Stepper<N> for Auto<N> {
+    #[inline(always)]
     fn error_exponent(&self) -> u32 {
         if self.last_implicit {
             self.implicit.error_exponent()

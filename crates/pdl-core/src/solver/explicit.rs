@@ -74,6 +74,7 @@ impl<const N: usize> DenseOutput<N> for Dp5<N> {
 }
 
 impl<const N: usize> Stepper<N> for Dp5<N> {
+    #[inline(always)]
     fn error_exponent(&self) -> u32 {
         5
     }
@@ -92,7 +93,7 @@ impl<const N: usize> Stepper<N> for Dp5<N> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn attempt<S: HybridSystem<N>>(
         &mut self,
         sys: &S,

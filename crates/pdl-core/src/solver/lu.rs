@@ -63,17 +63,22 @@ impl<const N: usize> Lu<N> {
 
     /// Solve `A x = b`.
     #[inline]
+    #[allow(clippy::needless_range_loop)] // triangular index ranges read clearer, and unroll better
     pub fn solve(&self, b: &Vector<N>) -> Vector<N> {
         let mut x = [0.0; N];
         for i in 0..N {
-            let row = &self.lu[i];
-            let s: f64 = (0..i).map(|j| row[j] * x[j]).sum();
-            x[i] = b[self.perm[i]] - s;
+            let mut s = b[self.perm[i]];
+            for j in 0..i {
+                s -= self.lu[i][j] * x[j];
+            }
+            x[i] = s;
         }
         for i in (0..N).rev() {
-            let row = &self.lu[i];
-            let s: f64 = (i + 1..N).map(|j| row[j] * x[j]).sum();
-            x[i] = (x[i] - s) * self.inv_diag[i];
+            let mut s = x[i];
+            for j in i + 1..N {
+                s -= self.lu[i][j] * x[j];
+            }
+            x[i] = s * self.inv_diag[i];
         }
         Vector::<N>::from(x)
     }

@@ -129,6 +129,7 @@ impl<const N: usize> DenseOutput<N> for Rodas4<N> {
 }
 
 impl<const N: usize> Stepper<N> for Rodas4<N> {
+    #[inline(always)]
     fn error_exponent(&self) -> u32 {
         4
     }
@@ -146,7 +147,7 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn attempt<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
@@ -238,6 +239,7 @@ impl<const N: usize> DenseOutput<N> for Rosenbrock23<N> {
 }
 
 impl<const N: usize> Stepper<N> for Rosenbrock23<N> {
+    #[inline(always)]
     fn error_exponent(&self) -> u32 {
         3
     }
@@ -254,7 +256,7 @@ impl<const N: usize> Stepper<N> for Rosenbrock23<N> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn attempt<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
