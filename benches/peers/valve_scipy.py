@@ -274,7 +274,7 @@ def main():
     cross = err(pw_radau_tight)
     print(f"cross-check: scipy Radau rtol 1e-10 vs pdl rodas4 rtol 1e-10: RMS pw difference {cross:.3e} Pa")
 
-    for method in ["rodas4", "rosenbrock23", "dp5"]:
+    for method in ["rodas4", "rosenbrock23", "dp5", "auto"]:
         for rtol in [float(r) for r in args.pdl_rtols.split(",")]:
             csv = os.path.join(tmp, f"{method}-{rtol}.csv")
             s = pdl_run(args.pdl, rtol, method, csv)
