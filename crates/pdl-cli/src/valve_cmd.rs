@@ -203,12 +203,10 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         let sys = ValveSystem::new(&case.params);
         let result = match out.as_mut() {
             Some(f) => {
-                let label = multi.then_some(case.label.as_str());
-                let mut rec = CsvRecorder::new(&sys, f.writer(), args.dt_out_s, label);
+                let mut rec = CsvRecorder::new(args.dt_out_s, case.params.inputs.t_end_s);
                 let r = valve_run::simulate_system(&sys, &case.params, &mut rec);
-                if let Some(e) = rec.error.take() {
-                    return Err(io_err(e));
-                }
+                rec.write_to(&sys, f.writer(), multi.then_some(case.label.as_str()))
+                    .map_err(io_err)?;
                 r
             }
             None => valve_run::simulate_system(&sys, &case.params, &mut ()),

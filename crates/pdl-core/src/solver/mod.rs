@@ -70,9 +70,23 @@ pub trait Recorder<const N: usize, M> {
 
 impl<const N: usize, M> Recorder<N, M> for () {}
 
+/// Why a run that did not fail stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// It reached the requested end time.
+    EndTime,
+    /// A terminal event of this kind fired first.
+    Terminal {
+        /// The event kind, as the system's `EVENT_KINDS` index.
+        kind: usize,
+    },
+}
+
 /// How a finished run ended.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution<const N: usize, M> {
+    /// Why it stopped.
+    pub reason: StopReason,
     /// Final time (s).
     pub t: f64,
     /// Final state.
@@ -170,6 +184,8 @@ struct Loop<'a, S: HybridSystem<N>, const N: usize> {
     y: Vector<N>,
     mode: S::Mode,
     stats: Stats,
+    /// Set when a terminal event fired.
+    terminal: Option<usize>,
 }
 
 impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
@@ -199,6 +215,9 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
     fn settle<R: Recorder<N, S::Mode>>(&mut self, recorder: &mut R) -> Result<Guards, Box<Failure<N, S::Mode>>> {
         for _ in 0..MAX_CASCADE {
             let g = self.sys.guards(self.t, &self.y, &self.mode);
+            if self.terminal.is_some() {
+                return Ok(g);
+            }
             match (0..MAX_GUARDS).find(|&i| g[i] < 0.0) {
                 None => return Ok(g),
                 Some(i) => self.fire(i, recorder)?,
@@ -219,6 +238,9 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
         let kind = self.sys.on_event(self.t, &mut self.y, &mut self.mode, guard);
         self.count_event(kind)?;
         recorder.on_event(self.t, kind, &before, &self.y, &self.mode);
+        if self.sys.is_terminal(kind) {
+            self.terminal = Some(kind);
+        }
         Ok(())
     }
 
@@ -285,6 +307,7 @@ where
         y: y0,
         mode,
         stats: Stats::default(),
+        terminal: None,
     };
     let mut stepper = M::new();
     recorder.on_start(lp.t, &lp.y, &lp.mode);
@@ -297,7 +320,7 @@ where
     };
     let mut last_rejected = false;
 
-    while lp.t < t_end {
+    while lp.t < t_end && lp.terminal.is_none() {
         if lp.stats.accepted + lp.stats.rejected >= opts.max_steps {
             return Err(lp.fail(SolverError::MaxStepsExceeded {
                 t_s: lp.t,
@@ -385,6 +408,9 @@ where
         }
     }
     Ok(Solution {
+        reason: lp
+            .terminal
+            .map_or(StopReason::EndTime, |kind| StopReason::Terminal { kind }),
         t: lp.t,
         y: lp.y,
         mode: lp.mode,

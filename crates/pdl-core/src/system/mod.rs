@@ -54,4 +54,9 @@ pub trait HybridSystem<const N: usize> {
 
     /// Nominal magnitude of each state component (its unit), for absolute tolerances.
     fn scales(&self) -> Vector<N>;
+
+    /// Whether an event of `kind` ends the run (e.g. a vehicle coming to rest). None does by default.
+    fn is_terminal(&self, _kind: usize) -> bool {
+        false
+    }
 }

@@ -1,0 +1,154 @@
+//! Event location and resets on problems with known answers: a bouncing ball and a terminal event.
+
+use pdl_core::params::{Method, SolverParams};
+use pdl_core::solver::{Recorder, StopReason, integrate};
+use pdl_core::system::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
+
+const G: f64 = 9.81;
+
+/// A ball dropped from 1 m onto a floor with restitution `e`: `y = [height, velocity]`.
+struct Ball {
+    e: f64,
+}
+
+impl HybridSystem<2> for Ball {
+    type Mode = ();
+    const EVENT_KINDS: &'static [&'static str] = &["bounce", "breakpoint"];
+    const BREAKPOINT_KIND: usize = 1;
+    fn rhs(&self, _: f64, y: &Vector<2>, _: &()) -> Vector<2> {
+        Vector::<2>::new(y[1], -G)
+    }
+    fn rhs_jac(&self, t: f64, y: &Vector<2>, m: &(), jac: &mut Matrix<2>, dfdt: &mut Vector<2>) -> Vector<2> {
+        *jac = Matrix::<2>::new(0.0, 1.0, 0.0, 0.0);
+        dfdt.fill(0.0);
+        self.rhs(t, y, m)
+    }
+    fn guards(&self, _: f64, y: &Vector<2>, _: &()) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        g[0] = y[0];
+        g
+    }
+    fn on_event(&self, _: f64, y: &mut Vector<2>, _: &mut (), _: usize) -> usize {
+        y[0] = 1e-15; // nudge off the floor so the next impact is a sign change
+        y[1] *= -self.e;
+        0
+    }
+    fn initial_mode(&self, _: f64, _: &mut Vector<2>) {}
+    fn next_breakpoint(&self, _: f64) -> f64 {
+        f64::INFINITY
+    }
+    fn scales(&self) -> Vector<2> {
+        Vector::<2>::new(1.0, 1.0)
+    }
+}
+
+#[derive(Default)]
+struct Impacts(Vec<f64>);
+
+impl Recorder<2, ()> for Impacts {
+    fn on_event(&mut self, t: f64, kind: usize, _: &Vector<2>, _: &Vector<2>, _: &()) {
+        if kind == 0 {
+            self.0.push(t);
+        }
+    }
+}
+
+#[test]
+fn bouncing_ball_impact_times_match_the_analytic_ones() {
+    let e: f64 = 0.8;
+    let t1 = (2.0 / G).sqrt();
+    let v1 = G * t1;
+    // Impact k+1 follows impact k after a flight of 2 e^k v1 / g.
+    let mut expected = vec![t1];
+    for k in 1..6 {
+        expected.push(expected[k - 1] + 2.0 * e.powi(k as i32) * v1 / G);
+    }
+    for method in Method::ALL {
+        let opts = SolverParams {
+            method,
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..SolverParams::default()
+        };
+        let mut rec = Impacts::default();
+        integrate(
+            &Ball { e },
+            0.0,
+            Vector::<2>::new(1.0, 0.0),
+            expected[5] + 0.01,
+            &opts,
+            &mut rec,
+        )
+        .unwrap();
+        assert_eq!(rec.0.len(), 6, "{}: {:?}", method.name(), rec.0);
+        for (t, te) in rec.0.iter().zip(&expected) {
+            assert!((t - te).abs() < 1e-9, "{}: impact at {t}, analytic {te}", method.name());
+        }
+    }
+}
+
+/// `y' = −y` with a terminal event at `y = 1/2`.
+struct Decay;
+
+impl HybridSystem<1> for Decay {
+    type Mode = ();
+    const EVENT_KINDS: &'static [&'static str] = &["half", "breakpoint"];
+    const BREAKPOINT_KIND: usize = 1;
+    fn rhs(&self, _: f64, y: &Vector<1>, _: &()) -> Vector<1> {
+        -y
+    }
+    fn rhs_jac(&self, _: f64, y: &Vector<1>, _: &(), jac: &mut Matrix<1>, dfdt: &mut Vector<1>) -> Vector<1> {
+        jac[(0, 0)] = -1.0;
+        dfdt[0] = 0.0;
+        -y
+    }
+    fn guards(&self, _: f64, y: &Vector<1>, _: &()) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        g[0] = y[0] - 0.5;
+        g
+    }
+    fn on_event(&self, _: f64, _: &mut Vector<1>, _: &mut (), _: usize) -> usize {
+        0
+    }
+    fn initial_mode(&self, _: f64, _: &mut Vector<1>) {}
+    fn next_breakpoint(&self, t: f64) -> f64 {
+        // A breakpoint the run must not pass: the terminal event comes first.
+        if t < 0.3 { 0.3 } else { f64::INFINITY }
+    }
+    fn scales(&self) -> Vector<1> {
+        Vector::<1>::new(1.0)
+    }
+    fn is_terminal(&self, kind: usize) -> bool {
+        kind == 0
+    }
+}
+
+#[test]
+fn a_terminal_event_stops_the_run_at_the_located_time() {
+    for method in Method::ALL {
+        let opts = SolverParams {
+            method,
+            rtol: 1e-11,
+            atol: 1e-13,
+            ..SolverParams::default()
+        };
+        let sol = integrate(&Decay, 0.0, Vector::<1>::new(1.0), 10.0, &opts, &mut ()).unwrap();
+        assert_eq!(sol.reason, StopReason::Terminal { kind: 0 });
+        // The event time is as accurate as the solution and its dense output (order 2 for Rosenbrock23).
+        let tol = if method == Method::Rosenbrock23 { 3e-8 } else { 1e-9 };
+        assert!(
+            (sol.t - 2f64.ln()).abs() < tol,
+            "{}: stopped at {}",
+            method.name(),
+            sol.t
+        );
+        assert_eq!(sol.stats.events[1], 1, "the breakpoint at 0.3 s was honoured");
+        // Ending before the crossing, it runs to the end time.
+        let sol = integrate(&Decay, 0.0, Vector::<1>::new(1.0), 0.6, &opts, &mut ()).unwrap();
+        assert_eq!(sol.reason, StopReason::EndTime);
+        assert_eq!(sol.t, 0.6);
+        // Starting past the crossing, the violated guard fires at once.
+        let sol = integrate(&Decay, 0.0, Vector::<1>::new(0.4), 1.0, &opts, &mut ()).unwrap();
+        assert_eq!((sol.reason, sol.t), (StopReason::Terminal { kind: 0 }, 0.0));
+    }
+}
