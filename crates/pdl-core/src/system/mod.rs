@@ -1,5 +1,6 @@
 //! Assembled hybrid ODE systems on a fixed state size, and the one trait the solver drives.
 
+pub mod inlet;
 pub mod valve;
 
 use nalgebra::{SMatrix, SVector};
@@ -13,7 +14,7 @@ pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
 pub const MAX_GUARDS: usize = 8;
 
 /// Largest number of event kinds a system may name.
-pub const MAX_EVENT_KINDS: usize = 8;
+pub const MAX_EVENT_KINDS: usize = 16;
 
 /// Guard values: an event fires when a guard goes from `≥ 0` to `< 0`; `+∞` means inactive.
 pub type Guards = [f64; MAX_GUARDS];

@@ -8,6 +8,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ParamError;
 
+mod braking;
+
+pub use braking::{
+    BatteryParams, BrakeParams, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams, MotorParams,
+    OutletParams, TyreModel, TyreParams, VehicleParams,
+};
+
 /// The whole parameter tree of a valve-level simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -22,6 +29,24 @@ pub struct Params {
     pub inputs: InputParams,
     /// Integrator settings.
     pub solver: SolverParams,
+    /// Outlet (normally closed) valve of the braking system.
+    pub outlet: OutletParams,
+    /// Low-pressure accumulator behind the outlet valve.
+    pub lpa: LpaParams,
+    /// Inlet-valve coil and its driver.
+    pub coil: CoilParams,
+    /// Vehicle body (Table 2 of the paper and MODEL.md §7).
+    pub vehicle: VehicleParams,
+    /// Tyres (Magic Formula) and wheel spin.
+    pub tyre: TyreParams,
+    /// Friction brakes.
+    pub brake: BrakeParams,
+    /// Traction motor used as generator.
+    pub motor: MotorParams,
+    /// Traction battery.
+    pub battery: BatteryParams,
+    /// Controllers (ECU): blending, PDL, PWM.
+    pub control: ControlParams,
 }
 
 /// How the magnet force depends on current and core position.
@@ -433,6 +458,15 @@ impl Params {
         }
         positive("solver.event_tol_s", s.event_tol_s, "s")?;
         non_negative("solver.fixed_step_s", s.fixed_step_s, "s")?;
+        self.outlet.validate()?;
+        self.lpa.validate()?;
+        self.coil.validate()?;
+        self.vehicle.validate()?;
+        self.tyre.validate()?;
+        self.brake.validate()?;
+        self.motor.validate()?;
+        self.battery.validate()?;
+        self.control.validate()?;
         Ok(())
     }
 }
@@ -441,7 +475,7 @@ fn one_line(message: &str) -> String {
     message.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-fn finite(path: &str, x: f64) -> Result<(), ParamError> {
+pub(crate) fn finite(path: &str, x: f64) -> Result<(), ParamError> {
     if x.is_finite() {
         Ok(())
     } else {
@@ -457,7 +491,7 @@ fn unit_suffix(unit: &str) -> String {
     }
 }
 
-fn positive(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
+pub(crate) fn positive(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
     finite(path, x)?;
     if x > 0.0 {
         Ok(())
@@ -470,7 +504,7 @@ fn positive(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
     }
 }
 
-fn non_negative(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
+pub(crate) fn non_negative(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
     finite(path, x)?;
     if x >= 0.0 {
         Ok(())
@@ -483,7 +517,7 @@ fn non_negative(path: &str, x: f64, unit: &str) -> Result<(), ParamError> {
     }
 }
 
-fn below(path: &str, x: f64, max: f64, unit: &str) -> Result<(), ParamError> {
+pub(crate) fn below(path: &str, x: f64, max: f64, unit: &str) -> Result<(), ParamError> {
     if x < max {
         Ok(())
     } else {
@@ -495,7 +529,7 @@ fn below(path: &str, x: f64, max: f64, unit: &str) -> Result<(), ParamError> {
     }
 }
 
-fn in_open_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
+pub(crate) fn in_open_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
     finite(path, x)?;
     if x > lo && x < hi {
         Ok(())
@@ -508,7 +542,7 @@ fn in_open_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(),
     }
 }
 
-fn in_half_open_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
+pub(crate) fn in_half_open_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
     finite(path, x)?;
     if x > lo && x <= hi {
         Ok(())

@@ -1,0 +1,473 @@
+//! Parameters of the regenerative braking system (MODEL.md §3, §4, §7, §8).
+//!
+//! Defaults are MODEL.md's; where MODEL.md gives none the value is an engineering one, marked so.
+
+use serde::{Deserialize, Serialize};
+
+use super::{in_half_open_range, in_open_range, non_negative, positive};
+use crate::error::ParamError;
+
+/// Outlet valve: normally closed on/off valve from the wheel cylinder to the accumulator (§4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutletParams {
+    /// Bore diameter of the open valve (m). Default 0.6e-3 (MODEL.md §4).
+    pub d_bore: f64,
+    /// Discharge coefficient (-). Default 0.62, as the inlet valve.
+    pub cd: f64,
+    /// Delay from command to the valve actually switching (s). Default 3e-3 (MODEL.md §4).
+    pub delay_s: f64,
+}
+
+impl Default for OutletParams {
+    fn default() -> Self {
+        OutletParams {
+            d_bore: 0.6e-3,
+            cd: 0.62,
+            delay_s: 3e-3,
+        }
+    }
+}
+
+impl OutletParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("outlet.d_bore", self.d_bore, "m")?;
+        in_half_open_range("outlet.cd", self.cd, 0.0, 1.0, "")?;
+        non_negative("outlet.delay_s", self.delay_s, "s")
+    }
+}
+
+/// Low-pressure accumulator: a spring-loaded piston, `p = p_preload + (p_full − p_preload) V/V_cap`,
+/// with a stop 100 times stiffer beyond its capacity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LpaParams {
+    /// Capacity (m³). Default 2.5e-6 (MODEL.md §4).
+    pub capacity_m3: f64,
+    /// Spring preload pressure (Pa): the accumulator takes fluid only above it. Default 0.34e6.
+    pub p_preload_pa: f64,
+    /// Pressure when full (Pa). Default 0.6e6 (engineering value; MODEL.md gives none).
+    pub p_full_pa: f64,
+}
+
+impl Default for LpaParams {
+    fn default() -> Self {
+        LpaParams {
+            capacity_m3: 2.5e-6,
+            p_preload_pa: 0.34e6,
+            p_full_pa: 0.6e6,
+        }
+    }
+}
+
+impl LpaParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("lpa.capacity_m3", self.capacity_m3, "m³")?;
+        positive("lpa.p_preload_pa", self.p_preload_pa, "Pa")?;
+        positive("lpa.p_full_pa", self.p_full_pa, "Pa")?;
+        if self.p_full_pa <= self.p_preload_pa {
+            return Err(ParamError::invalid(
+                "lpa.p_full_pa",
+                self.p_full_pa,
+                format!("must exceed lpa.p_preload_pa = {} Pa", self.p_preload_pa),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How the coil current follows its command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CoilModel {
+    /// The commanded current acts at once (the paper's simulations, the default).
+    #[default]
+    Direct,
+    /// `L dI/dt = V − R(T) I`, the driver applying `V = R(T_ref) I_cmd`.
+    FirstOrder,
+}
+
+/// Inlet-valve coil (MODEL.md §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoilParams {
+    /// Coil model. Default `direct`.
+    pub model: CoilModel,
+    /// Inductance `L` (H). Default 0.02 (range 5-60 mH).
+    pub inductance_h: f64,
+    /// Resistance at the reference temperature (Ω). Default 7.4 (Table 1).
+    pub r_ohm: f64,
+    /// Coil temperature (°C). Default 20.
+    pub temp_c: f64,
+    /// Reference temperature of `r_ohm` and of the driver's calibration (°C). Default 20.
+    pub temp_ref_c: f64,
+    /// Temperature coefficient of resistance (1/K). Default 0.0039 (copper).
+    pub alpha_per_k: f64,
+}
+
+impl Default for CoilParams {
+    fn default() -> Self {
+        CoilParams {
+            model: CoilModel::Direct,
+            inductance_h: 0.02,
+            r_ohm: 7.4,
+            temp_c: 20.0,
+            temp_ref_c: 20.0,
+            alpha_per_k: 0.0039,
+        }
+    }
+}
+
+impl CoilParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("coil.inductance_h", self.inductance_h, "H")?;
+        positive("coil.r_ohm", self.r_ohm, "Ω")?;
+        in_open_range("coil.temp_c", self.temp_c, -60.0, 250.0, "°C")?;
+        in_open_range("coil.temp_ref_c", self.temp_ref_c, -60.0, 250.0, "°C")?;
+        non_negative("coil.alpha_per_k", self.alpha_per_k, "1/K")
+    }
+
+    /// Resistance at the coil temperature (Ω).
+    pub fn resistance_ohm(&self) -> f64 {
+        self.r_ohm * (1.0 + self.alpha_per_k * (self.temp_c - self.temp_ref_c))
+    }
+}
+
+/// Vehicle body (Table 2 and MODEL.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleParams {
+    /// Total mass (kg). Default 1250 (Table 2).
+    pub mass: f64,
+    /// Wheelbase (m). Default 2.50 (Table 2).
+    pub wheelbase: f64,
+    /// Centre of gravity behind the front axle (m). Default 1.0 (MODEL.md §7).
+    pub cg_to_front: f64,
+    /// Centre-of-gravity height (m). Default 0.55 (MODEL.md §7).
+    pub cg_height: f64,
+    /// Frontal area (m²). Default 2.40 (Table 2).
+    pub frontal_area: f64,
+    /// Aerodynamic drag coefficient (-). Default 0.32 (Table 2).
+    pub cd_aero: f64,
+    /// Air density (kg/m³). Default 1.20.
+    pub rho_air: f64,
+    /// Rolling-resistance coefficient (-). Default 0.010.
+    pub c_rr: f64,
+    /// Gravity (m/s²). Default 9.81.
+    pub g: f64,
+    /// Initial speed (km/h). Default 80 (the paper's HIL tests).
+    pub v0_kmh: f64,
+    /// The braking event ends below this speed (km/h). Default 1.
+    pub v_stop_kmh: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        VehicleParams {
+            mass: 1250.0,
+            wheelbase: 2.5,
+            cg_to_front: 1.0,
+            cg_height: 0.55,
+            frontal_area: 2.4,
+            cd_aero: 0.32,
+            rho_air: 1.2,
+            c_rr: 0.010,
+            g: 9.81,
+            v0_kmh: 80.0,
+            v_stop_kmh: 1.0,
+        }
+    }
+}
+
+impl VehicleParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("vehicle.mass", self.mass, "kg")?;
+        positive("vehicle.wheelbase", self.wheelbase, "m")?;
+        in_open_range("vehicle.cg_to_front", self.cg_to_front, 0.0, self.wheelbase, "m")?;
+        non_negative("vehicle.cg_height", self.cg_height, "m")?;
+        non_negative("vehicle.frontal_area", self.frontal_area, "m²")?;
+        non_negative("vehicle.cd_aero", self.cd_aero, "")?;
+        non_negative("vehicle.rho_air", self.rho_air, "kg/m³")?;
+        non_negative("vehicle.c_rr", self.c_rr, "")?;
+        positive("vehicle.g", self.g, "m/s²")?;
+        in_open_range("vehicle.v0_kmh", self.v0_kmh, 0.0, 400.0, "km/h")?;
+        in_open_range("vehicle.v_stop_kmh", self.v_stop_kmh, 0.0, self.v0_kmh, "km/h")
+    }
+}
+
+/// Tyre model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TyreModel {
+    /// Longitudinal Magic Formula with wheel spin dynamics (default).
+    #[default]
+    MagicFormula,
+    /// Wheels roll without slip: one degree of freedom, faster.
+    NoSlip,
+}
+
+/// Tyres and wheels (MODEL.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TyreParams {
+    /// Model. Default `magic_formula`.
+    pub model: TyreModel,
+    /// Rolling radius (m). Default 0.295 (Table 2).
+    pub radius: f64,
+    /// Inertia of one wheel (kg·m²). Default 0.8.
+    pub j_wheel: f64,
+    /// Magic Formula stiffness factor `B` (-). Default 10.
+    pub b: f64,
+    /// Shape factor `C` (-). Default 1.9.
+    pub c: f64,
+    /// Peak factor `D` = road friction μ (-). Default 0.8 (dry road).
+    pub mu: f64,
+    /// Curvature factor `E` (-). Default 0.97.
+    pub e: f64,
+    /// Speed floor of the slip denominator, `κ = (ωr − v)/sqrt(v² + v_floor²)` (m/s). Default 0.5.
+    pub v_floor: f64,
+}
+
+impl Default for TyreParams {
+    fn default() -> Self {
+        TyreParams {
+            model: TyreModel::MagicFormula,
+            radius: 0.295,
+            j_wheel: 0.8,
+            b: 10.0,
+            c: 1.9,
+            mu: 0.8,
+            e: 0.97,
+            v_floor: 0.5,
+        }
+    }
+}
+
+impl TyreParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("tyre.radius", self.radius, "m")?;
+        positive("tyre.j_wheel", self.j_wheel, "kg·m²")?;
+        positive("tyre.b", self.b, "")?;
+        positive("tyre.c", self.c, "")?;
+        in_open_range("tyre.mu", self.mu, 0.0, 2.0, "")?;
+        in_open_range("tyre.e", self.e, -10.0, 1.0 + 1e-12, "")?;
+        positive("tyre.v_floor", self.v_floor, "m/s")
+    }
+}
+
+/// Friction brakes (MODEL.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BrakeParams {
+    /// Pad friction coefficient `μ_b` (-). Default 0.38.
+    pub mu_b: f64,
+    /// Effective brake radius `r_b` (m). Default 0.110.
+    pub r_b: f64,
+    /// Front share of the brake force `β` (-). Default 0.79 (Table 2).
+    pub beta: f64,
+    /// Wheel speed below which the brake torque is smoothed to zero, `T·ω/sqrt(ω² + ω_s²)`
+    /// (rad/s). Default 0.05.
+    pub omega_smooth: f64,
+}
+
+impl Default for BrakeParams {
+    fn default() -> Self {
+        BrakeParams {
+            mu_b: 0.38,
+            r_b: 0.110,
+            beta: 0.79,
+            omega_smooth: 0.05,
+        }
+    }
+}
+
+impl BrakeParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("brake.mu_b", self.mu_b, "")?;
+        positive("brake.r_b", self.r_b, "m")?;
+        in_half_open_range("brake.beta", self.beta, 0.0, 1.0, "")?;
+        positive("brake.omega_smooth", self.omega_smooth, "rad/s")
+    }
+}
+
+/// Traction motor, used as a generator when braking (MODEL.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotorParams {
+    /// Peak torque up to base speed (N·m). Default 150.
+    pub t_peak_nm: f64,
+    /// Constant power above base speed (W). Default 45 000.
+    pub p_max_w: f64,
+    /// Maximum speed (rpm). Default 9000.
+    pub n_max_rpm: f64,
+    /// Efficiency, motor and generator (-). Default 0.90.
+    pub eta: f64,
+    /// Time constant of the torque response (s). Default 0.020.
+    pub tau_s: f64,
+    /// Vehicle speed above which regeneration is fully available (km/h). Default 15.
+    pub fade_full_kmh: f64,
+    /// Vehicle speed below which there is no regeneration (km/h). Default 5.
+    pub fade_zero_kmh: f64,
+    /// Rotor inertia (kg·m²), acting on the front axle through `i_0 i_g`. Default 0.0235.
+    pub j_rotor: f64,
+    /// Final drive ratio `i_0` (-). Default 3.79 (Table 2).
+    pub i0: f64,
+    /// Gear ratio `i_g` (-). Default 2.10 (Table 2).
+    pub ig: f64,
+}
+
+impl Default for MotorParams {
+    fn default() -> Self {
+        MotorParams {
+            t_peak_nm: 150.0,
+            p_max_w: 45_000.0,
+            n_max_rpm: 9000.0,
+            eta: 0.90,
+            tau_s: 0.020,
+            fade_full_kmh: 15.0,
+            fade_zero_kmh: 5.0,
+            j_rotor: 0.0235,
+            i0: 3.79,
+            ig: 2.10,
+        }
+    }
+}
+
+impl MotorParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        non_negative("motor.t_peak_nm", self.t_peak_nm, "N·m")?;
+        non_negative("motor.p_max_w", self.p_max_w, "W")?;
+        positive("motor.n_max_rpm", self.n_max_rpm, "rpm")?;
+        in_half_open_range("motor.eta", self.eta, 0.0, 1.0, "")?;
+        positive("motor.tau_s", self.tau_s, "s")?;
+        non_negative("motor.fade_zero_kmh", self.fade_zero_kmh, "km/h")?;
+        if self.fade_full_kmh <= self.fade_zero_kmh {
+            return Err(ParamError::invalid(
+                "motor.fade_full_kmh",
+                self.fade_full_kmh,
+                format!("must exceed motor.fade_zero_kmh = {} km/h", self.fade_zero_kmh),
+            ));
+        }
+        non_negative("motor.j_rotor", self.j_rotor, "kg·m²")?;
+        positive("motor.i0", self.i0, "")?;
+        positive("motor.ig", self.ig, "")
+    }
+
+    /// Overall ratio motor shaft to wheel, `i_0 i_g`.
+    pub fn ratio(&self) -> f64 {
+        self.i0 * self.ig
+    }
+}
+
+/// Traction battery (MODEL.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BatteryParams {
+    /// Open-circuit voltage (V). Default 330.
+    pub v_oc: f64,
+    /// Capacity (A·h). Default 50.
+    pub capacity_ah: f64,
+    /// Internal resistance (Ω). Default 0.12.
+    pub r_int: f64,
+    /// Charge-current limit (A). Default 100.
+    pub i_charge_max: f64,
+    /// No regeneration above this state of charge (-). Default 0.95.
+    pub soc_max: f64,
+    /// Initial state of charge (-). Default 0.6 (engineering value).
+    pub soc0: f64,
+}
+
+impl Default for BatteryParams {
+    fn default() -> Self {
+        BatteryParams {
+            v_oc: 330.0,
+            capacity_ah: 50.0,
+            r_int: 0.12,
+            i_charge_max: 100.0,
+            soc_max: 0.95,
+            soc0: 0.6,
+        }
+    }
+}
+
+impl BatteryParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("battery.v_oc", self.v_oc, "V")?;
+        positive("battery.capacity_ah", self.capacity_ah, "A·h")?;
+        non_negative("battery.r_int", self.r_int, "Ω")?;
+        non_negative("battery.i_charge_max", self.i_charge_max, "A")?;
+        in_half_open_range("battery.soc_max", self.soc_max, 0.0, 1.0, "")?;
+        if !(0.0..=1.0).contains(&self.soc0) {
+            return Err(ParamError::invalid("battery.soc0", self.soc0, "must be in [0, 1]"));
+        }
+        Ok(())
+    }
+}
+
+/// Which valve modulation the brake controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// Pressure-difference limiting: steady inlet current from the inverse linear law (default).
+    #[default]
+    Pdl,
+    /// PWM baseline: inlet and outlet switched fully, duty from feedback on measured `p_w`.
+    Pwm,
+}
+
+/// The ECU: sampling, blending and the two valve controllers (MODEL.md §8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlParams {
+    /// Valve modulation. Default `pdl`.
+    pub controller: ControllerKind,
+    /// ECU sample rate (Hz). Default 1000.
+    pub sample_hz: f64,
+    /// Inlet current that holds the valve shut whatever the pressure (A). Default 0.5
+    /// (`Δp_lim` 9.3 MPa).
+    pub i_close_a: f64,
+    /// PDL: release through the outlet when the estimated `p_w` exceeds its target by this (Pa).
+    /// Default 0.02e6.
+    pub release_band_pa: f64,
+    /// PWM frequency (Hz). Default: the tuned value (see `pdl tune-pwm` and docs/model.md).
+    pub pwm_hz: f64,
+    /// PWM proportional gain: duty per MPa of `p_w` error (1/MPa). Default: tuned.
+    pub pwm_kp_per_mpa: f64,
+    /// PWM integral gain: duty per MPa·s of `p_w` error (1/(MPa·s)). Default: tuned.
+    pub pwm_ki_per_mpa_s: f64,
+    /// PWM dead band on the `p_w` error, inside which both valves stay closed (Pa). Default: tuned.
+    pub pwm_deadband_pa: f64,
+}
+
+impl Default for ControlParams {
+    fn default() -> Self {
+        ControlParams {
+            controller: ControllerKind::Pdl,
+            sample_hz: 1000.0,
+            i_close_a: 0.5,
+            release_band_pa: 0.02e6,
+            pwm_hz: 50.0,
+            pwm_kp_per_mpa: 4.0,
+            pwm_ki_per_mpa_s: 0.0,
+            pwm_deadband_pa: 0.01e6,
+        }
+    }
+}
+
+impl ControlParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        in_open_range("control.sample_hz", self.sample_hz, 0.0, 1e6, "Hz")?;
+        positive("control.i_close_a", self.i_close_a, "A")?;
+        non_negative("control.release_band_pa", self.release_band_pa, "Pa")?;
+        in_open_range(
+            "control.pwm_hz",
+            self.pwm_hz,
+            0.0,
+            self.sample_hz * 0.5 + 1e-9,
+            "Hz (at most half the sample rate)",
+        )?;
+        non_negative("control.pwm_kp_per_mpa", self.pwm_kp_per_mpa, "1/MPa")?;
+        non_negative("control.pwm_ki_per_mpa_s", self.pwm_ki_per_mpa_s, "1/(MPa·s)")?;
+        non_negative("control.pwm_deadband_pa", self.pwm_deadband_pa, "Pa")
+    }
+}

@@ -1,0 +1,359 @@
+//! The inlet valve's core as a hybrid component: forces, flow, stops, guards and resets
+//! (MODEL.md §2). Shared by the valve-only system and the braking system, which differ only in
+//! what lies downstream of the valve.
+
+use super::Guards;
+use crate::params::{ContactModel, FluidParams, ValveParams};
+use crate::physics::inlet_valve::SeatGeometry;
+use crate::physics::magnet::Magnet;
+use crate::physics::orifice::Orifice;
+
+/// Where the core is, as far as the dynamics are concerned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Core {
+    /// On the seat, held by the magnet (`x = 0`, `v = 0`); only pressure can lift it.
+    Seated,
+    /// Between the stops (or, with penalty contact, anywhere).
+    Free,
+    /// On the open stop (`x = x_m`, `v = 0`).
+    FullOpen,
+}
+
+/// Smooth branch of the core position.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Zone {
+    /// `x < 0`: penetrating the seat (penalty contact only).
+    BelowSeat,
+    /// `0 ≤ x < x_cap`: the flow area grows with the opening.
+    Throttling,
+    /// `x_cap ≤ x ≤ x_m`: the flow area is the bore area.
+    Capped,
+    /// `x > x_m`: penetrating the open stop (penalty contact only).
+    AboveStop,
+}
+
+/// Guard slot of the lower bound of the position zone.
+pub const G_ZONE_LO: usize = 0;
+/// Guard slot of the upper bound of the position zone.
+pub const G_ZONE_HI: usize = 1;
+/// Guard slot of the release from a stop (SEATED / FULL_OPEN).
+pub const G_RELEASE: usize = 4;
+
+/// Event kinds of the core (indices shared by every system that has an inlet valve).
+pub mod event {
+    /// The core hit the seat.
+    pub const SEAT_IMPACT: usize = 0;
+    /// The core hit the open stop.
+    pub const FULL_OPEN_IMPACT: usize = 1;
+    /// The seated core lifted off (opening force crossed 0).
+    pub const LIFT_OFF: usize = 2;
+    /// The core left the open stop (net force turned closing).
+    pub const LEAVE_OPEN_STOP: usize = 3;
+    /// The caliper changed P-V phase.
+    pub const CALIPER_PHASE: usize = 4;
+    /// The opening crossed the bore cap of the flow area.
+    pub const FLOW_AREA_CAP: usize = 5;
+    /// An input breakpoint.
+    pub const INPUT_BREAKPOINT: usize = 6;
+}
+
+/// The valve core, with every derived constant computed once.
+#[derive(Debug, Clone)]
+pub struct InletValve {
+    pub(crate) geometry: SeatGeometry,
+    pub(crate) orifice: Orifice,
+    pub(crate) magnet: Magnet,
+    pub(crate) contact: ContactModel,
+    /// `k_s` (N/m).
+    pub(crate) ks: f64,
+    /// `k_s (x_0 + x_m)`: spring force at the seat (N).
+    pub(crate) spring_at_seat_n: f64,
+    /// Stroke `x_m` (m).
+    pub(crate) xm: f64,
+    /// Flow-area cap opening, at most `x_m` (m).
+    pub(crate) x_cap: f64,
+    /// Core mass (kg).
+    pub(crate) mass: f64,
+    /// Viscous damping (N·s/m).
+    pub(crate) b: f64,
+    /// `2 C_d² cos φ` of the steady flow force (-).
+    pub(crate) k_flow_force: f64,
+    /// `ρ L` of the transient flow force (kg/m²).
+    pub(crate) rho_l: f64,
+    /// Leakage area (m²).
+    pub(crate) leak_area: f64,
+    restitution: f64,
+    v_stick: f64,
+    pub(crate) penalty_k: f64,
+    pub(crate) penalty_c: f64,
+    /// Offset from a stop after a reset, so a re-impact is seen as a sign change (m).
+    pub(crate) nudge_m: f64,
+}
+
+/// Flow through the valve and the net force on its core at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InletState {
+    /// Flow from inlet to outlet (m³/s).
+    pub q: f64,
+    /// Net force on the core in +x (N); 0 while the core is held at a stop.
+    pub force_n: f64,
+}
+
+impl InletValve {
+    /// The inlet valve of a parameter set.
+    pub fn new(v: &ValveParams, fluid: &FluidParams) -> Self {
+        let geometry = SeatGeometry::new(v);
+        InletValve {
+            geometry,
+            orifice: Orifice::new(v, fluid),
+            magnet: Magnet::new(v),
+            contact: v.contact,
+            ks: v.ks,
+            spring_at_seat_n: v.ks * (v.x0 + v.xm),
+            xm: v.xm,
+            x_cap: geometry.x_cap_m.min(v.xm),
+            mass: v.m,
+            b: v.b,
+            k_flow_force: 2.0 * v.cd * v.cd * geometry.cos_phi,
+            rho_l: fluid.rho * v.damping_length,
+            leak_area: v.leak_area,
+            restitution: v.restitution,
+            v_stick: v.v_stick,
+            penalty_k: v.penalty_k,
+            penalty_c: v.penalty_c,
+            nudge_m: 1e-12 * v.xm,
+        }
+    }
+
+    /// Stroke `x_m` (m).
+    pub fn stroke_m(&self) -> f64 {
+        self.xm
+    }
+
+    /// Flow area (m²) and its slope `dA/dx` (m) for position `x` on branch `zone`.
+    #[inline]
+    pub fn flow_area(&self, x: f64, zone: Zone) -> (f64, f64) {
+        match zone {
+            Zone::BelowSeat => (0.0, 0.0),
+            Zone::Throttling if x > 0.0 => (self.geometry.flow_area_slope_m * x, self.geometry.flow_area_slope_m),
+            Zone::Throttling => (0.0, 0.0),
+            Zone::Capped | Zone::AboveStop => (self.geometry.bore_area_m2, 0.0),
+        }
+    }
+
+    /// The zone a position belongs to.
+    pub fn zone_of(&self, x: f64) -> Zone {
+        if x < 0.0 {
+            Zone::BelowSeat
+        } else if x < self.x_cap {
+            Zone::Throttling
+        } else if x <= self.xm {
+            Zone::Capped
+        } else {
+            Zone::AboveStop
+        }
+    }
+
+    /// Position bounds of a zone (m).
+    pub fn zone_bounds(&self, zone: Zone) -> (f64, f64) {
+        match zone {
+            Zone::BelowSeat => (f64::NEG_INFINITY, 0.0),
+            Zone::Throttling => (0.0, self.x_cap),
+            Zone::Capped => (self.x_cap, self.xm),
+            Zone::AboveStop => (self.xm, f64::INFINITY),
+        }
+    }
+
+    /// Position, velocity and zone that the dynamics use in `core` mode.
+    #[inline]
+    pub fn effective(&self, core: Core, zone: Zone, x: f64, v: f64) -> (f64, f64, Zone) {
+        match core {
+            Core::Seated => (0.0, 0.0, Zone::Throttling),
+            Core::FullOpen => (self.xm, 0.0, self.open_stop_zone()),
+            Core::Free => (x, v, zone),
+        }
+    }
+
+    fn open_stop_zone(&self) -> Zone {
+        if self.x_cap < self.xm {
+            Zone::Capped
+        } else {
+            Zone::Throttling
+        }
+    }
+
+    /// Penalty contact force (N) and its derivatives in `x` and `v`.
+    #[inline]
+    pub fn contact_force(&self, zone: Zone, x: f64, v: f64) -> (f64, f64, f64) {
+        match (self.contact, zone) {
+            (ContactModel::Penalty, Zone::BelowSeat) => (
+                -self.penalty_k * x - self.penalty_c * v,
+                -self.penalty_k,
+                -self.penalty_c,
+            ),
+            (ContactModel::Penalty, Zone::AboveStop) => (
+                -self.penalty_k * (x - self.xm) - self.penalty_c * v,
+                -self.penalty_k,
+                -self.penalty_c,
+            ),
+            _ => (0.0, 0.0, 0.0),
+        }
+    }
+
+    /// Flow and net core force for coil current `current_a` (A), pressure drop `dp` (Pa) and
+    /// `dp_dot_ext = ṗ_m + p_w' q_out` (Pa/s), the part of `dΔp/dt` that does not come from this
+    /// valve's own flow; `dpw_dv` is the downstream stiffness `p_w'(V_w)` (Pa/m³).
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn state(
+        &self,
+        core: Core,
+        zone: Zone,
+        x: f64,
+        v: f64,
+        current_a: f64,
+        dp: f64,
+        dp_dot_ext: f64,
+        dpw_dv: f64,
+    ) -> InletState {
+        let (x, v, zone) = self.effective(core, zone, x, v);
+        let (a_geom, a_geom_x) = self.flow_area(x, zone);
+        let of = self.orifice.flow_with_derivatives(a_geom + self.leak_area, dp);
+        if core != Core::Free {
+            return InletState { q: of.q, force_n: 0.0 };
+        }
+        let dp_dot = dp_dot_ext - dpw_dv * of.q;
+        let q_dot = of.q_a * a_geom_x * v + of.q_dp * dp_dot;
+        let mag = self.magnet.force(current_a, x);
+        let f_static = (self.geometry.pressure_area_m2 - self.k_flow_force * a_geom) * dp;
+        let (f_contact, _, _) = self.contact_force(zone, x, v);
+        let force_n =
+            -mag.force_n + self.spring_at_seat_n - self.ks * x + f_static - self.rho_l * q_dot + f_contact - self.b * v;
+        InletState { q: of.q, force_n }
+    }
+
+    /// Write the core's guards for `(core, zone, x)` into `g`. `held_force` is the net force the
+    /// core would feel released at its current stop with `v = 0` (only called while SEATED or
+    /// FULL_OPEN).
+    pub fn guards(&self, core: Core, zone: Zone, x: f64, held_force: impl Fn() -> f64, g: &mut Guards) {
+        match core {
+            Core::Free => {
+                let (lo, hi) = self.zone_bounds(zone);
+                g[G_ZONE_LO] = x - lo;
+                g[G_ZONE_HI] = hi - x;
+            }
+            Core::Seated => g[G_RELEASE] = -held_force(),
+            Core::FullOpen => g[G_RELEASE] = held_force(),
+        }
+    }
+
+    /// Apply the reset of core guard `guard`; `force_at` gives the net force at `(x, zone)` with
+    /// `v = 0`, for the sticking test. Returns the event kind.
+    pub fn on_event(
+        &self,
+        guard: usize,
+        x: &mut f64,
+        v: &mut f64,
+        core: &mut Core,
+        zone: &mut Zone,
+        force_at: impl Fn(f64, Zone) -> f64,
+    ) -> usize {
+        let penalty = self.contact == ContactModel::Penalty;
+        match (guard, *core, *zone) {
+            (G_RELEASE, Core::Seated, _) => {
+                (*core, *zone, *x, *v) = (Core::Free, Zone::Throttling, self.nudge_m, 0.0);
+                event::LIFT_OFF
+            }
+            (G_RELEASE, Core::FullOpen, _) => {
+                *x = self.xm - self.nudge_m;
+                (*core, *zone, *v) = (Core::Free, self.zone_of(*x), 0.0);
+                event::LEAVE_OPEN_STOP
+            }
+            (G_ZONE_LO, Core::Free, Zone::Throttling) if penalty => {
+                *zone = Zone::BelowSeat;
+                event::SEAT_IMPACT
+            }
+            (G_ZONE_LO, Core::Free, Zone::Throttling) => {
+                self.impact_seat(x, v, core, zone, force_at);
+                event::SEAT_IMPACT
+            }
+            (G_ZONE_LO, Core::Free, Zone::Capped) => {
+                *zone = Zone::Throttling;
+                event::FLOW_AREA_CAP
+            }
+            (G_ZONE_LO, Core::Free, Zone::AboveStop) => {
+                *zone = Zone::Capped;
+                event::LEAVE_OPEN_STOP
+            }
+            (G_ZONE_HI, Core::Free, Zone::BelowSeat) => {
+                *zone = Zone::Throttling;
+                event::LIFT_OFF
+            }
+            (G_ZONE_HI, Core::Free, Zone::Throttling) => {
+                *zone = Zone::Capped;
+                event::FLOW_AREA_CAP
+            }
+            (G_ZONE_HI, Core::Free, Zone::Capped) if penalty => {
+                *zone = Zone::AboveStop;
+                event::FULL_OPEN_IMPACT
+            }
+            (G_ZONE_HI, Core::Free, Zone::Capped) => {
+                self.impact_open_stop(x, v, core, zone, force_at);
+                event::FULL_OPEN_IMPACT
+            }
+            other => unreachable!("core guard {other:?} is never active"),
+        }
+    }
+
+    /// The core mode a run starts in, projecting `(x, v)` onto a stop where it lies on one.
+    pub fn initial(&self, x: &mut f64, v: &mut f64, force_at: impl Fn(f64, Zone) -> f64) -> (Core, Zone) {
+        let (mut core, mut zone) = (Core::Free, self.zone_of(*x));
+        if self.contact == ContactModel::Event {
+            if *x >= self.xm {
+                *v = v.min(0.0);
+                self.impact_open_stop(x, v, &mut core, &mut zone, force_at);
+            } else if *x <= 0.0 {
+                *v = v.max(0.0);
+                self.impact_seat(x, v, &mut core, &mut zone, force_at);
+            }
+        }
+        (core, zone)
+    }
+
+    /// Reset at the seat: stop, rebound, or stick (sticks only if the force holds it there).
+    fn impact_seat(
+        &self,
+        x: &mut f64,
+        v: &mut f64,
+        core: &mut Core,
+        zone: &mut Zone,
+        force_at: impl Fn(f64, Zone) -> f64,
+    ) {
+        let rebound = -self.restitution * *v;
+        if rebound.abs() < self.v_stick && force_at(0.0, Zone::Throttling) <= 0.0 {
+            (*core, *zone, *x, *v) = (Core::Seated, Zone::Throttling, 0.0, 0.0);
+        } else {
+            *v = if rebound.abs() < self.v_stick { 0.0 } else { rebound };
+            (*core, *zone, *x) = (Core::Free, Zone::Throttling, self.nudge_m);
+        }
+    }
+
+    /// Reset at the open stop: stop, rebound, or stick.
+    fn impact_open_stop(
+        &self,
+        x: &mut f64,
+        v: &mut f64,
+        core: &mut Core,
+        zone: &mut Zone,
+        force_at: impl Fn(f64, Zone) -> f64,
+    ) {
+        let rebound = -self.restitution * *v;
+        if rebound.abs() < self.v_stick && force_at(self.xm, self.open_stop_zone()) >= 0.0 {
+            (*core, *zone, *x, *v) = (Core::FullOpen, self.open_stop_zone(), self.xm, 0.0);
+        } else {
+            *v = if rebound.abs() < self.v_stick { 0.0 } else { rebound };
+            *x = self.xm - self.nudge_m;
+            (*core, *zone) = (Core::Free, self.zone_of(*x));
+        }
+    }
+}
