@@ -84,7 +84,7 @@ impl HybridSystem<4> for Linear4 {
         0
     }
     fn initial_mode(&self, _: f64, _: &mut Vector<4>) {}
-    fn next_breakpoint(&self, _: f64) -> f64 {
+    fn next_breakpoint(&self, _: f64, _: &()) -> f64 {
         f64::INFINITY
     }
     fn scales(&self) -> Vector<4> {

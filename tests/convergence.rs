@@ -89,7 +89,7 @@ impl HybridSystem<1> for ProtheroRobinson {
         unreachable!()
     }
     fn initial_mode(&self, _: f64, _: &mut Vector<1>) {}
-    fn next_breakpoint(&self, _: f64) -> f64 {
+    fn next_breakpoint(&self, _: f64, _: &()) -> f64 {
         f64::INFINITY
     }
     fn scales(&self) -> Vector<1> {

@@ -34,7 +34,7 @@ impl HybridSystem<2> for Ball {
         0
     }
     fn initial_mode(&self, _: f64, _: &mut Vector<2>) {}
-    fn next_breakpoint(&self, _: f64) -> f64 {
+    fn next_breakpoint(&self, _: f64, _: &()) -> f64 {
         f64::INFINITY
     }
     fn scales(&self) -> Vector<2> {
@@ -111,7 +111,7 @@ impl HybridSystem<1> for Decay {
         0
     }
     fn initial_mode(&self, _: f64, _: &mut Vector<1>) {}
-    fn next_breakpoint(&self, t: f64) -> f64 {
+    fn next_breakpoint(&self, t: f64, _: &()) -> f64 {
         // A breakpoint the run must not pass: the terminal event comes first.
         if t < 0.3 { 0.3 } else { f64::INFINITY }
     }

@@ -327,7 +327,7 @@ where
                 max_steps: opts.max_steps,
             }));
         }
-        let t_stop = sys.next_breakpoint(lp.t).min(t_end);
+        let t_stop = sys.next_breakpoint(lp.t, &lp.mode).min(t_end);
         h = if fixed { opts.fixed_step_s } else { h.min(opts.h_max_s) };
         // Land exactly on a breakpoint rather than leave a sliver step before it.
         let hits_stop = lp.t + 1.01 * h >= t_stop;
@@ -398,9 +398,13 @@ where
                 stepper.accepted();
                 g0 = g1;
                 if hits_stop && t_stop < t_end {
-                    let y = lp.y;
-                    lp.count_event(S::BREAKPOINT_KIND)?;
-                    recorder.on_event(lp.t, S::BREAKPOINT_KIND, &y, &y, &lp.mode);
+                    let before = lp.y;
+                    let kind = sys.on_breakpoint(lp.t, &mut lp.y, &mut lp.mode);
+                    lp.count_event(kind)?;
+                    recorder.on_event(lp.t, kind, &before, &lp.y, &lp.mode);
+                    if sys.is_terminal(kind) {
+                        lp.terminal = Some(kind);
+                    }
                     stepper.invalidate();
                     g0 = lp.settle(recorder)?;
                 }

@@ -50,8 +50,15 @@ pub trait HybridSystem<const N: usize> {
     /// The mode a run starts in, projecting `y` onto it where needed.
     fn initial_mode(&self, t: f64, y: &mut Vector<N>) -> Self::Mode;
 
-    /// The first input breakpoint strictly after `t` (s), or `+∞`.
-    fn next_breakpoint(&self, t: f64) -> f64;
+    /// The first breakpoint strictly after `t` (s), or `+∞`: an input kink, a controller sample, a
+    /// scheduled switching. The solver stops exactly there and calls [`HybridSystem::on_breakpoint`].
+    fn next_breakpoint(&self, t: f64, mode: &Self::Mode) -> f64;
+
+    /// Act at a breakpoint reached at `t`: sample a controller, switch a valve, or nothing. May
+    /// change `y` (a discrete reset) and `mode`; returns the event kind to report.
+    fn on_breakpoint(&self, _t: f64, _y: &mut Vector<N>, _mode: &mut Self::Mode) -> usize {
+        Self::BREAKPOINT_KIND
+    }
 
     /// Nominal magnitude of each state component (its unit), for absolute tolerances.
     fn scales(&self) -> Vector<N>;

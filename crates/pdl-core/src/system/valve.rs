@@ -297,7 +297,7 @@ impl HybridSystem<4> for ValveSystem {
         ValveMode { core, zone, segment }
     }
 
-    fn next_breakpoint(&self, t: f64) -> f64 {
+    fn next_breakpoint(&self, t: f64, _mode: &ValveMode) -> f64 {
         self.pm.next_breakpoint(t).min(self.current.next_breakpoint(t))
     }
 
