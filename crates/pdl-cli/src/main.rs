@@ -4,6 +4,7 @@
 
 mod atomic_file;
 mod csv_out;
+mod hil_cmd;
 mod valve_cmd;
 
 use std::process::ExitCode;
@@ -22,6 +23,10 @@ struct Cli {
 enum Command {
     /// Simulate the inlet valve and wheel cylinder: one run, or a paper scenario.
     Valve(valve_cmd::ValveArgs),
+    /// Simulate a braking event of the regenerative system (vehicle, motor, battery, valves).
+    Hil(hil_cmd::HilArgs),
+    /// Run every braking scenario with both controllers: Table 3 of the paper beside ours.
+    Compare(hil_cmd::CompareArgs),
     /// Print the parameter set as TOML: the defaults, or a file merged over them.
     Params {
         /// A (partial) parameter file to merge over the defaults.
@@ -72,6 +77,8 @@ pub fn load_params(path: Option<&std::path::Path>) -> Result<pdl_core::Params, C
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Valve(args) => valve_cmd::run(&args),
+        Command::Hil(args) => hil_cmd::run(&args),
+        Command::Compare(args) => hil_cmd::compare(&args),
         Command::Params { params } => {
             let p = load_params(params.as_deref())?;
             print!("{}", p.to_toml_string());

@@ -286,7 +286,8 @@ fn summary_json(case: &ValveCase, run: &ValveRun) -> Value {
     Value::Object(m)
 }
 
-fn print_key_values(summary: &Value) {
+/// Print a flat JSON object as aligned `key value` lines (nested objects on one line).
+pub fn print_key_values(summary: &Value) {
     let Value::Object(m) = summary else { return };
     for (k, v) in m {
         let text = match v {

@@ -11,7 +11,9 @@
 //! assert!((run.kpis.dp_final_pa * 1e-6 - 1.17).abs() < 0.06);
 //! ```
 
+pub mod control;
 pub mod error;
+pub mod hil_run;
 pub mod input;
 pub mod metrics;
 pub mod params;

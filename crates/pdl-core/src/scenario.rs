@@ -68,3 +68,111 @@ impl ValveScenario {
         }
     }
 }
+
+/// The paper's vehicle-level braking scenarios (MODEL.md §6): from 80 km/h, pedal at 1.0 s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BrakeScenario {
+    /// `p_m` 0 → 2.0 MPa over 1.0-2.5 s, then held.
+    Mild,
+    /// `p_m` 0 → 3.0 MPa over 1.0-2.0 s, then held.
+    Medium,
+    /// Piecewise linear: (1.0, 0) (1.5, 2.5) (3.0, 2.5) (3.5, 1.0) (5.0, 1.0) (5.5, 3.0) (6.5, 3.0) (7.0, 1.5) MPa.
+    Dynamic,
+}
+
+/// Time the driver presses the pedal in the paper's scenarios (s).
+pub const PEDAL_TIME_S: f64 = 1.0;
+
+/// Longest a braking run may last before it is cut (s).
+pub const BRAKE_RUN_LIMIT_S: f64 = 60.0;
+
+impl BrakeScenario {
+    /// Every named scenario.
+    pub const ALL: [BrakeScenario; 3] = [BrakeScenario::Mild, BrakeScenario::Medium, BrakeScenario::Dynamic];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            BrakeScenario::Mild => "mild",
+            BrakeScenario::Medium => "medium",
+            BrakeScenario::Dynamic => "dynamic",
+        }
+    }
+
+    /// Look a scenario up by name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// The master-cylinder pressure profile (Pa).
+    pub fn pedal(self) -> Profile {
+        let mpa = |pts: &[(f64, f64)]| Profile::Table {
+            points: pts.iter().map(|&(t, p)| [t, p * 1e6]).collect(),
+        };
+        match self {
+            BrakeScenario::Mild => mpa(&[(1.0, 0.0), (2.5, 2.0)]),
+            BrakeScenario::Medium => mpa(&[(1.0, 0.0), (2.0, 3.0)]),
+            BrakeScenario::Dynamic => mpa(&[
+                (1.0, 0.0),
+                (1.5, 2.5),
+                (3.0, 2.5),
+                (3.5, 1.0),
+                (5.0, 1.0),
+                (5.5, 3.0),
+                (6.5, 3.0),
+                (7.0, 1.5),
+            ]),
+        }
+    }
+
+    /// The parameters of the scenario on top of `base` (its pedal profile and run limit).
+    pub fn params(self, base: &Params) -> Params {
+        with_pedal(base, self.pedal())
+    }
+
+    /// Table 3 of the paper: mean deceleration (m/s²) and RMSE (MPa) for (PWM, PDL).
+    pub fn paper_table3(self) -> ((f64, f64), (f64, f64)) {
+        match self {
+            BrakeScenario::Mild => ((1.907, 1.349e-2), (2.33, 3.105e-3)),
+            BrakeScenario::Medium => ((3.18, 5.292e-2), (3.49, 5.385e-3)),
+            BrakeScenario::Dynamic => ((2.06, 2.520e-2), (2.14, 2.866e-3)),
+        }
+    }
+}
+
+/// `base` with the pedal profile `pedal` (Pa) and the braking run limit.
+pub fn with_pedal(base: &Params, pedal: Profile) -> Params {
+    let mut p = base.clone();
+    p.inputs.pm_pa = pedal;
+    p.inputs.t_end_s = BRAKE_RUN_LIMIT_S;
+    p
+}
+
+/// The time the pedal is first pressed in a profile: the last time `p_m` is still 0 before it
+/// rises (s); 0 if it starts pressed.
+pub fn pedal_time_s(profile: &Profile) -> f64 {
+    match profile {
+        Profile::Constant { .. } => 0.0,
+        Profile::Ramp { t_start_s, from, .. } => {
+            if *from > 0.0 {
+                0.0
+            } else {
+                *t_start_s
+            }
+        }
+        Profile::Step { t_s, before, .. } => {
+            if *before > 0.0 {
+                0.0
+            } else {
+                *t_s
+            }
+        }
+        Profile::Table { points } => {
+            let first_pressed = points.iter().position(|p| p[1] > 0.0);
+            match first_pressed {
+                None | Some(0) => 0.0,
+                Some(k) => points[k - 1][0],
+            }
+        }
+    }
+}

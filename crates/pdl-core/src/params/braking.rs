@@ -429,6 +429,14 @@ pub struct ControlParams {
     /// PDL: release through the outlet when the estimated `p_w` exceeds its target by this (Pa).
     /// Default 0.02e6.
     pub release_band_pa: f64,
+    /// Pad pre-fill: friction pressure kept whenever the driver brakes (Pa), so the pads stay on
+    /// the disc and the friction brake can take over at once when the motor saturates; below it
+    /// the caliper would first have to travel its clearance (about 0.1 s). Default 0.1e6, the end
+    /// of the clearance phase (`k_wp x_wm`).
+    pub prefill_pa: f64,
+    /// When the motor is asked for no torque, regenerative share below which the valves act as a
+    /// plain brake (inlet fully open) (Pa). Default 5e3.
+    pub regen_off_pa: f64,
     /// PWM frequency (Hz). Default: the tuned value (see `pdl tune-pwm` and docs/model.md).
     pub pwm_hz: f64,
     /// PWM proportional gain: duty per MPa of `p_w` error (1/MPa). Default: tuned.
@@ -446,6 +454,8 @@ impl Default for ControlParams {
             sample_hz: 1000.0,
             i_close_a: 0.5,
             release_band_pa: 0.02e6,
+            prefill_pa: 0.1e6,
+            regen_off_pa: 5e3,
             pwm_hz: 50.0,
             pwm_kp_per_mpa: 4.0,
             pwm_ki_per_mpa_s: 0.0,
@@ -459,6 +469,8 @@ impl ControlParams {
         in_open_range("control.sample_hz", self.sample_hz, 0.0, 1e6, "Hz")?;
         positive("control.i_close_a", self.i_close_a, "A")?;
         non_negative("control.release_band_pa", self.release_band_pa, "Pa")?;
+        non_negative("control.regen_off_pa", self.regen_off_pa, "Pa")?;
+        non_negative("control.prefill_pa", self.prefill_pa, "Pa")?;
         in_open_range(
             "control.pwm_hz",
             self.pwm_hz,

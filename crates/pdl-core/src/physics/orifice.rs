@@ -43,13 +43,19 @@ pub struct OrificeFlow {
 impl Orifice {
     /// The inlet valve's orifice.
     pub fn new(valve: &ValveParams, fluid: &FluidParams) -> Self {
-        let k = valve.cd * (2.0 / fluid.rho).sqrt();
-        let re_nu_cd = valve.re_cr * fluid.nu / valve.cd;
+        Self::with(valve.cd, valve.re_cr, valve.p_cr_floor, fluid)
+    }
+
+    /// An orifice of discharge coefficient `cd`, transition Reynolds number `re_cr` and transition
+    /// pressure floor `p_cr_floor` (Pa) in `fluid`.
+    pub fn with(cd: f64, re_cr: f64, p_cr_floor: f64, fluid: &FluidParams) -> Self {
+        let k = cd * (2.0 / fluid.rho).sqrt();
+        let re_nu_cd = re_cr * fluid.nu / cd;
         let c = 0.5 * fluid.rho * re_nu_cd * re_nu_cd * std::f64::consts::FRAC_PI_4;
         Orifice {
             k,
             c2: c * c,
-            floor2: valve.p_cr_floor * valve.p_cr_floor,
+            floor2: p_cr_floor * p_cr_floor,
         }
     }
 

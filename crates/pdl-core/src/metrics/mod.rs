@@ -1,5 +1,7 @@
 //! Key performance indicators of a finished run (MODEL.md §9), computed while it runs.
 
+pub mod hil;
+
 use crate::solver::{DenseOutput, Recorder};
 use crate::system::valve::{Core, VIN, VW, ValveMode, ValveSystem, X, event};
 use crate::system::{HybridSystem, Vector};

@@ -1,0 +1,343 @@
+//! `pdl hil` and `pdl compare`: braking runs of the whole regenerative system.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, ValueEnum};
+use pdl_core::hil_run::{self, HilRun};
+use pdl_core::params::{ControllerKind, Params, Profile};
+use pdl_core::scenario::{self, BrakeScenario};
+use pdl_core::solver::{DenseOutput, Recorder};
+use pdl_core::system::Vector;
+use pdl_core::system::brake::{BrakeMode, BrakeSystem, N, event, ix};
+use pdl_core::{ParamError, PdlError};
+use serde_json::{Map, Value, json};
+
+use crate::atomic_file::AtomicFile;
+use crate::valve_cmd::SummaryFormat;
+use crate::{CliError, load_params};
+
+/// Valve modulation of the brake controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ControllerName {
+    /// Pressure-difference limiting (the paper's method).
+    Pdl,
+    /// PWM baseline, tuned.
+    Pwm,
+}
+
+/// Flags of `pdl hil`.
+#[derive(Debug, Args)]
+pub struct HilArgs {
+    /// `mild`, `medium`, `dynamic`, or a pedal CSV file with columns `t_s,pm_mpa`.
+    #[arg(long, default_value = "mild")]
+    scenario: String,
+    /// Valve modulation.
+    #[arg(long, value_enum, default_value_t = ControllerName::Pdl)]
+    controller: ControllerName,
+    /// Parameter file (TOML); names only what it changes. See `pdl params`.
+    #[arg(long, value_name = "FILE.toml")]
+    params: Option<PathBuf>,
+    /// Write the run at the ECU rate as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    out: Option<PathBuf>,
+    /// Summary format.
+    #[arg(long, value_enum, default_value_t = SummaryFormat::Table)]
+    summary: SummaryFormat,
+}
+
+/// Flags of `pdl compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Parameter file (TOML) for both controllers.
+    #[arg(long, value_name = "FILE.toml")]
+    params: Option<PathBuf>,
+    /// Print JSON instead of the markdown table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// A pedal profile and the time the pedal is pressed.
+struct Pedal {
+    label: String,
+    profile: Profile,
+    pedal_s: f64,
+}
+
+fn pedal(scenario: &str) -> Result<Pedal, CliError> {
+    if let Some(sc) = BrakeScenario::from_name(scenario) {
+        return Ok(Pedal {
+            label: sc.name().to_string(),
+            profile: sc.pedal(),
+            pedal_s: scenario::PEDAL_TIME_S,
+        });
+    }
+    let path = Path::new(scenario);
+    if !path.exists() {
+        return Err(CliError::Input(format!(
+            "--scenario {scenario}: not mild, medium or dynamic, and no such pedal file"
+        )));
+    }
+    let profile = read_pedal_csv(path)?;
+    Ok(Pedal {
+        label: path.display().to_string(),
+        pedal_s: scenario::pedal_time_s(&profile),
+        profile,
+    })
+}
+
+/// Read `t_s,pm_mpa` rows (a header line is required); errors name the line.
+fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
+    let bad = |why: String| CliError::Input(format!("--scenario {}: {why}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, header)) = lines.next() else {
+        return Err(bad("empty file; expected a header `t_s,pm_mpa` and rows".into()));
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    if cols != ["t_s", "pm_mpa"] {
+        return Err(bad(format!(
+            "line 1: header must be `t_s,pm_mpa`, found `{}`",
+            header.trim()
+        )));
+    }
+    let mut points = Vec::new();
+    for (k, line) in lines {
+        let lineno = k + 1;
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let parse = |s: &str, what: &str| {
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| bad(format!("line {lineno}: {what} `{s}` is not a finite number")))
+        };
+        if fields.len() != 2 {
+            return Err(bad(format!(
+                "line {lineno}: expected 2 columns, found {}",
+                fields.len()
+            )));
+        }
+        let t = parse(fields[0], "t_s")?;
+        let p = parse(fields[1], "pm_mpa")?;
+        if p < 0.0 {
+            return Err(bad(format!("line {lineno}: pm_mpa {p} must be ≥ 0 MPa")));
+        }
+        if let Some(last) = points.last().map(|q: &[f64; 2]| q[0])
+            && t <= last
+        {
+            return Err(bad(format!(
+                "line {lineno}: t_s {t} must be after the previous row's {last}"
+            )));
+        }
+        points.push([t, p * 1e6]);
+    }
+    if points.is_empty() {
+        return Err(bad("no data rows".into()));
+    }
+    Ok(Profile::Table { points })
+}
+
+fn run_one(
+    base: &Params,
+    pedal: &Pedal,
+    controller: ControllerKind,
+    rec: Option<&mut TraceRecorder>,
+) -> Result<HilRun, CliError> {
+    let mut p = scenario::with_pedal(base, pedal.profile.clone());
+    p.control.controller = controller;
+    p.validate().map_err(param_err)?;
+    let result = match rec {
+        Some(r) => hil_run::simulate(&p, pedal.pedal_s, r),
+        None => hil_run::simulate(&p, pedal.pedal_s, &mut ()),
+    };
+    result.map_err(|e| match e {
+        PdlError::Param(p) => param_err(p),
+        PdlError::Solver(s) => CliError::Simulation(format!("{}: {s}", pedal.label)),
+    })
+}
+
+fn param_err(e: ParamError) -> CliError {
+    CliError::Input(e.to_string())
+}
+
+/// Columns of the `pdl hil --out` CSV.
+pub const HIL_HEADER: &str =
+    "t_s,v_kmh,pm_mpa,pw_mpa,p_regen_mpa,p_equiv_mpa,pw_est_mpa,i_ma,t_motor_nm,soc,decel_mps2,outlet_open,dist_m";
+
+/// Keeps the state at every ECU sample; rows are formatted after the run.
+pub struct TraceRecorder {
+    rows: Vec<(f64, Vector<N>, BrakeMode)>,
+}
+
+impl Recorder<N, BrakeMode> for TraceRecorder {
+    fn on_step(&mut self, _mode: &BrakeMode, _dense: &dyn DenseOutput<N>) {}
+    fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<N>, after: &Vector<N>, mode: &BrakeMode) {
+        if kind == event::CONTROL_SAMPLE || kind == event::VEHICLE_STOP {
+            self.rows.push((t, *after, *mode));
+        }
+    }
+}
+
+impl TraceRecorder {
+    fn write_to<W: Write>(&self, sys: &BrakeSystem, out: &mut W) -> std::io::Result<()> {
+        writeln!(out, "{HIL_HEADER}")?;
+        for (t, y, mode) in &self.rows {
+            let s = sys.snapshot(*t, y, mode);
+            let p_regen = sys.blending().p_regen_pa(y[ix::TORQUE]);
+            writeln!(
+                out,
+                "{t},{},{},{},{},{},{},{},{},{},{},{},{}",
+                y[ix::SPEED] * 3.6,
+                s.pm_pa * 1e-6,
+                s.pw_pa * 1e-6,
+                p_regen * 1e-6,
+                (p_regen + s.pw_pa) * 1e-6,
+                (s.pm_pa - p_regen) * 1e-6,
+                y[ix::COIL] * 1e3,
+                y[ix::TORQUE],
+                y[ix::SOC],
+                -s.accel_m_s2,
+                u8::from(mode.outlet_open),
+                y[ix::DIST],
+            )?;
+        }
+        Ok(())
+    }
+}
+
+fn summary_json(label: &str, controller: ControllerKind, run: &HilRun) -> Value {
+    let k = &run.kpis;
+    let finite = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+    let mut m = Map::new();
+    let entries = [
+        ("scenario", json!(label)),
+        (
+            "controller",
+            json!(if controller == ControllerKind::Pdl {
+                "pdl"
+            } else {
+                "pwm"
+            }),
+        ),
+        ("rmse_mpa", json!(k.rmse_mpa)),
+        ("mean_decel_mps2", finite(k.mean_decel_mps2)),
+        ("mfdd_mps2", finite(k.mfdd_mps2)),
+        ("stop_distance_m", finite(k.stop_distance_m)),
+        ("stop_time_s", finite(k.stop_time_s)),
+        ("v_pedal_kmh", finite(k.v_pedal_kmh)),
+        ("energy_recovered_wh", json!(k.energy_recovered_wh)),
+        ("regen_share", finite(k.regen_share)),
+        ("pw_estimate_rmse_mpa", json!(k.pw_estimate_rmse_mpa)),
+        ("pw_model_estimate_rmse_mpa", json!(k.pw_model_estimate_rmse_mpa)),
+        ("energy_balance_error_rel", json!(k.energy_balance_error_rel)),
+        ("volume_error_rel", json!(k.volume_error_rel)),
+        ("current_min_ma", finite(k.current_min_ma)),
+        ("current_max_ma", finite(k.current_max_ma)),
+        ("regen_end_s", finite(k.regen_end_s)),
+        ("current_final_ma", json!(k.current_final_ma)),
+        ("lpa_volume_cm3", json!(k.lpa_volume_cm3)),
+        ("stopped", json!(run.stopped)),
+        ("steps", json!(run.stats.accepted)),
+        ("rejected", json!(run.stats.rejected)),
+        ("rhs_evals", json!(run.stats.rhs_evals)),
+        ("wall_s", json!(run.wall_s)),
+    ];
+    for (key, v) in entries {
+        m.insert(key.into(), v);
+    }
+    Value::Object(m)
+}
+
+fn controller_kind(c: ControllerName) -> ControllerKind {
+    match c {
+        ControllerName::Pdl => ControllerKind::Pdl,
+        ControllerName::Pwm => ControllerKind::Pwm,
+    }
+}
+
+/// Run `pdl hil`.
+pub fn run(args: &HilArgs) -> Result<(), CliError> {
+    let base = load_params(args.params.as_deref())?;
+    let pedal = pedal(&args.scenario)?;
+    let controller = controller_kind(args.controller);
+    let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
+    let run = match out.as_mut() {
+        Some(f) => {
+            let mut rec = TraceRecorder {
+                rows: Vec::with_capacity(16_384),
+            };
+            let r = run_one(&base, &pedal, controller, Some(&mut rec))?;
+            let mut p = scenario::with_pedal(&base, pedal.profile.clone());
+            p.control.controller = controller;
+            let sys = BrakeSystem::new(&p);
+            rec.write_to(&sys, f.writer())
+                .map_err(|e| CliError::Input(format!("--out: write failed ({e})")))?;
+            r
+        }
+        None => run_one(&base, &pedal, controller, None)?,
+    };
+    if let Some(f) = out {
+        f.commit()?;
+    }
+    let summary = summary_json(&pedal.label, controller, &run);
+    match args.summary {
+        SummaryFormat::Json => println!("{summary}"),
+        SummaryFormat::Table => crate::valve_cmd::print_key_values(&summary),
+    }
+    Ok(())
+}
+
+/// Run `pdl compare`: Table 3 of the paper beside ours.
+pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
+    let base = load_params(args.params.as_deref())?;
+    let mut rows = Vec::new();
+    for sc in BrakeScenario::ALL {
+        let pedal = pedal(sc.name())?;
+        let pwm = run_one(&base, &pedal, ControllerKind::Pwm, None)?;
+        let pdl = run_one(&base, &pedal, ControllerKind::Pdl, None)?;
+        rows.push((sc, pwm, pdl));
+    }
+    if args.json {
+        let v: Vec<Value> = rows
+            .iter()
+            .map(|(sc, pwm, pdl)| {
+                let ((pwm_decel, pwm_rmse), (pdl_decel, pdl_rmse)) = sc.paper_table3();
+                json!({
+                    "scenario": sc.name(),
+                    "pwm": summary_json(sc.name(), ControllerKind::Pwm, pwm),
+                    "pdl": summary_json(sc.name(), ControllerKind::Pdl, pdl),
+                    "improvement": 1.0 - pdl.kpis.rmse_mpa / pwm.kpis.rmse_mpa,
+                    "paper": {"pwm_mean_decel_mps2": pwm_decel, "pwm_rmse_mpa": pwm_rmse,
+                              "pdl_mean_decel_mps2": pdl_decel, "pdl_rmse_mpa": pdl_rmse,
+                              "improvement": 1.0 - pdl_rmse / pwm_rmse},
+                })
+            })
+            .collect();
+        println!("{}", Value::Array(v));
+        return Ok(());
+    }
+    println!("| scenario | controller | mean decel (m/s²) | paper | RMSE (MPa) | paper | improvement | paper |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (sc, pwm, pdl) in &rows {
+        let ((pwm_decel, pwm_rmse), (pdl_decel, pdl_rmse)) = sc.paper_table3();
+        println!(
+            "| {} | PWM | {:.3} | {:.3} | {:.3e} | {:.3e} | | |",
+            sc.name(),
+            pwm.kpis.mean_decel_mps2,
+            pwm_decel,
+            pwm.kpis.rmse_mpa,
+            pwm_rmse
+        );
+        println!(
+            "| {} | PDL | {:.3} | {:.3} | {:.3e} | {:.3e} | {:.2} % | {:.2} % |",
+            sc.name(),
+            pdl.kpis.mean_decel_mps2,
+            pdl_decel,
+            pdl.kpis.rmse_mpa,
+            pdl_rmse,
+            100.0 * (1.0 - pdl.kpis.rmse_mpa / pwm.kpis.rmse_mpa),
+            100.0 * (1.0 - pdl_rmse / pwm_rmse)
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,138 @@
+//! Sampled controllers of the brake ECU (MODEL.md §8): regenerative blending, the PDL valve
+//! controller and the PWM baseline. Each is called at the ECU rate with measurements and writes
+//! commands into a [`ControllerState`], which the braking system keeps in its mode so that a run
+//! stays a pure function of its inputs.
+
+pub mod blending;
+pub mod pdl;
+pub mod pwm;
+
+/// Most outlet-valve command changes in flight at once (each takes `outlet.delay_s` to act).
+pub const OUTLET_QUEUE: usize = 8;
+
+/// What the controllers measure at a sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurements {
+    /// Sample time (s).
+    pub t_s: f64,
+    /// Master-cylinder pressure (Pa), the driver's demand.
+    pub pm_pa: f64,
+    /// Wheel-cylinder pressure (Pa): used by the PWM baseline only (PDL is sensorless).
+    pub pw_pa: f64,
+    /// Actual motor regenerative torque on the motor shaft (N·m), from the motor controller.
+    pub motor_torque_nm: f64,
+    /// Motor speed (rad/s).
+    pub motor_speed_rad_s: f64,
+    /// Vehicle speed (m/s).
+    pub vehicle_speed_m_s: f64,
+    /// Battery state of charge (-).
+    pub soc: f64,
+}
+
+/// Every piece of controller memory, plain data (`Copy`) so it can live in the solver's mode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerState {
+    /// Index of the next ECU sample.
+    pub sample: u64,
+    /// Inlet coil current command (A).
+    pub inlet_current_a: f64,
+    /// Outlet valve command (true = open).
+    pub outlet_cmd: bool,
+    /// Outlet command changes not yet acted on: `(time they act, new state)`, sorted by time.
+    pub outlet_queue: [(f64, bool); OUTLET_QUEUE],
+    /// Number of entries in `outlet_queue`.
+    pub outlet_pending: usize,
+    /// Motor regenerative torque command (N·m, ≥ 0), after lag compensation.
+    pub torque_cmd_nm: f64,
+    /// The torque the split wants before lag compensation (N·m).
+    pub torque_wanted_nm: f64,
+    /// Equivalent pressure of the measured motor torque at the last sample (Pa), eq 28.
+    pub p_regen_pa: f64,
+    /// Target wheel pressure at the last sample (Pa), eq 31.
+    pub pw_target_pa: f64,
+    /// PDL's model-based estimate of the wheel pressure (Pa).
+    pub pw_hat_pa: f64,
+    /// PDL's estimate of the wheel-cylinder volume while releasing (m³).
+    pub vw_hat_m3: f64,
+    /// PDL's estimate of the accumulator volume (m³).
+    pub lpa_hat_m3: f64,
+    /// The wheel holds more friction than the split wants and the motor complements it.
+    pub holding: bool,
+    /// PDL is releasing pressure through the outlet.
+    pub releasing: bool,
+    /// When the current release was commanded (s).
+    pub release_started_s: f64,
+    /// PWM: start of the current period (s).
+    pub pwm_period_start_s: f64,
+    /// PWM: the inlet stays open until this time in the current period (s).
+    pub pwm_inlet_until_s: f64,
+    /// PWM: the outlet stays open until this time in the current period (s).
+    pub pwm_outlet_until_s: f64,
+    /// PWM: integral of the pressure error (MPa·s).
+    pub pwm_integral: f64,
+}
+
+impl Default for ControllerState {
+    fn default() -> Self {
+        ControllerState {
+            sample: 0,
+            inlet_current_a: 0.0,
+            outlet_cmd: false,
+            outlet_queue: [(f64::INFINITY, false); OUTLET_QUEUE],
+            outlet_pending: 0,
+            torque_cmd_nm: 0.0,
+            torque_wanted_nm: 0.0,
+            p_regen_pa: 0.0,
+            pw_target_pa: 0.0,
+            pw_hat_pa: 0.0,
+            vw_hat_m3: 0.0,
+            lpa_hat_m3: 0.0,
+            holding: false,
+            releasing: false,
+            release_started_s: f64::NEG_INFINITY,
+            pwm_period_start_s: f64::NEG_INFINITY,
+            pwm_inlet_until_s: f64::NEG_INFINITY,
+            pwm_outlet_until_s: f64::NEG_INFINITY,
+            pwm_integral: 0.0,
+        }
+    }
+}
+
+impl ControllerState {
+    /// Command the outlet valve at `t`; it acts `delay_s` later. A repeated command is a no-op.
+    pub fn command_outlet(&mut self, open: bool, t: f64, delay_s: f64) {
+        if open == self.outlet_cmd {
+            return;
+        }
+        self.outlet_cmd = open;
+        if self.outlet_pending == OUTLET_QUEUE {
+            // The queue holds 8 changes, i.e. 8 switchings within one delay: drop the oldest,
+            // which only shortens a pulse shorter than the valve could follow anyway.
+            self.outlet_queue.copy_within(1.., 0);
+            self.outlet_pending -= 1;
+        }
+        self.outlet_queue[self.outlet_pending] = (t + delay_s, open);
+        self.outlet_pending += 1;
+    }
+
+    /// The next time a queued outlet change acts (s), or +∞.
+    pub fn next_outlet_switch_s(&self) -> f64 {
+        if self.outlet_pending > 0 {
+            self.outlet_queue[0].0
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Pop every outlet change due by `t`; returns the physical state after them, if any changed.
+    pub fn take_outlet_switches(&mut self, t: f64) -> Option<bool> {
+        let mut state = None;
+        while self.outlet_pending > 0 && self.outlet_queue[0].0 <= t {
+            state = Some(self.outlet_queue[0].1);
+            self.outlet_queue.copy_within(1.., 0);
+            self.outlet_pending -= 1;
+            self.outlet_queue[self.outlet_pending] = (f64::INFINITY, false);
+        }
+        state
+    }
+}

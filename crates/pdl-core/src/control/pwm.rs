@@ -1,0 +1,106 @@
+//! The PWM baseline (MODEL.md §8): inlet and outlet valves switched fully open or shut by a PWM
+//! signal at a fixed frequency, the duty from a PI controller on the measured wheel pressure.
+//!
+//! Each PWM period starts on an ECU sample: the error `e = p_w,target − p_w` (MPa) gives
+//! `u = K_p e + K_i ∫e`; `u > 0` opens the inlet for `u·T` of the period (outlet shut), `u < 0`
+//! opens the outlet for `|u|·T` (inlet shut); inside the dead band both stay shut. The switching
+//! edges are exact breakpoints of the integration (hardware PWM), not rounded to the ECU sample.
+//! Its frequency and gains are tuned for its own best RMSE (`pdl tune-pwm`, docs/model.md).
+
+use super::blending::Blending;
+use super::{ControllerState, Measurements};
+use crate::params::Params;
+
+/// The PWM controller's constants.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PwmController {
+    period_s: f64,
+    samples_per_period: u64,
+    kp: f64,
+    ki: f64,
+    deadband_mpa: f64,
+    i_close_a: f64,
+    delay_s: f64,
+    regen_off_pa: f64,
+    release_band_pa: f64,
+}
+
+impl PwmController {
+    /// The controller of a parameter set. The period is rounded to a whole number of ECU samples.
+    pub fn new(p: &Params) -> Self {
+        let c = &p.control;
+        let samples_per_period = (c.sample_hz / c.pwm_hz).round().max(1.0) as u64;
+        PwmController {
+            period_s: samples_per_period as f64 / c.sample_hz,
+            samples_per_period,
+            kp: c.pwm_kp_per_mpa,
+            ki: c.pwm_ki_per_mpa_s,
+            deadband_mpa: c.pwm_deadband_pa * 1e-6,
+            i_close_a: c.i_close_a,
+            delay_s: p.outlet.delay_s,
+            regen_off_pa: c.regen_off_pa,
+            release_band_pa: c.release_band_pa,
+        }
+    }
+
+    /// One ECU sample; `sample_index` counts samples from the start of the run.
+    pub fn sample(&self, m: &Measurements, blending: &Blending, st: &mut ControllerState, sample_index: u64) {
+        st.p_regen_pa = blending.p_regen_pa(m.motor_torque_nm).max(0.0);
+        // The same split as PDL's, with the measured wheel pressure: regeneration first, and when
+        // the wheel holds more friction than wanted the motor complements it.
+        let full_regen = blending.torque_command_nm(m, 0.0);
+        let pw_wanted = (m.pm_pa - blending.p_regen_pa(full_regen)).max(0.0);
+        let band = self.release_band_pa;
+        let held = m.pw_pa.min(m.pm_pa).max(0.0);
+        if st.holding {
+            st.holding = pw_wanted <= held + band;
+        } else {
+            st.holding = pw_wanted < held - band;
+        }
+        st.torque_cmd_nm = if st.holding {
+            blending.torque_command_nm(m, held)
+        } else {
+            full_regen
+        };
+        st.pw_target_pa = (m.pm_pa - blending.p_regen_pa(st.torque_cmd_nm)).max(0.0);
+        blending.compensate_lag(m, st);
+        let regen_on = full_regen > 0.0 || st.p_regen_pa > self.regen_off_pa;
+        if !regen_on {
+            // No regeneration: a conventional brake, inlet open and outlet shut.
+            st.holding = false;
+            st.torque_cmd_nm = 0.0;
+            st.pwm_integral = 0.0;
+            st.pwm_inlet_until_s = f64::INFINITY;
+            st.pwm_outlet_until_s = f64::NEG_INFINITY;
+        } else if sample_index % self.samples_per_period == 0 || st.pwm_inlet_until_s == f64::INFINITY {
+            let e = (st.pw_target_pa - m.pw_pa) * 1e-6;
+            let u = if e.abs() < self.deadband_mpa {
+                0.0
+            } else {
+                st.pwm_integral += e * self.period_s;
+                if self.ki > 0.0 {
+                    st.pwm_integral = st.pwm_integral.clamp(-1.0 / self.ki, 1.0 / self.ki);
+                }
+                self.kp * e + self.ki * st.pwm_integral
+            };
+            st.pwm_period_start_s = m.t_s;
+            st.pwm_inlet_until_s = m.t_s + u.clamp(0.0, 1.0) * self.period_s;
+            st.pwm_outlet_until_s = m.t_s + (-u).clamp(0.0, 1.0) * self.period_s;
+        }
+        self.apply(m.t_s, st);
+    }
+
+    /// Set the valve commands for time `t` within the current period (also at PWM edges).
+    pub fn apply(&self, t: f64, st: &mut ControllerState) {
+        st.inlet_current_a = if t < st.pwm_inlet_until_s { 0.0 } else { self.i_close_a };
+        st.command_outlet(t < st.pwm_outlet_until_s, t, self.delay_s);
+    }
+
+    /// The next PWM edge strictly after `t` (s), or +∞.
+    pub fn next_edge_s(&self, t: f64, st: &ControllerState) -> f64 {
+        [st.pwm_inlet_until_s, st.pwm_outlet_until_s]
+            .into_iter()
+            .filter(|&e| e > t && e.is_finite())
+            .fold(f64::INFINITY, f64::min)
+    }
+}

@@ -1,0 +1,78 @@
+//! One braking run of the whole system, from parameters to KPIs (MODEL.md §9).
+
+use std::time::Instant;
+
+use crate::error::PdlError;
+use crate::metrics::hil::{HilKpis, HilTracker};
+use crate::params::Params;
+use crate::solver::{self, DenseOutput, Recorder, Stats, StopReason};
+use crate::system::Vector;
+use crate::system::brake::{BrakeMode, BrakeSystem, N};
+
+/// A finished braking run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HilRun {
+    /// KPIs.
+    pub kpis: HilKpis,
+    /// Solver work counters.
+    pub stats: Stats,
+    /// Wall time of the integration alone (s).
+    pub wall_s: f64,
+    /// Whether the vehicle came to rest (else the run hit its time limit).
+    pub stopped: bool,
+    /// Final state.
+    pub y_end: Vector<N>,
+}
+
+struct Tee<'a, 'b, R> {
+    kpis: HilTracker<'a>,
+    user: &'b mut R,
+}
+
+impl<R: Recorder<N, BrakeMode>> Recorder<N, BrakeMode> for Tee<'_, '_, R> {
+    fn on_start(&mut self, t: f64, y: &Vector<N>, mode: &BrakeMode) {
+        self.kpis.on_start(t, y, mode);
+        self.user.on_start(t, y, mode);
+    }
+    fn on_step(&mut self, mode: &BrakeMode, dense: &dyn DenseOutput<N>) {
+        self.kpis.on_step(mode, dense);
+        self.user.on_step(mode, dense);
+    }
+    fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &BrakeMode) {
+        self.kpis.on_event(t, kind, before, after, mode);
+        self.user.on_event(t, kind, before, after, mode);
+    }
+}
+
+/// Simulate the braking event of `params` (its `inputs.pm_pa` is the pedal); `pedal_time_s`
+/// starts the KPI window.
+pub fn simulate<R: Recorder<N, BrakeMode>>(
+    params: &Params,
+    pedal_time_s: f64,
+    recorder: &mut R,
+) -> Result<HilRun, PdlError> {
+    params.validate()?;
+    let sys = BrakeSystem::new(params);
+    let mut tee = Tee {
+        kpis: HilTracker::new(&sys, pedal_time_s),
+        user: recorder,
+    };
+    let start = Instant::now();
+    let result = solver::integrate(
+        &sys,
+        0.0,
+        sys.initial_state(),
+        params.inputs.t_end_s,
+        &params.solver,
+        &mut tee,
+    );
+    let wall_s = start.elapsed().as_secs_f64();
+    let sol = result.map_err(|f| PdlError::Solver(f.error))?;
+    Ok(HilRun {
+        kpis: tee.kpis.finish(sol.t, &sol.y, &sol.mode),
+        stats: sol.stats,
+        wall_s,
+        stopped: matches!(sol.reason, StopReason::Terminal { .. }),
+        y_end: sol.y,
+    })
+}

@@ -1,0 +1,565 @@
+//! The regenerative braking system as one hybrid system (MODEL.md §3-8): the front brake circuit
+//! (inlet valve, wheel cylinder, outlet valve, accumulator), the coil, the vehicle with its axles
+//! and tyres, the motor and the battery, and the ECU sampled at `control.sample_hz`.
+//!
+//! Both front wheel circuits are identical and driven alike, so one circuit is integrated and its
+//! `p_w` brakes both front wheels; the rear wheels get `p_m` unmodulated, sized by `β`. Energies
+//! are integrated as quadrature states so the energy balance can be checked, not assumed.
+//!
+//! The Jacobian is by forward differences over the columns that can be non-zero (the quadrature
+//! states feed nothing back): an analytic one for 19 states is future work, and the Rosenbrock
+//! methods tolerate the `√ε` error of a difference Jacobian at the tolerances used here.
+
+use super::inlet::{Core, InletValve, Zone, event as core_event};
+use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
+use crate::control::blending::Blending;
+use crate::control::pdl::PdlController;
+use crate::control::pwm::PwmController;
+use crate::control::{ControllerState, Measurements};
+use crate::input::Signal;
+use crate::params::{CoilModel, ControllerKind, Params, TyreModel};
+use crate::physics::accumulator::Accumulator;
+use crate::physics::caliper::PvCurve;
+use crate::physics::orifice::Orifice;
+
+/// Size of the braking system's state.
+pub const N: usize = 19;
+
+/// State indices (units in the doc of each).
+pub mod ix {
+    /// Inlet core position (m).
+    pub const X: usize = 0;
+    /// Inlet core velocity (m/s).
+    pub const V: usize = 1;
+    /// Wheel-cylinder fluid volume (m³).
+    pub const VW: usize = 2;
+    /// Fluid delivered by the master cylinder (m³).
+    pub const VIN: usize = 3;
+    /// Fluid in the low-pressure accumulator (m³).
+    pub const VLPA: usize = 4;
+    /// Inlet coil current (A).
+    pub const COIL: usize = 5;
+    /// Vehicle speed (m/s).
+    pub const SPEED: usize = 6;
+    /// Distance travelled (m).
+    pub const DIST: usize = 7;
+    /// Front axle speed (rad/s).
+    pub const OMEGA_F: usize = 8;
+    /// Rear axle speed (rad/s).
+    pub const OMEGA_R: usize = 9;
+    /// Motor regenerative torque on its shaft (N·m).
+    pub const TORQUE: usize = 10;
+    /// Battery state of charge (-).
+    pub const SOC: usize = 11;
+    /// Friction-brake heat (J).
+    pub const E_FRICTION: usize = 12;
+    /// Aerodynamic drag work (J).
+    pub const E_AERO: usize = 13;
+    /// Rolling-resistance work (J).
+    pub const E_ROLL: usize = 14;
+    /// Tyre slip losses (J).
+    pub const E_SLIP: usize = 15;
+    /// Motor losses (J).
+    pub const E_MOTOR_LOSS: usize = 16;
+    /// Battery resistive losses (J).
+    pub const E_BATTERY_LOSS: usize = 17;
+    /// Energy stored in the battery, `∫ V_oc I dt` (J).
+    pub const E_BATTERY: usize = 18;
+}
+use ix::*;
+
+/// Event kinds of the braking system (the first seven are the inlet valve's).
+pub mod event {
+    pub use super::core_event::*;
+    /// An ECU sample.
+    pub const CONTROL_SAMPLE: usize = 7;
+    /// The outlet valve switched.
+    pub const OUTLET_SWITCH: usize = 8;
+    /// A PWM edge.
+    pub const PWM_EDGE: usize = 9;
+    /// The vehicle came to rest (below `vehicle.v_stop_kmh`): ends the run.
+    pub const VEHICLE_STOP: usize = 10;
+}
+
+const G_SEG_LO: usize = 2;
+const G_SEG_HI: usize = 3;
+const G_STOP: usize = 5;
+
+/// Discrete state: valve core, caliper segment, outlet valve, and the ECU's memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BrakeMode {
+    /// Inlet core mode.
+    pub core: Core,
+    /// Inlet core position branch.
+    pub zone: Zone,
+    /// Caliper P-V segment.
+    pub segment: usize,
+    /// The outlet valve is physically open.
+    pub outlet_open: bool,
+    /// Controller memory and commands.
+    pub ctrl: ControllerState,
+}
+
+/// Everything computed from the state at one instant, for the RHS, the recorder and the ECU.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Snapshot {
+    /// Master-cylinder pressure (Pa).
+    pub pm_pa: f64,
+    /// Wheel-cylinder pressure (Pa).
+    pub pw_pa: f64,
+    /// Accumulator pressure (Pa).
+    pub p_lpa_pa: f64,
+    /// Inlet flow (m³/s).
+    pub q_in: f64,
+    /// Outlet flow (m³/s).
+    pub q_out: f64,
+    /// Front and rear friction brake torques (N·m, both wheels of the axle).
+    pub t_brake_front_nm: f64,
+    /// See `t_brake_front_nm`.
+    pub t_brake_rear_nm: f64,
+    /// Tyre forces on the vehicle, front and rear axle (N, + forward).
+    pub fx_front_n: f64,
+    /// See `fx_front_n`.
+    pub fx_rear_n: f64,
+    /// Vehicle acceleration (m/s²).
+    pub accel_m_s2: f64,
+    /// Motor mechanical power absorbed (W).
+    pub p_mech_w: f64,
+    /// Battery charging current (A).
+    pub i_battery_a: f64,
+}
+
+/// The braking system of a validated parameter set.
+#[derive(Debug, Clone)]
+pub struct BrakeSystem {
+    params: Params,
+    inlet: InletValve,
+    caliper: PvCurve,
+    outlet: Orifice,
+    outlet_area_m2: f64,
+    lpa: Accumulator,
+    pm: Signal,
+    blending: Blending,
+    pdl: PdlController,
+    pwm: PwmController,
+    /// Front and rear axle inertias (kg·m²); the front one carries the motor rotor.
+    j_front: f64,
+    j_rear: f64,
+    /// Coil resistance at its temperature and at the driver's reference (Ω).
+    r_coil: f64,
+    r_coil_ref: f64,
+    dt_sample_s: f64,
+    v_stop_m_s: f64,
+    scales: Vector<N>,
+}
+
+impl BrakeSystem {
+    /// Build the system; `pm` is the driver's master-cylinder pressure against time.
+    pub fn new(p: &Params) -> Self {
+        let clearance = p.caliper.aw * p.caliper.xwm;
+        let v0 = p.vehicle.v0_kmh / 3.6;
+        let omega0 = v0 / p.tyre.radius;
+        let ratio = p.motor.ratio();
+        let mut scales = Vector::<N>::repeat(1.0);
+        scales[X] = p.valve.xm;
+        scales[V] = p.valve.xm * 1e3;
+        scales[VW] = clearance;
+        scales[VIN] = clearance;
+        scales[VLPA] = clearance;
+        scales[COIL] = 0.1;
+        scales[SPEED] = v0;
+        scales[DIST] = v0;
+        scales[OMEGA_F] = omega0;
+        scales[OMEGA_R] = omega0;
+        scales[TORQUE] = p.motor.t_peak_nm.max(1.0);
+        scales[SOC] = 1.0;
+        let ke0 = 0.5 * p.vehicle.mass * v0 * v0;
+        for i in E_FRICTION..=E_BATTERY {
+            scales[i] = ke0;
+        }
+        BrakeSystem {
+            params: p.clone(),
+            inlet: InletValve::new(&p.valve, &p.fluid),
+            caliper: PvCurve::new(&p.caliper),
+            outlet: Orifice::with(p.outlet.cd, p.valve.re_cr, p.valve.p_cr_floor, &p.fluid),
+            outlet_area_m2: 0.25 * std::f64::consts::PI * p.outlet.d_bore * p.outlet.d_bore,
+            lpa: Accumulator::new(&p.lpa),
+            pm: Signal::new(&p.inputs.pm_pa),
+            blending: Blending::new(p),
+            pdl: PdlController::new(p),
+            pwm: PwmController::new(p),
+            j_front: 2.0 * p.tyre.j_wheel + p.motor.j_rotor * ratio * ratio,
+            j_rear: 2.0 * p.tyre.j_wheel,
+            r_coil: p.coil.resistance_ohm(),
+            r_coil_ref: p.coil.r_ohm,
+            dt_sample_s: 1.0 / p.control.sample_hz,
+            v_stop_m_s: p.vehicle.v_stop_kmh / 3.6,
+            scales,
+        }
+    }
+
+    /// The parameters the system was built from.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The blending strategy (for `p_regen` and demands).
+    pub fn blending(&self) -> &Blending {
+        &self.blending
+    }
+
+    /// Initial state: cruising at `v0`, wheels rolling, valve open, caliper and accumulator empty.
+    pub fn initial_state(&self) -> Vector<N> {
+        let p = &self.params;
+        let v0 = p.vehicle.v0_kmh / 3.6;
+        let mut y = Vector::<N>::zeros();
+        y[X] = p.valve.xm;
+        y[SPEED] = v0;
+        y[OMEGA_F] = v0 / p.tyre.radius;
+        y[OMEGA_R] = v0 / p.tyre.radius;
+        y[SOC] = p.battery.soc0;
+        y
+    }
+
+    /// Kinetic energy of the state, translational and rotational (J).
+    pub fn kinetic_energy_j(&self, y: &Vector<N>) -> f64 {
+        0.5 * self.params.vehicle.mass * y[SPEED] * y[SPEED]
+            + 0.5 * self.j_front * y[OMEGA_F] * y[OMEGA_F]
+            + 0.5 * self.j_rear * y[OMEGA_R] * y[OMEGA_R]
+    }
+
+    /// Master-cylinder pressure (Pa) at `t`.
+    pub fn pm_pa(&self, t: f64) -> f64 {
+        self.pm.eval(t).0
+    }
+
+    /// Everything derived from the state at `(t, y, mode)`.
+    pub fn snapshot(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Snapshot {
+        self.evaluate(t, y, mode).1
+    }
+
+    fn coil_current(&self, y: &Vector<N>) -> f64 {
+        y[COIL]
+    }
+
+    /// Smooth sign of a wheel speed for friction torques: `ω / sqrt(ω² + ω_s²)`.
+    #[inline]
+    fn friction_sign(&self, omega: f64) -> f64 {
+        let ws = self.params.brake.omega_smooth;
+        omega / (omega * omega + ws * ws).sqrt()
+    }
+
+    /// Magic Formula friction coefficient at slip `kappa`.
+    #[inline]
+    fn mu(&self, kappa: f64) -> f64 {
+        let t = &self.params.tyre;
+        let bk = t.b * kappa;
+        t.mu * (t.c * (bk - t.e * (bk - bk.atan())).atan()).sin()
+    }
+
+    fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> (Vector<N>, Snapshot) {
+        let p = &self.params;
+        let (pm, pm_dot) = self.pm.eval(t);
+        let (pw, dpw_dv) = self.caliper.pressure(y[VW], mode.segment);
+        let p_lpa = self.lpa.pressure_pa(y[VLPA]);
+        // Outlet: open or shut; an empty accumulator cannot push fluid back.
+        let dp_out = pw - p_lpa;
+        let q_out = if !mode.outlet_open || (self.lpa.is_empty(y[VLPA]) && dp_out < 0.0) {
+            0.0
+        } else {
+            self.outlet.flow(self.outlet_area_m2, dp_out)
+        };
+        let current = self.coil_current(y);
+        let inlet = self.inlet.state(
+            mode.core,
+            mode.zone,
+            y[X],
+            y[V],
+            current,
+            pm - pw,
+            pm_dot + dpw_dv * q_out,
+            dpw_dv,
+        );
+
+        let mut f = Vector::<N>::zeros();
+        if mode.core == Core::Free {
+            f[X] = y[V];
+            f[V] = inlet.force_n / self.inlet.mass;
+        }
+        f[VW] = inlet.q - q_out;
+        f[VIN] = inlet.q;
+        f[VLPA] = q_out;
+        f[COIL] = match p.coil.model {
+            CoilModel::Direct => 0.0,
+            CoilModel::FirstOrder => {
+                (self.r_coil_ref * mode.ctrl.inlet_current_a - self.r_coil * current) / p.coil.inductance_h
+            }
+        };
+
+        // Vehicle.
+        let veh = &p.vehicle;
+        let r = p.tyre.radius;
+        let speed = y[SPEED];
+        let weight = veh.mass * veh.g;
+        let f_aero = 0.5 * veh.rho_air * veh.cd_aero * veh.frontal_area * speed * speed;
+        let f_roll = veh.c_rr * weight;
+        let f_res = f_aero + f_roll;
+        let sign_f = self.friction_sign(y[OMEGA_F]);
+        let sign_r = self.friction_sign(y[OMEGA_R]);
+        let t_bf = self.blending.k_brake * pw.max(0.0) * sign_f;
+        let t_br = self.blending.rear_torque_per_pa() * pm.max(0.0) * sign_r;
+        let ratio = self.blending.ratio;
+        let t_motor_axle = y[TORQUE] * ratio * sign_f;
+        let (fx_f, fx_r, accel, omega_f_dot, omega_r_dot) = match p.tyre.model {
+            TyreModel::MagicFormula => {
+                let den = (speed * speed + p.tyre.v_floor * p.tyre.v_floor).sqrt();
+                let mu_f = self.mu((y[OMEGA_F] * r - speed) / den);
+                let mu_r = self.mu((y[OMEGA_R] * r - speed) / den);
+                // Quasi-static load transfer, solved exactly with the forces it causes.
+                let h_l = veh.cg_height / veh.wheelbase;
+                let l_r = veh.wheelbase - veh.cg_to_front;
+                let fz_f = (weight * l_r / veh.wheelbase - h_l * (mu_r * weight - f_res)) / (1.0 + h_l * (mu_f - mu_r));
+                let fz_r = weight - fz_f;
+                let (fx_f, fx_r) = (mu_f * fz_f, mu_r * fz_r);
+                let accel = (fx_f + fx_r - f_res) / veh.mass;
+                let wf = (-t_bf - t_motor_axle - fx_f * r) / self.j_front;
+                let wr = (-t_br - fx_r * r) / self.j_rear;
+                (fx_f, fx_r, accel, wf, wr)
+            }
+            TyreModel::NoSlip => {
+                let m_eff = veh.mass + (self.j_front + self.j_rear) / (r * r);
+                let accel = (-(t_bf + t_br + t_motor_axle) / r - f_res) / m_eff;
+                // The tyre forces that make the wheels decelerate with the vehicle.
+                let fx_f = (-t_bf - t_motor_axle - self.j_front * accel / r) / r;
+                let fx_r = (-t_br - self.j_rear * accel / r) / r;
+                (fx_f, fx_r, accel, accel / r, accel / r)
+            }
+        };
+        f[SPEED] = accel;
+        f[DIST] = speed;
+        f[OMEGA_F] = omega_f_dot;
+        f[OMEGA_R] = omega_r_dot;
+
+        // Motor and battery.
+        f[TORQUE] = (mode.ctrl.torque_cmd_nm - y[TORQUE]) / p.motor.tau_s;
+        let p_mech = t_motor_axle * y[OMEGA_F];
+        let p_elec = p.motor.eta * p_mech;
+        let b = &p.battery;
+        let i_batt = if b.r_int > 0.0 {
+            (-b.v_oc + (b.v_oc * b.v_oc + 4.0 * b.r_int * p_elec).sqrt()) / (2.0 * b.r_int)
+        } else {
+            p_elec / b.v_oc
+        };
+        f[SOC] = i_batt / (3600.0 * b.capacity_ah);
+        f[E_FRICTION] = t_bf * y[OMEGA_F] + t_br * y[OMEGA_R];
+        f[E_AERO] = f_aero * speed;
+        f[E_ROLL] = f_roll * speed;
+        f[E_SLIP] = fx_f * (y[OMEGA_F] * r - speed) + fx_r * (y[OMEGA_R] * r - speed);
+        f[E_MOTOR_LOSS] = p_mech - p_elec;
+        f[E_BATTERY_LOSS] = i_batt * i_batt * b.r_int;
+        f[E_BATTERY] = b.v_oc * i_batt;
+
+        let snap = Snapshot {
+            pm_pa: pm,
+            pw_pa: pw,
+            p_lpa_pa: p_lpa,
+            q_in: inlet.q,
+            q_out,
+            t_brake_front_nm: t_bf,
+            t_brake_rear_nm: t_br,
+            fx_front_n: fx_f,
+            fx_rear_n: fx_r,
+            accel_m_s2: accel,
+            p_mech_w: p_mech,
+            i_battery_a: i_batt,
+        };
+        (f, snap)
+    }
+
+    /// Net inlet-core force (N) if the core were free at `x` on `zone` with `v = 0`.
+    fn core_force_at(&self, t: f64, y: &Vector<N>, mode: &BrakeMode, x: f64, zone: Zone) -> f64 {
+        let mut y = *y;
+        y[X] = x;
+        y[V] = 0.0;
+        let free = BrakeMode {
+            core: Core::Free,
+            zone,
+            ..*mode
+        };
+        self.evaluate(t, &y, &free).0[V] * self.inlet.mass
+    }
+
+    fn measure(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Measurements {
+        let (pw, _) = self.caliper.pressure(y[VW], mode.segment);
+        Measurements {
+            t_s: t,
+            pm_pa: self.pm_pa(t),
+            pw_pa: pw,
+            motor_torque_nm: y[TORQUE],
+            motor_speed_rad_s: y[OMEGA_F] * self.blending.ratio,
+            vehicle_speed_m_s: y[SPEED],
+            soc: y[SOC],
+        }
+    }
+
+    /// Time of ECU sample `k` (s), by multiplication so the grid does not drift.
+    fn sample_time(&self, k: u64) -> f64 {
+        k as f64 * self.dt_sample_s
+    }
+
+    /// The coil follows a new command at once in the direct model.
+    fn apply_current(&self, y: &mut Vector<N>, mode: &BrakeMode) {
+        if self.params.coil.model == CoilModel::Direct {
+            y[COIL] = mode.ctrl.inlet_current_a;
+        }
+    }
+}
+
+impl HybridSystem<N> for BrakeSystem {
+    type Mode = BrakeMode;
+
+    const EVENT_KINDS: &'static [&'static str] = &[
+        "seat_impact",
+        "full_open_impact",
+        "lift_off",
+        "leave_open_stop",
+        "caliper_phase",
+        "flow_area_cap",
+        "input_breakpoint",
+        "control_sample",
+        "outlet_switch",
+        "pwm_edge",
+        "vehicle_stop",
+    ];
+    const BREAKPOINT_KIND: usize = event::INPUT_BREAKPOINT;
+
+    fn rhs(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Vector<N> {
+        self.evaluate(t, y, mode).0
+    }
+
+    fn rhs_jac(&self, t: f64, y: &Vector<N>, mode: &BrakeMode, jac: &mut Matrix<N>, dfdt: &mut Vector<N>) -> Vector<N> {
+        let f0 = self.rhs(t, y, mode);
+        jac.fill(0.0);
+        // Columns of states that feed back into the dynamics; the energy integrals, the distance
+        // and the delivered volume feed nothing.
+        const COLUMNS: [usize; 10] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC];
+        for &j in &COLUMNS {
+            let h = 1e-7 * y[j].abs().max(self.scales[j]);
+            let mut yp = *y;
+            yp[j] += h;
+            let fp = self.rhs(t, &yp, mode);
+            for i in 0..N {
+                jac[(i, j)] = (fp[i] - f0[i]) / h;
+            }
+        }
+        let ht = 1e-7 * t.abs().max(1e-3);
+        *dfdt = (self.rhs(t + ht, y, mode) - f0) / ht;
+        f0
+    }
+
+    fn guards(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        let (v_lo, v_hi) = self.caliper.bounds(mode.segment);
+        g[G_SEG_LO] = y[VW] - v_lo;
+        g[G_SEG_HI] = v_hi - y[VW];
+        g[G_STOP] = y[SPEED] - self.v_stop_m_s;
+        let held = || {
+            let (x, _, zone) = self.inlet.effective(mode.core, mode.zone, y[X], 0.0);
+            self.core_force_at(t, y, mode, x, zone)
+        };
+        self.inlet.guards(mode.core, mode.zone, y[X], held, &mut g);
+        g
+    }
+
+    fn on_event(&self, t: f64, y: &mut Vector<N>, mode: &mut BrakeMode, guard: usize) -> usize {
+        match guard {
+            G_SEG_LO => {
+                mode.segment -= 1;
+                event::CALIPER_PHASE
+            }
+            G_SEG_HI => {
+                mode.segment += 1;
+                event::CALIPER_PHASE
+            }
+            G_STOP => event::VEHICLE_STOP,
+            _ => {
+                let (ys, ms) = (*y, *mode);
+                let force_at = |x: f64, zone: Zone| self.core_force_at(t, &ys, &ms, x, zone);
+                let (mut x, mut v) = (y[X], y[V]);
+                let kind = self
+                    .inlet
+                    .on_event(guard, &mut x, &mut v, &mut mode.core, &mut mode.zone, force_at);
+                (y[X], y[V]) = (x, v);
+                kind
+            }
+        }
+    }
+
+    fn initial_mode(&self, t: f64, y: &mut Vector<N>) -> BrakeMode {
+        let mut mode = BrakeMode {
+            core: Core::Free,
+            zone: self.inlet.zone_of(y[X]),
+            segment: self.caliper.segment_of(y[VW]),
+            outlet_open: false,
+            ctrl: ControllerState::default(),
+        };
+        // The ECU's first sample is at t, before the dynamics start.
+        self.on_breakpoint(t, y, &mut mode);
+        let (ys, ms) = (*y, mode);
+        let force_at = |x: f64, zone: Zone| self.core_force_at(t, &ys, &ms, x, zone);
+        let (mut x, mut v) = (y[X], y[V]);
+        let (core, zone) = self.inlet.initial(&mut x, &mut v, force_at);
+        (y[X], y[V]) = (x, v);
+        BrakeMode { core, zone, ..mode }
+    }
+
+    fn next_breakpoint(&self, t: f64, mode: &BrakeMode) -> f64 {
+        let mut next = self.pm.next_breakpoint(t).min(self.sample_time(mode.ctrl.sample));
+        next = next.min(mode.ctrl.next_outlet_switch_s());
+        if self.params.control.controller == ControllerKind::Pwm {
+            next = next.min(self.pwm.next_edge_s(t, &mode.ctrl));
+        }
+        next
+    }
+
+    fn on_breakpoint(&self, t: f64, y: &mut Vector<N>, mode: &mut BrakeMode) -> usize {
+        let mut kind = Self::BREAKPOINT_KIND;
+        if let Some(open) = mode.ctrl.take_outlet_switches(t) {
+            mode.outlet_open = open;
+            kind = event::OUTLET_SWITCH;
+        }
+        let pwm = self.params.control.controller == ControllerKind::Pwm;
+        // A sample is due when t reaches its grid time (to rounding).
+        if t >= self.sample_time(mode.ctrl.sample) - 1e-12 {
+            let m = self.measure(t, y, mode);
+            match self.params.control.controller {
+                ControllerKind::Pdl => self.pdl.sample(&m, &self.blending, &mut mode.ctrl),
+                ControllerKind::Pwm => {
+                    let k = mode.ctrl.sample;
+                    self.pwm.sample(&m, &self.blending, &mut mode.ctrl, k)
+                }
+            }
+            mode.ctrl.sample += 1;
+            kind = event::CONTROL_SAMPLE;
+        } else if pwm {
+            self.pwm.apply(t, &mut mode.ctrl);
+            if kind == Self::BREAKPOINT_KIND {
+                kind = event::PWM_EDGE;
+            }
+        }
+        // A command that acts with no delay is due now.
+        if let Some(open) = mode.ctrl.take_outlet_switches(t) {
+            mode.outlet_open = open;
+        }
+        self.apply_current(y, mode);
+        kind
+    }
+
+    fn scales(&self) -> Vector<N> {
+        self.scales
+    }
+
+    fn is_terminal(&self, kind: usize) -> bool {
+        kind == event::VEHICLE_STOP
+    }
+}
