@@ -219,3 +219,105 @@ fn bad_input_is_a_one_line_error_with_exit_2_and_no_output() {
     );
     rejects(d, &["valve", "--out", d.to_str().unwrap()], "directory");
 }
+
+#[test]
+fn hil_runs_a_scenario_and_writes_its_trace() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mild.csv");
+    let v = json(&[
+        "hil",
+        "--scenario",
+        "mild",
+        "--controller",
+        "pdl",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    for key in [
+        "rmse_mpa",
+        "mean_decel_mps2",
+        "mfdd_mps2",
+        "stop_distance_m",
+        "energy_recovered_wh",
+        "regen_share",
+        "pw_estimate_rmse_mpa",
+        "steps",
+        "wall_s",
+    ] {
+        assert!(v.get(key).is_some_and(|x| !x.is_null()), "missing {key} in {v}");
+    }
+    assert_eq!(v["stopped"], true);
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    for col in [
+        "t_s",
+        "v_kmh",
+        "pm_mpa",
+        "pw_mpa",
+        "p_regen_mpa",
+        "p_equiv_mpa",
+        "i_ma",
+        "t_motor_nm",
+        "soc",
+        "decel_mps2",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "column {col} missing from {header}"
+        );
+    }
+    // One row per ECU sample (1 kHz) until the car stops, plus the stop.
+    let rows = lines.count() as f64;
+    let expected = (1.0 + v["stop_time_s"].as_f64().unwrap()) * 1000.0;
+    assert!((rows - expected).abs() < 3.0, "{rows} rows vs {expected}");
+}
+
+#[test]
+fn hil_pedal_file_and_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let good = d.join("pedal.csv");
+    std::fs::write(&good, "t_s,pm_mpa\n0.5,0\n1.5,2.0\n").unwrap();
+    let v = json(&["hil", "--scenario", good.to_str().unwrap()]);
+    assert_eq!(v["stopped"], true);
+    let write = |name: &str, text: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let bad_row = write("bad.csv", "t_s,pm_mpa\n0.5,0\n1.0,abc\n");
+    let bad_header = write("header.csv", "time,pressure\n0,0\n");
+    let negative_speed = write("speed.toml", "[vehicle]\nv0_kmh = -10.0\n");
+    let negative_mass = write("mass.toml", "[vehicle]\nmass = -1250.0\n");
+    let out = d.join("out.csv");
+    let out_s = out.to_str().unwrap();
+    rejects(d, &["hil", "--scenario", "gentle", "--out", out_s], "gentle");
+    rejects(d, &["hil", "--scenario", &bad_row, "--out", out_s], "line 3");
+    rejects(d, &["hil", "--scenario", &bad_header, "--out", out_s], "header");
+    rejects(
+        d,
+        &["hil", "--params", &negative_speed, "--out", out_s],
+        "vehicle.v0_kmh",
+    );
+    rejects(d, &["hil", "--params", &negative_mass, "--out", out_s], "vehicle.mass");
+}
+
+#[test]
+fn compare_prints_table3_beside_the_paper() {
+    let o = pdl(&["compare"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.starts_with("| mild") || l.starts_with("| medium") || l.starts_with("| dynamic"))
+            .count(),
+        6,
+        "{text}"
+    );
+    let o = pdl(&["compare", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for row in v.as_array().unwrap() {
+        assert!(row["improvement"].as_f64().unwrap() > 0.0, "PDL beats PWM: {row}");
+    }
+}

@@ -80,10 +80,11 @@ impl LpaParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum CoilModel {
-    /// The commanded current acts at once (the paper's simulations, the default).
-    #[default]
+    /// The commanded current acts at once (the paper's valve simulations).
     Direct,
-    /// `L dI/dt = V − R(T) I`, the driver applying `V = R(T_ref) I_cmd`.
+    /// `L dI/dt = V − R(T) I`, the driver applying `V = R(T_ref) I_cmd` (the default: a switched
+    /// valve cannot be judged without its `L/R` of 2.7 ms; at constant current it settles in 15 ms).
+    #[default]
     FirstOrder,
 }
 
@@ -91,7 +92,7 @@ pub enum CoilModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CoilParams {
-    /// Coil model. Default `direct`.
+    /// Coil model. Default `first_order` (see [`CoilModel`]).
     pub model: CoilModel,
     /// Inductance `L` (H). Default 0.02 (range 5-60 mH).
     pub inductance_h: f64,
@@ -108,7 +109,7 @@ pub struct CoilParams {
 impl Default for CoilParams {
     fn default() -> Self {
         CoilParams {
-            model: CoilModel::Direct,
+            model: CoilModel::FirstOrder,
             inductance_h: 0.02,
             r_ohm: 7.4,
             temp_c: 20.0,
@@ -456,10 +457,12 @@ impl Default for ControlParams {
             release_band_pa: 0.02e6,
             prefill_pa: 0.1e6,
             regen_off_pa: 5e3,
+            // Tuned for the lowest mean RMSE over mild/medium/dynamic by a grid search over
+            // 6 frequencies × 5 K_p × 3 K_i × 2 dead bands (docs/model.md §10).
             pwm_hz: 50.0,
             pwm_kp_per_mpa: 4.0,
-            pwm_ki_per_mpa_s: 0.0,
-            pwm_deadband_pa: 0.01e6,
+            pwm_ki_per_mpa_s: 16.0,
+            pwm_deadband_pa: 0.0,
         }
     }
 }

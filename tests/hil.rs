@@ -1,0 +1,160 @@
+//! The regenerative braking system: conservation laws, the paper's Table 3 in kind, signs.
+
+use pdl_core::hil_run::{HilRun, simulate};
+use pdl_core::params::{ControllerKind, Params, Profile, TyreModel};
+use pdl_core::scenario::{BrakeScenario, PEDAL_TIME_S, with_pedal};
+use pdl_core::solver::Recorder;
+use pdl_core::system::Vector;
+use pdl_core::system::brake::{BrakeMode, N, event, ix};
+
+fn run(sc: BrakeScenario, controller: ControllerKind) -> HilRun {
+    let mut p = sc.params(&Params::default());
+    p.control.controller = controller;
+    simulate(&p, PEDAL_TIME_S, &mut ()).expect("braking run finishes")
+}
+
+#[test]
+fn energy_and_fluid_volume_close_in_every_scenario() {
+    for sc in BrakeScenario::ALL {
+        for c in [ControllerKind::Pdl, ControllerKind::Pwm] {
+            let r = run(sc, c);
+            let k = r.kpis;
+            assert!(r.stopped, "{sc:?} {c:?}: the car must stop");
+            assert!(
+                k.energy_balance_error_rel < 1e-6,
+                "{sc:?} {c:?}: energy balance {}",
+                k.energy_balance_error_rel
+            );
+            assert!(k.volume_error_rel < 1e-6, "{sc:?} {c:?}: volume {}", k.volume_error_rel);
+            let e = k.energy;
+            // Every loss is a loss: none may be negative (a sign error would show here).
+            for (name, v) in [
+                ("friction", e.friction),
+                ("aero", e.aero),
+                ("rolling", e.rolling),
+                ("slip", e.slip),
+                ("motor", e.motor_loss),
+                ("battery loss", e.battery_loss),
+                ("battery", e.battery),
+            ] {
+                assert!(v >= 0.0, "{sc:?} {c:?}: {name} = {v}");
+            }
+            // The car stops: almost no kinetic energy is left.
+            assert!(e.kinetic_end < 1e-3 * e.kinetic_start);
+            // Motor losses are (1 − η)/η of what reaches the battery terminals.
+            let terminals = e.battery + e.battery_loss;
+            assert!((e.motor_loss - terminals * (1.0 - 0.9) / 0.9).abs() < 1e-6 * terminals);
+        }
+    }
+}
+
+#[test]
+fn pdl_beats_the_tuned_pwm_and_decelerates_like_the_paper() {
+    for sc in BrakeScenario::ALL {
+        let (pwm, pdl) = (run(sc, ControllerKind::Pwm).kpis, run(sc, ControllerKind::Pdl).kpis);
+        let improvement = 1.0 - pdl.rmse_mpa / pwm.rmse_mpa;
+        println!(
+            "{sc:?}: PWM {:.3e} PDL {:.3e} MPa, improvement {:.1} %",
+            pwm.rmse_mpa,
+            pdl.rmse_mpa,
+            100.0 * improvement
+        );
+        // The paper's 77-90 % is not reached yet (issue 3 stays open); PDL must at least win.
+        assert!(improvement >= 0.2, "{sc:?}: improvement {improvement}");
+        let (_, (paper_decel, _)) = sc.paper_table3();
+        assert!(
+            (pdl.mean_decel_mps2 / paper_decel - 1.0).abs() <= 0.10,
+            "{sc:?}: {} vs {paper_decel}",
+            pdl.mean_decel_mps2
+        );
+        // The sensorless estimate p_m − p_regen tracks p_w.
+        assert!(pdl.pw_estimate_rmse_mpa < 0.02, "{sc:?}: {}", pdl.pw_estimate_rmse_mpa);
+    }
+}
+
+/// Inlet current and motor state at every ECU sample.
+#[derive(Default)]
+struct Trace(Vec<(f64, f64, f64, f64, f64)>);
+
+impl Recorder<N, BrakeMode> for Trace {
+    fn on_event(&mut self, t: f64, kind: usize, _: &Vector<N>, y: &Vector<N>, m: &BrakeMode) {
+        if kind == event::CONTROL_SAMPLE {
+            self.0.push((
+                t,
+                m.ctrl.inlet_current_a,
+                y[ix::TORQUE],
+                y[ix::SPEED],
+                m.ctrl.torque_cmd_nm,
+            ));
+        }
+    }
+}
+
+#[test]
+fn mild_pdl_current_band_and_the_end_of_regeneration() {
+    let p = BrakeScenario::Mild.params(&Params::default());
+    let mut trace = Trace::default();
+    let r = simulate(&p, PEDAL_TIME_S, &mut trace).unwrap();
+    // On the 2 MPa plateau, while regeneration is fully available (above the 15 km/h fade), the
+    // PDL current stays in the paper's band; in the fade it falls with p_regen to 88 mA, then 0.
+    let plateau: Vec<f64> = trace
+        .0
+        .iter()
+        .filter(|s| s.0 >= 2.5 && s.4 > 0.0 && s.3 * 3.6 > 15.0)
+        .map(|s| s.1 * 1e3)
+        .collect();
+    assert!(plateau.len() > 1000);
+    for i in &plateau {
+        assert!((140.0..=190.0).contains(i), "current {i} mA on the plateau");
+    }
+    // Regeneration fades out at low speed (below 15 km/h, none below 5 km/h) and the valve
+    // opens fully (0 mA) for the friction brake to take over.
+    let last_regen = trace.0.iter().rev().find(|s| s.2 > 0.1).unwrap();
+    assert!(last_regen.3 * 3.6 < 6.0, "regen until {} km/h", last_regen.3 * 3.6);
+    // (Regeneration starts once p_m passes the 0.1 MPa pad pre-fill, at 1.075 s.)
+    assert!(
+        trace
+            .0
+            .iter()
+            .filter(|s| s.0 > 1.1 && s.3 * 3.6 > 16.0)
+            .all(|s| s.4 > 0.0),
+        "regen above the fade"
+    );
+    assert_eq!(r.kpis.current_final_ma, 0.0);
+}
+
+#[test]
+fn signs_coasting_friction_only_and_the_no_slip_option() {
+    // No pedal: the car coasts on aero and rolling resistance alone, nothing is recovered.
+    let base = Params::default();
+    let mut p = with_pedal(&base, Profile::Constant { value: 0.0 });
+    p.inputs.t_end_s = 3.0;
+    let r = simulate(&p, 0.0, &mut ()).unwrap();
+    let v0 = base.vehicle.v0_kmh / 3.6;
+    let v_mid = 0.5 * (v0 + r.y_end[ix::SPEED]);
+    let drag = 0.5 * 1.2 * 0.32 * 2.4 * v_mid * v_mid + 0.01 * 1250.0 * 9.81;
+    // The wheels and the motor rotor decelerate with the car: their inertia adds J/r² to the mass.
+    let j_total = 4.0 * 0.8 + 0.0235 * (3.79f64 * 2.1).powi(2);
+    let expected = drag / (1250.0 + j_total / 0.295f64.powi(2));
+    let decel = (v0 - r.y_end[ix::SPEED]) / 3.0;
+    assert!(
+        (decel / expected - 1.0).abs() < 0.01,
+        "coasting {decel} vs {expected} m/s²"
+    );
+    assert!(r.kpis.energy.battery.abs() < 1e-9 && r.kpis.energy.friction.abs() < 1e-6);
+    // No motor: friction alone meets the same demand, and nothing reaches the battery.
+    let mut p = BrakeScenario::Medium.params(&base);
+    p.motor.t_peak_nm = 0.0;
+    let friction_only = simulate(&p, PEDAL_TIME_S, &mut ()).unwrap().kpis;
+    assert_eq!(friction_only.energy_recovered_wh, 0.0);
+    // Without regen p_equiv = p_w, which lags p_m only while the caliper takes up its clearance.
+    assert!(friction_only.rmse_mpa < 0.03, "{}", friction_only.rmse_mpa);
+    let with_regen = run(BrakeScenario::Medium, ControllerKind::Pdl).kpis;
+    assert!((friction_only.mean_decel_mps2 / with_regen.mean_decel_mps2 - 1.0).abs() < 0.05);
+    // No-slip tyres: within a few per cent of the Magic Formula result.
+    let mut p = BrakeScenario::Medium.params(&base);
+    p.tyre.model = TyreModel::NoSlip;
+    let no_slip = simulate(&p, PEDAL_TIME_S, &mut ()).unwrap().kpis;
+    assert!((no_slip.mean_decel_mps2 / with_regen.mean_decel_mps2 - 1.0).abs() < 0.03);
+    assert!(no_slip.energy.slip.abs() < 1e-6 * no_slip.energy.kinetic_start);
+}
