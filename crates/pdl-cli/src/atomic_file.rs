@@ -61,3 +61,60 @@ impl AtomicFile {
         Ok(())
     }
 }
+
+/// A temporary path beside `target` for a library that writes files by name (the plot backend);
+/// renamed over `target` by [`AtomicPath::commit`], deleted if dropped.
+pub struct AtomicPath {
+    target: PathBuf,
+    flag: &'static str,
+    tmp: tempfile::TempPath,
+}
+
+impl AtomicPath {
+    /// Reserve the temporary path now (ending in `suffix`, which the writer may need to pick
+    /// its format), so an unwritable target fails before any work is done.
+    pub fn create(target: &Path, flag: &'static str, suffix: &str) -> Result<Self, CliError> {
+        let bad = |why: String| CliError::Input(format!("{flag} {}: {why}", target.display()));
+        if target.is_dir() {
+            return Err(bad("is a directory".into()));
+        }
+        let dir = match target.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let tmp = tempfile::Builder::new()
+            .prefix(".pdl-partial-")
+            .suffix(suffix)
+            .tempfile_in(dir)
+            .map_err(|e| {
+                let reason = e.to_string();
+                bad(format!("cannot write there ({})", reason.split(" at path").next().unwrap_or(&reason)))
+            })?
+            .into_temp_path();
+        Ok(AtomicPath { target: target.to_path_buf(), flag, tmp })
+    }
+
+    /// Where to write.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Rename into place.
+    pub fn commit(self) -> Result<(), CliError> {
+        let (target, flag) = (self.target, self.flag);
+        self.tmp
+            .persist(&target)
+            .map_err(|e| CliError::Input(format!("{flag} {}: cannot rename into place ({})", target.display(), e.error)))?;
+        readable_by_all(&target);
+        Ok(())
+    }
+}
+
+/// Temporary files are created private (0600); an output file is an ordinary one (0644).
+fn readable_by_all(path: &Path) {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o644));
+    }
+}

@@ -44,6 +44,9 @@ pub struct HilArgs {
     /// Summary format.
     #[arg(long, value_enum, default_value_t = SummaryFormat::Table)]
     summary: SummaryFormat,
+    /// Draw speed, pressures and coil current against time as a PNG.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
 }
 
 /// Flags of `pdl compare`.
@@ -179,6 +182,48 @@ impl Recorder<N, BrakeMode> for TraceRecorder {
 }
 
 impl TraceRecorder {
+    /// The paper's Figure 14-16 panels.
+    fn panels(&self, sys: &BrakeSystem) -> Vec<crate::plot::Panel> {
+        use crate::plot::{Panel, Series};
+        use plotters::style::RGBColor;
+        let blue = RGBColor(31, 119, 180);
+        let orange = RGBColor(230, 120, 20);
+        let green = RGBColor(40, 150, 60);
+        let red = RGBColor(200, 40, 40);
+        let mut speed = Vec::new();
+        let (mut pm, mut pw, mut preg, mut peq, mut cur) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (t, y, mode) in &self.rows {
+            let s = sys.snapshot(*t, y, mode);
+            let p_regen = sys.blending().p_regen_pa(y[ix::TORQUE]);
+            speed.push((*t, y[ix::SPEED] * 3.6));
+            pm.push((*t, s.pm_pa * 1e-6));
+            pw.push((*t, s.pw_pa * 1e-6));
+            preg.push((*t, p_regen * 1e-6));
+            peq.push((*t, (p_regen + s.pw_pa) * 1e-6));
+            cur.push((*t, y[ix::COIL] * 1e3));
+        }
+        let one = |name, color, points| Series { name, color, points };
+        vec![
+            Panel { title: "Vehicle speed".into(), y_label: "speed (km/h)", series: vec![one("v", blue, speed)] },
+            Panel {
+                title: "Driver demand and equivalent pressure".into(),
+                y_label: "pressure (MPa)",
+                series: vec![one("p_m (demand)", blue, pm.clone()), one("p_equiv = p_regen + p_w", red, peq)],
+            },
+            Panel {
+                title: "Master and wheel cylinder".into(),
+                y_label: "pressure (MPa)",
+                series: vec![one("p_m", blue, pm), one("p_w", orange, pw)],
+            },
+            Panel {
+                title: "Regenerative braking, equivalent pressure".into(),
+                y_label: "pressure (MPa)",
+                series: vec![one("p_regen", green, preg)],
+            },
+            Panel { title: "Inlet coil current".into(), y_label: "current (mA)", series: vec![one("I", red, cur)] },
+        ]
+    }
+
     fn write_to<W: Write>(&self, sys: &BrakeSystem, out: &mut W) -> std::io::Result<()> {
         writeln!(out, "{HIL_HEADER}")?;
         for (t, y, mode) in &self.rows {
@@ -260,22 +305,32 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     let base = load_params(args.params.as_deref())?;
     let pedal = pedal(&args.scenario)?;
     let controller = controller_kind(args.controller);
+    if let Some(p) = &args.plot
+        && p.extension().and_then(|e| e.to_str()) != Some("png")
+    {
+        return Err(CliError::Input(format!("--plot {}: must end in .png", p.display())));
+    }
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
-    let run = match out.as_mut() {
-        Some(f) => {
-            let mut rec = TraceRecorder {
-                rows: Vec::with_capacity(16_384),
-            };
-            let r = run_one(&base, &pedal, controller, Some(&mut rec))?;
-            let mut p = scenario::with_pedal(&base, pedal.profile.clone());
-            p.control.controller = controller;
-            let sys = BrakeSystem::new(&p);
-            rec.write_to(&sys, f.writer())
-                .map_err(|e| CliError::Input(format!("--out: write failed ({e})")))?;
-            r
-        }
-        None => run_one(&base, &pedal, controller, None)?,
+    let traced = out.is_some() || args.plot.is_some();
+    let mut rec = TraceRecorder {
+        rows: Vec::with_capacity(if traced { 16_384 } else { 0 }),
     };
+    let run = run_one(&base, &pedal, controller, traced.then_some(&mut rec))?;
+    let mut p = scenario::with_pedal(&base, pedal.profile.clone());
+    p.control.controller = controller;
+    let sys = BrakeSystem::new(&p);
+    if let Some(f) = out.as_mut() {
+        rec.write_to(&sys, f.writer())
+            .map_err(|e| CliError::Input(format!("--out: write failed ({e})")))?;
+    }
+    if let Some(path) = &args.plot {
+        let name = if controller == ControllerKind::Pdl { "PDL" } else { "PWM" };
+        let title = format!(
+            "{} braking, {name}: RMSE {:.2e} MPa, mean deceleration {:.2} m/s²",
+            pedal.label, run.kpis.rmse_mpa, run.kpis.mean_decel_mps2
+        );
+        crate::plot::draw(path, &title, &rec.panels(&sys))?;
+    }
     if let Some(f) = out {
         f.commit()?;
     }

@@ -5,6 +5,7 @@
 mod atomic_file;
 mod csv_out;
 mod hil_cmd;
+mod plot;
 mod valve_cmd;
 
 use std::process::ExitCode;

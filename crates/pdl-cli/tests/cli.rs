@@ -321,3 +321,15 @@ fn compare_prints_table3_beside_the_paper() {
         assert!(row["improvement"].as_f64().unwrap() > 0.0, "PDL beats PWM: {row}");
     }
 }
+
+#[test]
+fn hil_plot_writes_a_png_and_rejects_other_extensions() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("mild.png");
+    let o = pdl(&["hil", "--scenario", "mild", "--plot", png.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(bytes.len() > 50_000, "a real picture, {} bytes", bytes.len());
+    rejects(dir.path(), &["hil", "--plot", dir.path().join("x.jpg").to_str().unwrap()], ".png");
+}
