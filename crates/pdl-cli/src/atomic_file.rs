@@ -88,10 +88,17 @@ impl AtomicPath {
             .tempfile_in(dir)
             .map_err(|e| {
                 let reason = e.to_string();
-                bad(format!("cannot write there ({})", reason.split(" at path").next().unwrap_or(&reason)))
+                bad(format!(
+                    "cannot write there ({})",
+                    reason.split(" at path").next().unwrap_or(&reason)
+                ))
             })?
             .into_temp_path();
-        Ok(AtomicPath { target: target.to_path_buf(), flag, tmp })
+        Ok(AtomicPath {
+            target: target.to_path_buf(),
+            flag,
+            tmp,
+        })
     }
 
     /// Where to write.
@@ -102,9 +109,13 @@ impl AtomicPath {
     /// Rename into place.
     pub fn commit(self) -> Result<(), CliError> {
         let (target, flag) = (self.target, self.flag);
-        self.tmp
-            .persist(&target)
-            .map_err(|e| CliError::Input(format!("{flag} {}: cannot rename into place ({})", target.display(), e.error)))?;
+        self.tmp.persist(&target).map_err(|e| {
+            CliError::Input(format!(
+                "{flag} {}: cannot rename into place ({})",
+                target.display(),
+                e.error
+            ))
+        })?;
         readable_by_all(&target);
         Ok(())
     }

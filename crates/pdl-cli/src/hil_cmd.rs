@@ -204,11 +204,18 @@ impl TraceRecorder {
         }
         let one = |name, color, points| Series { name, color, points };
         vec![
-            Panel { title: "Vehicle speed".into(), y_label: "speed (km/h)", series: vec![one("v", blue, speed)] },
+            Panel {
+                title: "Vehicle speed".into(),
+                y_label: "speed (km/h)",
+                series: vec![one("v", blue, speed)],
+            },
             Panel {
                 title: "Driver demand and equivalent pressure".into(),
                 y_label: "pressure (MPa)",
-                series: vec![one("p_m (demand)", blue, pm.clone()), one("p_equiv = p_regen + p_w", red, peq)],
+                series: vec![
+                    one("p_m (demand)", blue, pm.clone()),
+                    one("p_equiv = p_regen + p_w", red, peq),
+                ],
             },
             Panel {
                 title: "Master and wheel cylinder".into(),
@@ -220,7 +227,11 @@ impl TraceRecorder {
                 y_label: "pressure (MPa)",
                 series: vec![one("p_regen", green, preg)],
             },
-            Panel { title: "Inlet coil current".into(), y_label: "current (mA)", series: vec![one("I", red, cur)] },
+            Panel {
+                title: "Inlet coil current".into(),
+                y_label: "current (mA)",
+                series: vec![one("I", red, cur)],
+            },
         ]
     }
 
@@ -324,7 +335,11 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::Input(format!("--out: write failed ({e})")))?;
     }
     if let Some(path) = &args.plot {
-        let name = if controller == ControllerKind::Pdl { "PDL" } else { "PWM" };
+        let name = if controller == ControllerKind::Pdl {
+            "PDL"
+        } else {
+            "PWM"
+        };
         let title = format!(
             "{} braking, {name}: RMSE {:.2e} MPa, mean deceleration {:.2} m/s²",
             pedal.label, run.kpis.rmse_mpa, run.kpis.mean_decel_mps2

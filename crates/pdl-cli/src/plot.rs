@@ -47,7 +47,8 @@ pub fn draw(path: &Path, title: &str, panels: &[Panel]) -> Result<(), CliError> 
         let root = BitMapBackend::new(&tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(font_error(path))?;
         let (head, body) = root.split_vertically(70);
-        head.draw(&Text::new(title.to_string(), (30, 20), ("sans-serif", 34).into_font())).map_err(font_error(path))?;
+        head.draw(&Text::new(title.to_string(), (30, 20), ("sans-serif", 34).into_font()))
+            .map_err(font_error(path))?;
         let cells = body.split_evenly((rows, 2));
         for (panel, area) in panels.iter().zip(cells.iter()) {
             let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);

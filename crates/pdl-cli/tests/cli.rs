@@ -331,5 +331,9 @@ fn hil_plot_writes_a_png_and_rejects_other_extensions() {
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     assert!(bytes.len() > 50_000, "a real picture, {} bytes", bytes.len());
-    rejects(dir.path(), &["hil", "--plot", dir.path().join("x.jpg").to_str().unwrap()], ".png");
+    rejects(
+        dir.path(),
+        &["hil", "--plot", dir.path().join("x.jpg").to_str().unwrap()],
+        ".png",
+    );
 }

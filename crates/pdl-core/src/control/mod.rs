@@ -56,12 +56,16 @@ pub struct ControllerState {
     pub vw_hat_m3: f64,
     /// PDL's estimate of the accumulator volume (m³).
     pub lpa_hat_m3: f64,
+    /// PDL's estimate of the coil current (A): the command through the coil's `L/R` lag.
+    pub coil_hat_a: f64,
     /// The wheel holds more friction than the split wants and the motor complements it.
     pub holding: bool,
     /// PDL is releasing pressure through the outlet.
     pub releasing: bool,
     /// When the current release was commanded (s).
     pub release_started_s: f64,
+    /// When the current release's outlet closing was commanded (s).
+    pub release_close_s: f64,
     /// PWM: start of the current period (s).
     pub pwm_period_start_s: f64,
     /// PWM: the inlet stays open until this time in the current period (s).
@@ -87,9 +91,11 @@ impl Default for ControllerState {
             pw_hat_pa: 0.0,
             vw_hat_m3: 0.0,
             lpa_hat_m3: 0.0,
+            coil_hat_a: 0.0,
             holding: false,
             releasing: false,
             release_started_s: f64::NEG_INFINITY,
+            release_close_s: f64::NEG_INFINITY,
             pwm_period_start_s: f64::NEG_INFINITY,
             pwm_inlet_until_s: f64::NEG_INFINITY,
             pwm_outlet_until_s: f64::NEG_INFINITY,
@@ -113,6 +119,13 @@ impl ControllerState {
         }
         self.outlet_queue[self.outlet_pending] = (t + delay_s, open);
         self.outlet_pending += 1;
+    }
+
+    /// Command the outlet open at `t_open` and shut again at `t_close` (both act `delay_s` later):
+    /// a timed pulse, as a hardware timer would produce it.
+    pub fn pulse_outlet(&mut self, t_open: f64, t_close: f64, delay_s: f64) {
+        self.command_outlet(true, t_open, delay_s);
+        self.command_outlet(false, t_close, delay_s);
     }
 
     /// The next time a queued outlet change acts (s), or +∞.

@@ -38,7 +38,12 @@ pub struct PdlController {
     caliper: PvCurve,
     outlet: Orifice,
     outlet_area_m2: f64,
+    /// The inlet seen as an orifice of its bore: the fastest the wheel can fill.
+    inlet: Orifice,
+    inlet_area_m2: f64,
     lpa: Accumulator,
+    /// Fraction of a current step the coil makes in one sample, `1 − exp(−Δt R/L)` (1: direct).
+    coil_step: f64,
 }
 
 impl PdlController {
@@ -55,7 +60,15 @@ impl PdlController {
             caliper: PvCurve::new(&p.caliper),
             outlet: Orifice::with(p.outlet.cd, p.valve.re_cr, p.valve.p_cr_floor, &p.fluid),
             outlet_area_m2: 0.25 * std::f64::consts::PI * p.outlet.d_bore * p.outlet.d_bore,
+            inlet: Orifice::new(&p.valve, &p.fluid),
+            inlet_area_m2: 0.25 * std::f64::consts::PI * p.valve.d1 * p.valve.d1,
             lpa: Accumulator::new(&p.lpa),
+            coil_step: match p.coil.model {
+                crate::params::CoilModel::Direct => 1.0,
+                crate::params::CoilModel::FirstOrder => {
+                    1.0 - (-p.coil.resistance_ohm() / p.coil.inductance_h / p.control.sample_hz).exp()
+                }
+            },
         }
     }
 
@@ -69,38 +82,64 @@ impl PdlController {
         }
     }
 
+    fn pw_of(&self, v: f64) -> f64 {
+        self.caliper.pressure(v, self.caliper.segment_of(v)).0
+    }
+
     fn update_estimate(&self, m: &Measurements, st: &mut ControllerState) {
         if st.releasing {
-            // Outflow acts once the outlet has opened, `delay_s` after the release command.
+            st.coil_hat_a += (st.inlet_current_a - st.coil_hat_a) * self.coil_step;
+            // Outflow acts while the outlet is physically open: the pulse, `delay_s` later.
             let open_from = (m.t_s - self.dt_s).max(st.release_started_s + self.delay_s);
-            let open_time = (m.t_s - open_from).max(0.0);
-            let h = open_time / ESTIMATE_SUBSTEPS as f64;
+            let open_to = m.t_s.min(st.release_close_s + self.delay_s);
+            let h = (open_to - open_from).max(0.0) / ESTIMATE_SUBSTEPS as f64;
             for _ in 0..ESTIMATE_SUBSTEPS {
-                let pw = self
-                    .caliper
-                    .pressure(st.vw_hat_m3, self.caliper.segment_of(st.vw_hat_m3))
-                    .0;
-                let dp = pw - self.lpa.pressure_pa(st.lpa_hat_m3);
-                let q = if self.lpa.is_empty(st.lpa_hat_m3) && dp < 0.0 {
-                    0.0
-                } else {
-                    self.outlet.flow(self.outlet_area_m2, dp)
-                };
+                let q = self.outlet_flow(self.pw_of(st.vw_hat_m3), st.lpa_hat_m3);
                 st.vw_hat_m3 -= q * h;
                 st.lpa_hat_m3 += q * h;
             }
-            st.pw_hat_pa = self
-                .caliper
-                .pressure(st.vw_hat_m3, self.caliper.segment_of(st.vw_hat_m3))
-                .0
-                .max(0.0);
-        } else if st.inlet_current_a <= 0.0 {
-            // A de-energised inlet is wide open: the wheel follows the master cylinder both ways.
-            st.pw_hat_pa = m.pm_pa;
+            if m.t_s >= st.release_close_s + self.delay_s {
+                st.releasing = false;
+            }
         } else {
-            let limit = static_dp_limit_pa(&self.valve, st.inlet_current_a);
-            st.pw_hat_pa = st.pw_hat_pa.max(m.pm_pa - limit.max(0.0));
+            // The inlet passes fluid while Δp exceeds its limit, until p_w = p_m − Δp_lim(I) (the
+            // whole p_m when de-energised), and no faster than its bore allows.
+            // The valve sees the coil's current, which lags the command by L/R.
+            st.coil_hat_a += (st.inlet_current_a - st.coil_hat_a) * self.coil_step;
+            let limit = if st.coil_hat_a <= 1e-4 {
+                0.0
+            } else {
+                static_dp_limit_pa(&self.valve, st.coil_hat_a).max(0.0)
+            };
+            let goal = (m.pm_pa - limit).max(0.0);
+            let v_goal = self.caliper.volume_at(goal);
+            let pw = self.pw_of(st.vw_hat_m3);
+            let q_max = self.inlet.flow(self.inlet_area_m2, (m.pm_pa - pw).abs()).abs();
+            let dv = (v_goal - st.vw_hat_m3).clamp(-q_max * self.dt_s, q_max * self.dt_s);
+            // Flow back through the inlet only when it is wide open.
+            if dv > 0.0 || st.coil_hat_a <= 1e-4 {
+                st.vw_hat_m3 += dv;
+            }
         }
+        st.pw_hat_pa = self.pw_of(st.vw_hat_m3).max(0.0);
+    }
+
+    /// Outlet flow (m³/s) the model expects at wheel pressure `pw` with `lpa` in the accumulator.
+    fn outlet_flow(&self, pw: f64, lpa: f64) -> f64 {
+        let dp = pw - self.lpa.pressure_pa(lpa);
+        if self.lpa.is_empty(lpa) && dp < 0.0 {
+            0.0
+        } else {
+            self.outlet.flow(self.outlet_area_m2, dp)
+        }
+    }
+
+    /// How long the outlet must stay open to bring `p̂_w` down to `goal_pa` (s): the model's
+    /// volume to release over its flow at the mid pressure.
+    fn release_time_s(&self, st: &ControllerState, goal_pa: f64) -> f64 {
+        let dv = st.vw_hat_m3 - self.caliper.volume_at(goal_pa);
+        let q = self.outlet_flow(0.5 * (st.pw_hat_pa + goal_pa), st.lpa_hat_m3);
+        if dv <= 0.0 || q <= 0.0 { 0.0 } else { dv / q }
     }
 
     /// One ECU sample: update the estimate, split the demand between motor and friction, and
@@ -125,33 +164,36 @@ impl PdlController {
             st.holding = excess > band;
         }
         let regen_on = full_regen > 0.0 || st.p_regen_pa > self.regen_off_pa;
-        let mut outlet_open = false;
         if !regen_on {
             st.holding = false;
-            st.releasing = false;
             st.torque_cmd_nm = 0.0;
             st.inlet_current_a = 0.0;
-        } else if st.holding {
+        } else if st.holding || st.releasing {
+            // Friction the hydraulics cannot release stays and the motor complements it; above the
+            // accumulator's preload, a release pulse brings p_w to what the split wants.
+            let floor = self.p_release_min_pa + band;
+            // Aim a half band above the split's wish, so the release does not undershoot into a
+            // refill.
+            let goal = (pw_wanted + 0.5 * band).max(floor);
+            // What the hold keeps is the whole estimated friction (releases take it to the goal).
             st.torque_cmd_nm = blending.torque_command_nm(m, pw);
-            // Still the inverse law, a band above the Δp now across the valve, so the inlet stays
-            // shut unless the driver presses harder by more than the band.
-            st.inlet_current_a = self.current_for((m.pm_pa - pw).max(0.0) + band);
-            // Release only what the motor cannot absorb by giving up torque: friction above the
-            // whole demand. Releasing more would gain regeneration but lose accuracy, because one
-            // millisecond of the open outlet drops p_w by about 0.15 MPa.
-            if pw > m.pm_pa + band && pw > self.p_release_min_pa + band {
-                if !st.releasing {
-                    st.releasing = true;
-                    st.release_started_s = m.t_s;
-                    st.vw_hat_m3 = self.caliper.volume_at(pw);
-                }
-                outlet_open = true;
+            if st.releasing {
                 st.inlet_current_a = self.i_close_a;
+            } else if pw > goal + band {
+                // A timed outlet pulse, as long as the model says it takes to reach the goal.
+                let dt = self.release_time_s(st, goal);
+                st.releasing = true;
+                st.release_started_s = m.t_s;
+                st.release_close_s = m.t_s + dt;
+                st.inlet_current_a = self.i_close_a;
+                st.pulse_outlet(m.t_s, m.t_s + dt, self.delay_s);
+                st.torque_cmd_nm = blending.torque_command_nm(m, pw);
             } else {
-                st.releasing = false;
+                // Hold: the inverse law a band above the Δp now across the valve, so the inlet
+                // stays shut unless the driver presses harder by more than the band.
+                st.inlet_current_a = self.current_for((m.pm_pa - pw).max(0.0) + band);
             }
         } else {
-            st.releasing = false;
             st.torque_cmd_nm = full_regen;
             // Eq 30: Δp_tgt = p_regen of the measured motor torque; at least the spring's current,
             // so the valve holds (Δp_lim = 0) rather than opening wide while regeneration is on.
@@ -159,6 +201,5 @@ impl PdlController {
         }
         st.pw_target_pa = (m.pm_pa - blending.p_regen_pa(st.torque_cmd_nm)).max(0.0);
         blending.compensate_lag(m, st);
-        st.command_outlet(outlet_open, m.t_s, self.delay_s);
     }
 }

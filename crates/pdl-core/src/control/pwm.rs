@@ -23,6 +23,7 @@ pub struct PwmController {
     delay_s: f64,
     regen_off_pa: f64,
     release_band_pa: f64,
+    p_release_min_pa: f64,
 }
 
 impl PwmController {
@@ -40,6 +41,7 @@ impl PwmController {
             delay_s: p.outlet.delay_s,
             regen_off_pa: c.regen_off_pa,
             release_band_pa: c.release_band_pa,
+            p_release_min_pa: p.lpa.p_preload_pa,
         }
     }
 
@@ -51,7 +53,7 @@ impl PwmController {
         let full_regen = blending.torque_command_nm(m, 0.0);
         let pw_wanted = (m.pm_pa - blending.p_regen_pa(full_regen)).max(0.0);
         let band = self.release_band_pa;
-        let held = m.pw_pa.min(m.pm_pa).max(0.0);
+        let held = m.pw_pa.min(m.pm_pa).min(self.p_release_min_pa + band).max(0.0);
         if st.holding {
             st.holding = pw_wanted <= held + band;
         } else {

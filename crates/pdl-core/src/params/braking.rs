@@ -457,11 +457,11 @@ impl Default for ControlParams {
             release_band_pa: 0.02e6,
             prefill_pa: 0.1e6,
             regen_off_pa: 5e3,
-            // Tuned for the lowest mean RMSE over mild/medium/dynamic by a grid search over
-            // 6 frequencies × 5 K_p × 3 K_i × 2 dead bands (docs/model.md §10).
-            pwm_hz: 50.0,
+            // Tuned for the lowest mean RMSE over mild/medium/dynamic by grid searches refined
+            // until the optimum was inside the grid (docs/model.md §10).
+            pwm_hz: 250.0,
             pwm_kp_per_mpa: 4.0,
-            pwm_ki_per_mpa_s: 16.0,
+            pwm_ki_per_mpa_s: 64.0,
             pwm_deadband_pa: 0.0,
         }
     }
