@@ -6,6 +6,7 @@ mod atomic_file;
 mod csv_out;
 mod hil_cmd;
 mod plot;
+mod tune_cmd;
 mod valve_cmd;
 
 use std::process::ExitCode;
@@ -28,6 +29,8 @@ enum Command {
     Hil(hil_cmd::HilArgs),
     /// Run every braking scenario with both controllers: Table 3 of the paper beside ours.
     Compare(hil_cmd::CompareArgs),
+    /// Tune the PWM baseline by a grid search for its lowest mean RMSE over the three scenarios.
+    TunePwm(tune_cmd::TuneArgs),
     /// Print the parameter set as TOML: the defaults, or a file merged over them.
     Params {
         /// A (partial) parameter file to merge over the defaults.
@@ -80,6 +83,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Valve(args) => valve_cmd::run(&args),
         Command::Hil(args) => hil_cmd::run(&args),
         Command::Compare(args) => hil_cmd::compare(&args),
+        Command::TunePwm(args) => tune_cmd::run(&args),
         Command::Params { params } => {
             let p = load_params(params.as_deref())?;
             print!("{}", p.to_toml_string());

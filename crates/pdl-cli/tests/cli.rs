@@ -337,3 +337,26 @@ fn hil_plot_writes_a_png_and_rejects_other_extensions() {
         ".png",
     );
 }
+
+#[test]
+fn tune_pwm_ranks_the_grid_and_the_default_gains_come_out_on_top() {
+    // A small grid around the defaults: the tuned defaults must win against their neighbours.
+    let o = pdl(&[
+        "tune-pwm",
+        "--hz",
+        "125,250",
+        "--kp",
+        "4",
+        "--ki",
+        "32,64",
+        "--deadband-kpa",
+        "0",
+        "--top",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let first = text.lines().nth(2).expect("a ranked row");
+    assert!(first.starts_with("| 1 | 250 | 4 | 64 | 0 |"), "{text}");
+    assert_eq!(text.lines().count(), 2 + 4);
+}
