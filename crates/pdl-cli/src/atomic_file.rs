@@ -15,25 +15,7 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Create the temporary file now, so an unwritable target fails before any work is done.
     pub fn create(target: &Path) -> Result<Self, CliError> {
-        let bad = |why: String| CliError::Input(format!("--out {}: {why}", target.display()));
-        if target.is_dir() {
-            return Err(bad("is a directory".into()));
-        }
-        let dir = match target.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let tmp = tempfile::Builder::new()
-            .prefix(".pdl-partial-")
-            .tempfile_in(dir)
-            .map_err(|e| {
-                // tempfile names its own random path; the user only needs the reason.
-                let reason = e.to_string();
-                bad(format!(
-                    "cannot write there ({})",
-                    reason.split(" at path").next().unwrap_or(&reason)
-                ))
-            })?;
+        let tmp = temp_beside(target, "--out", "")?;
         Ok(AtomicFile {
             target: target.to_path_buf(),
             writer: BufWriter::with_capacity(1 << 16, tmp),
@@ -74,26 +56,7 @@ impl AtomicPath {
     /// Reserve the temporary path now (ending in `suffix`, which the writer may need to pick
     /// its format), so an unwritable target fails before any work is done.
     pub fn create(target: &Path, flag: &'static str, suffix: &str) -> Result<Self, CliError> {
-        let bad = |why: String| CliError::Input(format!("{flag} {}: {why}", target.display()));
-        if target.is_dir() {
-            return Err(bad("is a directory".into()));
-        }
-        let dir = match target.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let tmp = tempfile::Builder::new()
-            .prefix(".pdl-partial-")
-            .suffix(suffix)
-            .tempfile_in(dir)
-            .map_err(|e| {
-                let reason = e.to_string();
-                bad(format!(
-                    "cannot write there ({})",
-                    reason.split(" at path").next().unwrap_or(&reason)
-                ))
-            })?
-            .into_temp_path();
+        let tmp = temp_beside(target, flag, suffix)?.into_temp_path();
         Ok(AtomicPath {
             target: target.to_path_buf(),
             flag,
@@ -128,4 +91,29 @@ fn readable_by_all(path: &Path) {
         use std::os::unix::fs::PermissionsExt;
         let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o644));
     }
+}
+
+/// A temporary file in `target`'s directory (so the final rename stays on one file system),
+/// named `.pdl-partial-…suffix`; errors name `flag` and the target.
+fn temp_beside(target: &Path, flag: &str, suffix: &str) -> Result<tempfile::NamedTempFile, CliError> {
+    let bad = |why: String| CliError::Input(format!("{flag} {}: {why}", target.display()));
+    if target.is_dir() {
+        return Err(bad("is a directory".into()));
+    }
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    tempfile::Builder::new()
+        .prefix(".pdl-partial-")
+        .suffix(suffix)
+        .tempfile_in(dir)
+        .map_err(|e| {
+            // tempfile names its own random path; the user only needs the reason.
+            let reason = e.to_string();
+            bad(format!(
+                "cannot write there ({})",
+                reason.split(" at path").next().unwrap_or(&reason)
+            ))
+        })
 }
