@@ -66,8 +66,6 @@ pub struct ControllerState {
     pub release_started_s: f64,
     /// When the current release's outlet closing was commanded (s).
     pub release_close_s: f64,
-    /// PWM: start of the current period (s).
-    pub pwm_period_start_s: f64,
     /// PWM: the inlet stays open until this time in the current period (s).
     pub pwm_inlet_until_s: f64,
     /// PWM: the outlet stays open until this time in the current period (s).
@@ -96,7 +94,6 @@ impl Default for ControllerState {
             releasing: false,
             release_started_s: f64::NEG_INFINITY,
             release_close_s: f64::NEG_INFINITY,
-            pwm_period_start_s: f64::NEG_INFINITY,
             pwm_inlet_until_s: f64::NEG_INFINITY,
             pwm_outlet_until_s: f64::NEG_INFINITY,
             pwm_integral: 0.0,

@@ -85,7 +85,6 @@ impl PwmController {
                 }
                 self.kp * e + self.ki * st.pwm_integral
             };
-            st.pwm_period_start_s = m.t_s;
             st.pwm_inlet_until_s = m.t_s + u.clamp(0.0, 1.0) * self.period_s;
             st.pwm_outlet_until_s = m.t_s + (-u).clamp(0.0, 1.0) * self.period_s;
         }
