@@ -10,7 +10,7 @@
 //! states feed nothing back): an analytic one for 19 states is future work, and the Rosenbrock
 //! methods tolerate the `√ε` error of a difference Jacobian at the tolerances used here.
 
-use super::inlet::{Core, InletValve, Zone, event as core_event};
+use super::inlet::{CORE_EVENT_KINDS, Core, InletValve, Zone, event as core_event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::control::blending::Blending;
 use crate::control::pdl::PdlController;
@@ -238,10 +238,6 @@ impl BrakeSystem {
         self.evaluate(t, y, mode).1
     }
 
-    fn coil_current(&self, y: &Vector<N>) -> f64 {
-        y[COIL]
-    }
-
     /// Smooth sign of a wheel speed for friction torques: `ω / sqrt(ω² + ω_s²)`.
     #[inline]
     fn friction_sign(&self, omega: f64) -> f64 {
@@ -269,7 +265,7 @@ impl BrakeSystem {
         } else {
             self.outlet.flow(self.outlet_area_m2, dp_out)
         };
-        let current = self.coil_current(y);
+        let current = y[COIL];
         let inlet = self.inlet.state(
             mode.core,
             mode.zone,
@@ -419,13 +415,13 @@ impl HybridSystem<N> for BrakeSystem {
     type Mode = BrakeMode;
 
     const EVENT_KINDS: &'static [&'static str] = &[
-        "seat_impact",
-        "full_open_impact",
-        "lift_off",
-        "leave_open_stop",
-        "caliper_phase",
-        "flow_area_cap",
-        "input_breakpoint",
+        CORE_EVENT_KINDS[0],
+        CORE_EVENT_KINDS[1],
+        CORE_EVENT_KINDS[2],
+        CORE_EVENT_KINDS[3],
+        CORE_EVENT_KINDS[4],
+        CORE_EVENT_KINDS[5],
+        CORE_EVENT_KINDS[6],
         "control_sample",
         "outlet_switch",
         "pwm_edge",

@@ -39,6 +39,18 @@ pub const G_ZONE_HI: usize = 1;
 /// Guard slot of the release from a stop (SEATED / FULL_OPEN).
 pub const G_RELEASE: usize = 4;
 
+/// Names of the core's event kinds, by index (shared by every system with an inlet valve, which
+/// lists them first).
+pub const CORE_EVENT_KINDS: [&str; 7] = [
+    "seat_impact",
+    "full_open_impact",
+    "lift_off",
+    "leave_open_stop",
+    "caliper_phase",
+    "flow_area_cap",
+    "input_breakpoint",
+];
+
 /// Event kinds of the core (indices shared by every system that has an inlet valve).
 pub mod event {
     /// The core hit the seat.
@@ -123,11 +135,6 @@ impl InletValve {
             penalty_c: v.penalty_c,
             nudge_m: 1e-12 * v.xm,
         }
-    }
-
-    /// Stroke `x_m` (m).
-    pub fn stroke_m(&self) -> f64 {
-        self.xm
     }
 
     /// Flow area (m²) and its slope `dA/dx` (m) for position `x` on branch `zone`.

@@ -11,7 +11,7 @@
 //! branch of the piecewise-linear P-V curve applies. Every branch boundary is a guard, so no step
 //! ever straddles a kink of the right-hand side.
 
-use super::inlet::InletValve;
+use super::inlet::{CORE_EVENT_KINDS, InletValve};
 pub use super::inlet::{Core, Zone, event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::input::Signal;
@@ -87,11 +87,6 @@ impl ValveSystem {
     /// The valve parameters the system was built from.
     pub fn valve_params(&self) -> &crate::params::ValveParams {
         &self.valve
-    }
-
-    /// The seat geometry in use.
-    pub fn geometry(&self) -> &crate::physics::inlet_valve::SeatGeometry {
-        &self.inlet.geometry
     }
 
     /// Master-cylinder pressure (Pa) at `t`.
@@ -230,15 +225,7 @@ impl ValveSystem {
 impl HybridSystem<4> for ValveSystem {
     type Mode = ValveMode;
 
-    const EVENT_KINDS: &'static [&'static str] = &[
-        "seat_impact",
-        "full_open_impact",
-        "lift_off",
-        "leave_open_stop",
-        "caliper_phase",
-        "flow_area_cap",
-        "input_breakpoint",
-    ];
+    const EVENT_KINDS: &'static [&'static str] = &CORE_EVENT_KINDS;
     const BREAKPOINT_KIND: usize = event::INPUT_BREAKPOINT;
 
     #[inline]
