@@ -59,8 +59,8 @@ fn pdl_beats_the_tuned_pwm_and_decelerates_like_the_paper() {
             pdl.rmse_mpa,
             100.0 * improvement
         );
-        // The paper's 77-90 % is not reached yet (issue 3 stays open); PDL must at least win.
-        assert!(improvement >= 0.2, "{sc:?}: improvement {improvement}");
+        // Table 3 in kind: the paper's 77-90 %; the issue asks for at least 70 % in every scenario.
+        assert!(improvement >= 0.7, "{sc:?}: improvement {improvement}");
         let (_, (paper_decel, _)) = sc.paper_table3();
         assert!(
             (pdl.mean_decel_mps2 / paper_decel - 1.0).abs() <= 0.10,
@@ -111,7 +111,7 @@ fn mild_pdl_current_band_and_the_end_of_regeneration() {
     // opens fully (0 mA) for the friction brake to take over.
     let last_regen = trace.0.iter().rev().find(|s| s.2 > 0.1).unwrap();
     assert!(last_regen.3 * 3.6 < 6.0, "regen until {} km/h", last_regen.3 * 3.6);
-    // (Regeneration starts once p_m passes the 0.1 MPa pad pre-fill, at 1.075 s.)
+    // (Regeneration starts with the pedal: the motor covers the demand while the pads pre-fill.)
     assert!(
         trace
             .0

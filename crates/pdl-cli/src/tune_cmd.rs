@@ -16,14 +16,17 @@ pub struct TuneArgs {
     #[arg(long, value_delimiter = ',', default_value = "125,250,333,500")]
     hz: Vec<f64>,
     /// Proportional gains to try (duty per MPa).
-    #[arg(long, value_delimiter = ',', default_value = "2,4,8")]
+    #[arg(long, value_delimiter = ',', default_value = "1,1.75,2.5,4")]
     kp: Vec<f64>,
     /// Integral gains to try (duty per MPa·s).
-    #[arg(long, value_delimiter = ',', default_value = "32,64,128")]
+    #[arg(long, value_delimiter = ',', default_value = "64,128,192")]
     ki: Vec<f64>,
     /// Dead bands to try (kPa).
     #[arg(long, value_delimiter = ',', default_value = "0,5")]
     deadband_kpa: Vec<f64>,
+    /// Hold-state hysteresis bands to try (kPa).
+    #[arg(long, value_delimiter = ',', default_value = "20,30,40")]
+    hold_band_kpa: Vec<f64>,
     /// Parameter file (TOML) for the plant.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
@@ -32,40 +35,79 @@ pub struct TuneArgs {
     top: usize,
 }
 
+/// One point of the grid: `[pwm_hz, kp_per_mpa, ki_per_mpa_s, deadband_kpa, hold_band_kpa]`.
+type Setting = [f64; 5];
+
 /// Run `pdl tune-pwm`: every combination on mild, medium and dynamic; ranked by mean RMSE.
 pub fn run(args: &TuneArgs) -> Result<(), CliError> {
     let base = load_params(args.params.as_deref())?;
-    let mut results = Vec::new();
+    let mut grid: Vec<Setting> = Vec::new();
     for &hz in &args.hz {
         for &kp in &args.kp {
             for &ki in &args.ki {
                 for &db in &args.deadband_kpa {
-                    let mut p = base.clone();
-                    p.control.controller = ControllerKind::Pwm;
-                    p.control.pwm_hz = hz;
-                    p.control.pwm_kp_per_mpa = kp;
-                    p.control.pwm_ki_per_mpa_s = ki;
-                    p.control.pwm_deadband_pa = db * 1e3;
-                    let mut rmse = [0.0; 3];
-                    for (r, sc) in rmse.iter_mut().zip(BrakeScenario::ALL) {
-                        let run = simulate(&sc.params(&p), PEDAL_TIME_S, &mut ())
-                            .map_err(|e| CliError::Input(format!("{hz} Hz, K_p {kp}, K_i {ki}: {e}")))?;
-                        *r = run.kpis.rmse_mpa;
+                    for &hb in &args.hold_band_kpa {
+                        grid.push([hz, kp, ki, db, hb]);
                     }
-                    results.push((rmse.iter().sum::<f64>() / 3.0, hz, kp, ki, db, rmse));
                 }
             }
         }
     }
+    let evaluate = |s: &Setting| -> Result<[f64; 3], CliError> {
+        let mut p = base.clone();
+        p.control.controller = ControllerKind::Pwm;
+        p.control.pwm_hz = s[0];
+        p.control.pwm_kp_per_mpa = s[1];
+        p.control.pwm_ki_per_mpa_s = s[2];
+        p.control.pwm_deadband_pa = s[3] * 1e3;
+        p.control.pwm_hold_band_pa = s[4] * 1e3;
+        let mut rmse = [0.0; 3];
+        for (r, sc) in rmse.iter_mut().zip(BrakeScenario::ALL) {
+            let run = simulate(&sc.params(&p), PEDAL_TIME_S, &mut ()).map_err(|e| {
+                CliError::Input(format!(
+                    "{} Hz, K_p {}, K_i {}, dead band {} kPa, hold band {} kPa: {e}",
+                    s[0], s[1], s[2], s[3], s[4]
+                ))
+            })?;
+            *r = run.kpis.rmse_mpa;
+        }
+        Ok(rmse)
+    };
+    // Settings are independent: split the grid over the cores (each result keeps its index, so
+    // the ranking does not depend on the thread count).
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(grid.len().max(1));
+    let chunk = grid.len().div_ceil(threads).max(1);
+    let rmses: Vec<Result<[f64; 3], CliError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = grid
+            .chunks(chunk)
+            .map(|part| scope.spawn(|| part.iter().map(evaluate).collect::<Vec<_>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a tuning thread panicked"))
+            .collect()
+    });
+    let mut results = Vec::with_capacity(grid.len());
+    for (s, r) in grid.iter().zip(rmses) {
+        let r = r?;
+        results.push((r.iter().sum::<f64>() / 3.0, *s, r));
+    }
     results.sort_by(|a, b| a.0.total_cmp(&b.0));
     println!(
-        "| rank | pwm_hz | kp_per_mpa | ki_per_mpa_s | deadband_kpa | mild | medium | dynamic | mean RMSE (MPa) |"
+        "| rank | pwm_hz | kp_per_mpa | ki_per_mpa_s | deadband_kpa | hold_band_kpa | mild | medium | dynamic | mean RMSE (MPa) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for (k, (mean, hz, kp, ki, db, r)) in results.iter().take(args.top).enumerate() {
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for (k, (mean, s, r)) in results.iter().take(args.top).enumerate() {
         println!(
-            "| {} | {hz} | {kp} | {ki} | {db} | {:.4e} | {:.4e} | {:.4e} | {mean:.4e} |",
+            "| {} | {} | {} | {} | {} | {} | {:.4e} | {:.4e} | {:.4e} | {mean:.4e} |",
             k + 1,
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            s[4],
             r[0],
             r[1],
             r[2]

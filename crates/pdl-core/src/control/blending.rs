@@ -25,6 +25,8 @@ pub struct Blending {
     tau_s: f64,
     dt_s: f64,
     prefill_pa: f64,
+    /// How far ahead the inlet is shut at the end of the pre-fill (s).
+    engage_horizon_s: f64,
 }
 
 impl Blending {
@@ -45,6 +47,7 @@ impl Blending {
             soc_max: b.soc_max,
             tau_s: p.motor.tau_s,
             prefill_pa: p.control.prefill_pa,
+            engage_horizon_s: p.coil.lag_s() + 0.5 / p.control.sample_hz + p.control.inlet_engage_lead_s,
             dt_s: 1.0 / p.control.sample_hz,
         }
     }
@@ -81,11 +84,34 @@ impl Blending {
     /// less the friction torque of `friction_floor_pa`, the wheel pressure the hydraulics cannot
     /// release (the accumulator's preload, or less if the wheel holds less), so that motor and
     /// friction brake add up to the demand instead of over-braking.
-    pub fn torque_command_nm(&self, m: &Measurements, friction_floor_pa: f64) -> f64 {
-        // The pre-fill share always stays with the friction brake.
-        let floor = friction_floor_pa.max(self.prefill_pa.min(m.pm_pa)).max(0.0);
+    ///
+    /// The pre-fill share stays with the friction brake, but only as far as the controller
+    /// knows the wheel holds it (`pw_known_pa`: PWM's sensor, PDL's model estimate): while the
+    /// pads are still taking up their clearance the motor, 10× faster than the hydraulics,
+    /// covers the rest of the demand.
+    pub fn torque_command_nm(&self, m: &Measurements, friction_floor_pa: f64, pw_known_pa: f64) -> f64 {
+        let prefill = self.prefill_pa.min(m.pm_pa).min(pw_known_pa.max(0.0));
+        let floor = friction_floor_pa.max(prefill).max(0.0);
         let room = (m.pm_pa - floor).max(0.0);
         self.front_demand_nm(room).min(self.capability_nm(m))
+    }
+
+    /// Wheel pressure the friction brake takes first, to take up the pads' clearance (Pa).
+    pub fn prefill_pa(&self) -> f64 {
+        self.prefill_pa
+    }
+
+    /// Whether the pads are still being pre-filled: the wheel holds less than the pre-fill
+    /// pressure, and the motor covers the rest of the demand.
+    pub fn prefilling(&self, pw_known_pa: f64) -> bool {
+        pw_known_pa < self.prefill_pa
+    }
+
+    /// Whether a pre-filling inlet must start to shut now: `p_w`, rising at `pw_rate_pa_s`,
+    /// reaches the pre-fill within the coil's `L/R`, half a sample and the core's travel
+    /// (`control.inlet_engage_lead_s`). Before that the inlet stays wide open.
+    pub fn engage_inlet(&self, pw_known_pa: f64, pw_rate_pa_s: f64) -> bool {
+        pw_known_pa + self.engage_horizon_s * pw_rate_pa_s.max(0.0) >= self.prefill_pa
     }
 
     /// Lead compensation of the motor's first-order lag: command `T + τ dT/dt` for the wanted
@@ -156,14 +182,18 @@ mod tests {
             0.0
         );
         // The command never exceeds the front demand, whose equivalent pressure is pm.
-        let cmd = b.torque_command_nm(&meas(20.0), 0.0);
+        let cmd = b.torque_command_nm(&meas(20.0), 0.0, 2e6);
         assert!((b.p_regen_pa(cmd) - 2e6).abs() < 1e-6);
         // A wheel pressure that cannot be released leaves the motor only the rest of the demand.
-        let cmd = b.torque_command_nm(&meas(20.0), 0.34e6);
+        let cmd = b.torque_command_nm(&meas(20.0), 0.34e6, 2e6);
         assert!((b.p_regen_pa(cmd) - 1.66e6).abs() < 1e-6);
         // The pre-fill share stays with the friction brake.
         let b = Blending::new(&Params::default());
-        let cmd = b.torque_command_nm(&meas(20.0), 0.0);
+        let cmd = b.torque_command_nm(&meas(20.0), 0.0, 2e6);
         assert!((b.p_regen_pa(cmd) - 1.9e6).abs() < 1e-6);
+        // ... once the wheel holds it: before, the motor covers what the pads do not yet give.
+        let cmd = b.torque_command_nm(&meas(20.0), 0.0, 0.04e6);
+        assert!((b.p_regen_pa(cmd) - 1.96e6).abs() < 1e-6);
+        assert!(b.prefilling(0.04e6) && !b.prefilling(0.1e6));
     }
 }

@@ -50,6 +50,9 @@ pub struct ControllerState {
     pub p_regen_pa: f64,
     /// Target wheel pressure at the last sample (Pa), eq 31.
     pub pw_target_pa: f64,
+    /// The wheel pressure the controller knew at the previous sample (Pa): PDL's estimate, PWM's
+    /// measurement (for its rate of rise).
+    pub pw_known_prev_pa: f64,
     /// PDL's model-based estimate of the wheel pressure (Pa).
     pub pw_hat_pa: f64,
     /// PDL's estimate of the wheel-cylinder volume while releasing (m³).
@@ -62,6 +65,8 @@ pub struct ControllerState {
     pub holding: bool,
     /// PDL is releasing pressure through the outlet.
     pub releasing: bool,
+    /// Wheel pressure the current release aims at (Pa).
+    pub release_goal_pa: f64,
     /// When the current release was commanded (s).
     pub release_started_s: f64,
     /// When the current release's outlet closing was commanded (s).
@@ -86,12 +91,14 @@ impl Default for ControllerState {
             torque_wanted_nm: 0.0,
             p_regen_pa: 0.0,
             pw_target_pa: 0.0,
+            pw_known_prev_pa: 0.0,
             pw_hat_pa: 0.0,
             vw_hat_m3: 0.0,
             lpa_hat_m3: 0.0,
             coil_hat_a: 0.0,
             holding: false,
             releasing: false,
+            release_goal_pa: 0.0,
             release_started_s: f64::NEG_INFINITY,
             release_close_s: f64::NEG_INFINITY,
             pwm_inlet_until_s: f64::NEG_INFINITY,

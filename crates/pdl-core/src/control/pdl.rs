@@ -44,6 +44,11 @@ pub struct PdlController {
     lpa: Accumulator,
     /// Fraction of a current step the coil makes in one sample, `1 − exp(−Δt R/L)` (1: direct).
     coil_step: f64,
+    /// Lead of the Δp target over the measured regen share (s): the coil's `L/R` (0 for a
+    /// direct coil) plus half an ECU sample.
+    lead_s: f64,
+    /// The motor's torque time constant (s).
+    motor_tau_s: f64,
 }
 
 impl PdlController {
@@ -69,6 +74,8 @@ impl PdlController {
                     1.0 - (-p.coil.resistance_ohm() / p.coil.inductance_h / p.control.sample_hz).exp()
                 }
             },
+            motor_tau_s: p.motor.tau_s,
+            lead_s: 0.5 / p.control.sample_hz + p.coil.lag_s(),
         }
     }
 
@@ -80,6 +87,14 @@ impl PdlController {
         } else {
             current_for_dp_limit_a(&self.valve, dp_pa).max(0.0)
         }
+    }
+
+    /// The coil command that brings a rising coil current to `target_a` by the next sample
+    /// through its `L/R` lag (deadbeat on the ECU's own coil model, at most `i_close_a`); a
+    /// falling current is commanded directly.
+    fn coil_boost_a(&self, target_a: f64, st: &ControllerState) -> f64 {
+        let deadbeat = st.coil_hat_a + (target_a - st.coil_hat_a) / self.coil_step;
+        deadbeat.min(self.i_close_a).max(target_a)
     }
 
     fn pw_of(&self, v: f64) -> f64 {
@@ -146,9 +161,10 @@ impl PdlController {
     /// command the inlet current and the outlet.
     pub fn sample(&self, m: &Measurements, blending: &Blending, st: &mut ControllerState) {
         self.update_estimate(m, st);
+        let p_regen_prev = st.p_regen_pa;
         st.p_regen_pa = blending.p_regen_pa(m.motor_torque_nm).max(0.0);
         // Regeneration first: the wheel pressure wanted if the motor takes all it can.
-        let full_regen = blending.torque_command_nm(m, 0.0);
+        let full_regen = blending.torque_command_nm(m, 0.0, st.pw_hat_pa);
         let pw_wanted = (m.pm_pa - blending.p_regen_pa(full_regen)).max(0.0);
         let band = self.release_band_pa;
         let pw = st.pw_hat_pa;
@@ -176,30 +192,57 @@ impl PdlController {
             // refill.
             let goal = (pw_wanted + 0.5 * band).max(floor);
             // What the hold keeps is the whole estimated friction (releases take it to the goal).
-            st.torque_cmd_nm = blending.torque_command_nm(m, pw);
+            st.torque_cmd_nm = blending.torque_command_nm(m, pw, pw);
+            // While releasing, the inlet is held shut by the law's current a band above the Δp
+            // the release ends on: a steady current, as PDL drives it, not a hard shut.
+            let release_current = |goal: f64| self.current_for((m.pm_pa - goal).max(0.0) + band);
             if st.releasing {
-                st.inlet_current_a = self.i_close_a;
+                st.inlet_current_a = release_current(st.release_goal_pa);
+                st.torque_cmd_nm = blending.torque_command_nm(m, st.release_goal_pa, pw);
             } else if pw > goal + band {
                 // A timed outlet pulse, as long as the model says it takes to reach the goal.
+                // The motor is commanded to take over now; it rises as `1 − e^(−t/τ)`, so the
+                // pressure drop is centred at `τ ln 2` after the command, where the rising torque
+                // crosses half the step: that halves the blend error of the hand-over.
                 let dt = self.release_time_s(st, goal);
+                let wait = (std::f64::consts::LN_2 * self.motor_tau_s - self.delay_s - 0.5 * dt).max(0.0);
                 st.releasing = true;
-                st.release_started_s = m.t_s;
-                st.release_close_s = m.t_s + dt;
-                st.inlet_current_a = self.i_close_a;
-                st.pulse_outlet(m.t_s, m.t_s + dt, self.delay_s);
-                st.torque_cmd_nm = blending.torque_command_nm(m, pw);
+                st.release_goal_pa = goal;
+                st.release_started_s = m.t_s + wait;
+                st.release_close_s = m.t_s + wait + dt;
+                st.inlet_current_a = release_current(goal);
+                st.pulse_outlet(m.t_s + wait, m.t_s + wait + dt, self.delay_s);
+                st.torque_cmd_nm = blending.torque_command_nm(m, goal, pw);
             } else {
                 // Hold: the inverse law a band above the Δp now across the valve, so the inlet
                 // stays shut unless the driver presses harder by more than the band.
                 st.inlet_current_a = self.current_for((m.pm_pa - pw).max(0.0) + band);
             }
+        } else if blending.prefilling(pw) {
+            // The pads take up their clearance through the open inlet while the motor covers the
+            // rest of the demand. Just before they reach the pre-fill the inlet is energised,
+            // boosted through the coil's lag, to limit to the split the pre-fill ends on,
+            // `p_m − p_prefill`; once energised it stays so (the limiting slows the rise).
+            st.torque_cmd_nm = full_regen;
+            let rate = (pw - st.pw_known_prev_pa) / self.dt_s;
+            let target = self.current_for(m.pm_pa - blending.prefill_pa());
+            st.inlet_current_a = if st.inlet_current_a > 0.0 || blending.engage_inlet(pw, rate) {
+                self.coil_boost_a(target, st)
+            } else {
+                0.0
+            };
         } else {
             st.torque_cmd_nm = full_regen;
             // Eq 30: Δp_tgt = p_regen of the measured motor torque; at least the spring's current,
             // so the valve holds (Δp_lim = 0) rather than opening wide while regeneration is on.
-            st.inlet_current_a = self.current_for(st.p_regen_pa).max(self.current_for(1.0));
+            // The target leads the measured p_regen by the coil's L/R and half a sample (the
+            // command is held for one), so the limit follows a changing regen share on time.
+            let rate = (st.p_regen_pa - p_regen_prev) / self.dt_s;
+            let dp = (st.p_regen_pa + self.lead_s * rate).max(0.0);
+            st.inlet_current_a = self.current_for(dp).max(self.current_for(1.0));
         }
         st.pw_target_pa = (m.pm_pa - blending.p_regen_pa(st.torque_cmd_nm)).max(0.0);
+        st.pw_known_prev_pa = pw;
         blending.compensate_lag(m, st);
     }
 }

@@ -22,7 +22,7 @@ pub struct PwmController {
     i_close_a: f64,
     delay_s: f64,
     regen_off_pa: f64,
-    release_band_pa: f64,
+    hold_band_pa: f64,
     p_release_min_pa: f64,
 }
 
@@ -40,7 +40,7 @@ impl PwmController {
             i_close_a: c.i_close_a,
             delay_s: p.outlet.delay_s,
             regen_off_pa: c.regen_off_pa,
-            release_band_pa: c.release_band_pa,
+            hold_band_pa: c.pwm_hold_band_pa,
             p_release_min_pa: p.lpa.p_preload_pa,
         }
     }
@@ -50,9 +50,9 @@ impl PwmController {
         st.p_regen_pa = blending.p_regen_pa(m.motor_torque_nm).max(0.0);
         // The same split as PDL's, with the measured wheel pressure: regeneration first, and when
         // the wheel holds more friction than wanted the motor complements it.
-        let full_regen = blending.torque_command_nm(m, 0.0);
+        let full_regen = blending.torque_command_nm(m, 0.0, m.pw_pa);
         let pw_wanted = (m.pm_pa - blending.p_regen_pa(full_regen)).max(0.0);
-        let band = self.release_band_pa;
+        let band = self.hold_band_pa;
         let held = m.pw_pa.min(m.pm_pa).min(self.p_release_min_pa + band).max(0.0);
         if st.holding {
             st.holding = pw_wanted <= held + band;
@@ -60,17 +60,25 @@ impl PwmController {
             st.holding = pw_wanted < held - band;
         }
         st.torque_cmd_nm = if st.holding {
-            blending.torque_command_nm(m, held)
+            blending.torque_command_nm(m, held, m.pw_pa)
         } else {
             full_regen
         };
         st.pw_target_pa = (m.pm_pa - blending.p_regen_pa(st.torque_cmd_nm)).max(0.0);
         blending.compensate_lag(m, st);
         let regen_on = full_regen > 0.0 || st.p_regen_pa > self.regen_off_pa;
-        if !regen_on {
-            // No regeneration: a conventional brake, inlet open and outlet shut.
+        // While the pads are pre-filled the inlet stays wide open until the measured `p_w`
+        // reaches the pre-fill. PDL's earlier engagement (`Blending::engage_inlet`) does not
+        // suit PWM: its PI cannot deliver the last few kPa by short pulses, and it made its
+        // RMSE 5× worse (docs/model.md §10), so the baseline keeps its best rule.
+        let wide_open = blending.prefilling(m.pw_pa);
+        if !regen_on || wide_open {
+            // No regeneration, or the pads still taking up their clearance: inlet open and
+            // outlet shut, a conventional brake.
             st.holding = false;
-            st.torque_cmd_nm = 0.0;
+            if !regen_on {
+                st.torque_cmd_nm = 0.0;
+            }
             st.pwm_integral = 0.0;
             st.pwm_inlet_until_s = f64::INFINITY;
             st.pwm_outlet_until_s = f64::NEG_INFINITY;

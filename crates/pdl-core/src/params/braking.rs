@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{in_half_open_range, in_open_range, non_negative, positive};
+use super::{below, in_half_open_range, in_open_range, non_negative, positive};
 use crate::error::ParamError;
 
 /// Outlet valve: normally closed on/off valve from the wheel cylinder to the accumulator (§4).
@@ -131,6 +131,14 @@ impl CoilParams {
     /// Resistance at the coil temperature (Ω).
     pub fn resistance_ohm(&self) -> f64 {
         self.r_ohm * (1.0 + self.alpha_per_k * (self.temp_c - self.temp_ref_c))
+    }
+
+    /// Time constant of the coil current behind its command (s): `L/R`, 0 for a direct coil.
+    pub fn lag_s(&self) -> f64 {
+        match self.model {
+            CoilModel::Direct => 0.0,
+            CoilModel::FirstOrder => self.inductance_h / self.resistance_ohm(),
+        }
     }
 }
 
@@ -427,14 +435,20 @@ pub struct ControlParams {
     /// Inlet current that holds the valve shut whatever the pressure (A). Default 0.5
     /// (`Δp_lim` 9.3 MPa).
     pub i_close_a: f64,
-    /// PDL: release through the outlet when the estimated `p_w` exceeds its target by this (Pa).
-    /// Default 0.02e6.
+    /// PDL: release through the outlet when the estimated `p_w` exceeds its target by this (Pa),
+    /// and the hysteresis of its hold state. Default 0.01e6: the blend error is within 6 % of its
+    /// best from 7.5 to 12.5 kPa; below, release pulses chatter (docs/model.md §10).
     pub release_band_pa: f64,
     /// Pad pre-fill: friction pressure kept whenever the driver brakes (Pa), so the pads stay on
     /// the disc and the friction brake can take over at once when the motor saturates; below it
     /// the caliper would first have to travel its clearance (about 0.1 s). Default 0.1e6, the end
     /// of the clearance phase (`k_wp x_wm`).
     pub prefill_pa: f64,
+    /// End of the pre-fill: how much earlier than the coil's `L/R` and half a sample the inlet is
+    /// shut before `p_w` (rising) reaches the pre-fill, for the core's travel from the open stop
+    /// (s). Default 0.005: the blend error is flat within 10 % from 3 to 20 ms
+    /// (docs/model.md §10).
+    pub inlet_engage_lead_s: f64,
     /// When the motor is asked for no torque, regenerative share below which the valves act as a
     /// plain brake (inlet fully open) (Pa). Default 5e3.
     pub regen_off_pa: f64,
@@ -446,6 +460,9 @@ pub struct ControlParams {
     pub pwm_ki_per_mpa_s: f64,
     /// PWM dead band on the `p_w` error, inside which both valves stay closed (Pa). Default: tuned.
     pub pwm_deadband_pa: f64,
+    /// PWM: hysteresis of its hold state, in which the wheel keeps more friction than the split
+    /// wants and the motor complements it (Pa). Default: tuned.
+    pub pwm_hold_band_pa: f64,
 }
 
 impl Default for ControlParams {
@@ -454,15 +471,17 @@ impl Default for ControlParams {
             controller: ControllerKind::Pdl,
             sample_hz: 1000.0,
             i_close_a: 0.5,
-            release_band_pa: 0.02e6,
+            release_band_pa: 0.01e6,
             prefill_pa: 0.1e6,
+            inlet_engage_lead_s: 0.005,
             regen_off_pa: 5e3,
             // Tuned for the lowest mean RMSE over mild/medium/dynamic by grid searches refined
             // until the optimum was inside the grid (docs/model.md §10).
             pwm_hz: 250.0,
-            pwm_kp_per_mpa: 4.0,
-            pwm_ki_per_mpa_s: 64.0,
+            pwm_kp_per_mpa: 1.75,
+            pwm_ki_per_mpa_s: 128.0,
             pwm_deadband_pa: 0.0,
+            pwm_hold_band_pa: 0.03e6,
         }
     }
 }
@@ -474,6 +493,8 @@ impl ControlParams {
         non_negative("control.release_band_pa", self.release_band_pa, "Pa")?;
         non_negative("control.regen_off_pa", self.regen_off_pa, "Pa")?;
         non_negative("control.prefill_pa", self.prefill_pa, "Pa")?;
+        non_negative("control.inlet_engage_lead_s", self.inlet_engage_lead_s, "s")?;
+        below("control.inlet_engage_lead_s", self.inlet_engage_lead_s, 1.0, "s")?;
         in_open_range(
             "control.pwm_hz",
             self.pwm_hz,
@@ -483,6 +504,7 @@ impl ControlParams {
         )?;
         non_negative("control.pwm_kp_per_mpa", self.pwm_kp_per_mpa, "1/MPa")?;
         non_negative("control.pwm_ki_per_mpa_s", self.pwm_ki_per_mpa_s, "1/(MPa·s)")?;
-        non_negative("control.pwm_deadband_pa", self.pwm_deadband_pa, "Pa")
+        non_negative("control.pwm_deadband_pa", self.pwm_deadband_pa, "Pa")?;
+        non_negative("control.pwm_hold_band_pa", self.pwm_hold_band_pa, "Pa")
     }
 }
