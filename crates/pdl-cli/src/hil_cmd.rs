@@ -90,7 +90,7 @@ fn pedal(scenario: &str) -> Result<Pedal, CliError> {
 }
 
 /// Read `t_s,pm_mpa` rows (a header line is required); errors name the line.
-fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
+pub(crate) fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
     let bad = |why: String| CliError::Input(format!("--scenario {}: {why}", path.display()));
     let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());

@@ -1,11 +1,13 @@
 //! `pdl`: simulate pressure-difference-limiting brake valves from the shell.
 //!
-//! Exit status: 0 success, 1 a simulation failed, 2 bad input (nothing is written then).
+//! Exit status: 0 success, 1 a simulation (or some runs of a study) failed, 2 bad input (nothing
+//! is written then), 130 a study interrupted by Ctrl-C (what was done is kept).
 
 mod atomic_file;
 mod csv_out;
 mod hil_cmd;
 mod plot;
+mod study_cmd;
 mod tune_cmd;
 mod valve_cmd;
 
@@ -29,6 +31,10 @@ enum Command {
     Hil(hil_cmd::HilArgs),
     /// Run every braking scenario with both controllers: Table 3 of the paper beside ours.
     Compare(hil_cmd::CompareArgs),
+    /// Sweep parameters over a grid (`pdl sweep --param ks`): a table of the KPIs.
+    Sweep(study_cmd::SweepArgs),
+    /// Monte Carlo tolerance study: KPI distributions, percentiles, yield.
+    Mc(study_cmd::McArgs),
     /// Tune the PWM baseline by a grid search for its lowest mean RMSE over the three scenarios.
     TunePwm(tune_cmd::TuneArgs),
     /// Print the parameter set as TOML: the defaults, or a file merged over them.
@@ -44,8 +50,10 @@ enum Command {
 pub enum CliError {
     /// Bad input: a flag, a file, a parameter. Exit 2.
     Input(String),
-    /// A run that could not finish. Exit 1.
+    /// A run that could not finish, or runs of a study that failed. Exit 1.
     Simulation(String),
+    /// Stopped by Ctrl-C; what was done is kept. Exit 130.
+    Interrupted(String),
 }
 
 impl CliError {
@@ -53,6 +61,7 @@ impl CliError {
         match self {
             CliError::Input(_) => 2,
             CliError::Simulation(_) => 1,
+            CliError::Interrupted(_) => 130,
         }
     }
 }
@@ -60,7 +69,7 @@ impl CliError {
 impl std::fmt::Display for CliError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            CliError::Input(m) | CliError::Simulation(m) => f.write_str(m),
+            CliError::Input(m) | CliError::Simulation(m) | CliError::Interrupted(m) => f.write_str(m),
         }
     }
 }
@@ -84,6 +93,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Hil(args) => hil_cmd::run(&args),
         Command::Compare(args) => hil_cmd::compare(&args),
         Command::TunePwm(args) => tune_cmd::run(&args),
+        Command::Sweep(args) => study_cmd::sweep(&args),
+        Command::Mc(args) => study_cmd::monte_carlo(&args),
         Command::Params { params } => {
             let p = load_params(params.as_deref())?;
             print!("{}", p.to_toml_string());

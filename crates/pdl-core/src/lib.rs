@@ -11,6 +11,7 @@
 //! assert!((run.kpis.dp_final_pa * 1e-6 - 1.17).abs() < 0.06);
 //! ```
 
+pub mod batch;
 pub mod control;
 pub mod error;
 pub mod hil_run;

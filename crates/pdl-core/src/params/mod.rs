@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::ParamError;
 
 mod braking;
+pub mod paths;
 
 pub use braking::{
     BatteryParams, BrakeParams, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams, MotorParams,

@@ -1,0 +1,729 @@
+//! `pdl sweep` and `pdl mc`: parameter sweeps and Monte Carlo tolerance studies.
+//!
+//! Both stream one CSV row per run to `--out` as chunks finish (so nothing is lost on Ctrl-C or
+//! a crash), keep the study's definition beside it (`FILE.study.toml`), and continue an
+//! interrupted study with `--resume`, checking the file first. Exit status: 0 every run
+//! succeeded, 1 some runs failed (recorded, counted), 2 bad input (nothing written), 130
+//! interrupted (what was done is kept).
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufReader, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use clap::{Args, ValueEnum};
+use pdl_core::batch::design::{Axis, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, parse_value, spaced};
+use pdl_core::batch::summary::{Collector, Spec, StudySummary};
+use pdl_core::batch::{Completion, Design, Progress, RunRecord, Sampling, Study, StudyScenario, execute, table};
+use pdl_core::params::paths;
+use serde_json::{Value, json};
+
+use crate::{CliError, load_params};
+
+/// How progress is shown on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ProgressMode {
+    /// A bar when stderr is a terminal, else nothing (default).
+    Auto,
+    /// A progress bar.
+    Bar,
+    /// One JSON object per chunk: `{"done":…,"total":…,"failed":…,"elapsed_s":…}`.
+    Json,
+    /// Nothing.
+    Off,
+}
+
+/// Summary format on stdout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StudyFormat {
+    /// Markdown tables.
+    Table,
+    /// One JSON object.
+    Json,
+}
+
+/// Flags shared by `sweep` and `mc`.
+#[derive(Debug, Args)]
+pub struct CommonArgs {
+    /// What each run simulates: valve (the parameters' inputs; default), fig7 (= fig7-3.5),
+    /// fig7-1.5|2.5|3.5|4.5, fig9-130|150|170|190, mild, medium, dynamic, or a pedal file
+    /// FILE.csv (`t_s,pm_mpa`).
+    #[arg(long, default_value = "valve")]
+    scenario: String,
+    /// KPIs to report, comma separated (default: the scenario's main ones).
+    #[arg(long, value_delimiter = ',')]
+    metric: Vec<String>,
+    /// Parameter file (TOML) merged over the defaults: the nominal design.
+    #[arg(long, value_name = "FILE.toml")]
+    params: Option<PathBuf>,
+    /// Stream one row per run to this CSV file (pandas: `pd.read_csv(FILE)`).
+    #[arg(long, value_name = "FILE.csv")]
+    out: Option<PathBuf>,
+    /// Continue the interrupted study in `--out` (checked against this study first).
+    #[arg(long, requires = "out")]
+    resume: bool,
+    /// Overwrite an existing `--out` and start over.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
+    /// Worker threads (default: all cores). Results are identical for any value.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Progress on stderr.
+    #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
+    progress: ProgressMode,
+    /// Summary format on stdout.
+    #[arg(long, value_enum, default_value_t = StudyFormat::Table)]
+    summary: StudyFormat,
+}
+
+/// Flags of `pdl sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Parameter to sweep, by dotted path or unique suffix (`ks`, `valve.ks`, `vehicle.mass`).
+    /// Alone: ±20 % about its nominal value in 11 points. `NAME=a,b,c` gives values,
+    /// `NAME=FROM:TO:STEPS` a linear range (`…:log` logarithmic); values in SI or with a unit
+    /// (`x0=3mm:3.2mm:5`). Repeat for a full grid (the last varies fastest).
+    #[arg(long, required = true)]
+    param: Vec<String>,
+    /// Values of the (single) `--param`, comma separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with_all = ["from", "to", "steps"])]
+    values: Vec<String>,
+    /// Start of the range of the (single) `--param`.
+    #[arg(long, allow_hyphen_values = true, requires = "to")]
+    from: Option<String>,
+    /// End of the range.
+    #[arg(long, allow_hyphen_values = true, requires = "from")]
+    to: Option<String>,
+    /// Points in the range (default 11).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Space the range logarithmically.
+    #[arg(long)]
+    log: bool,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+/// Flags of `pdl mc`.
+#[derive(Debug, Args)]
+pub struct McArgs {
+    /// Number of runs.
+    #[arg(long, default_value_t = 1000)]
+    samples: u64,
+    /// A tolerance `PATH=DIST:TOL`: DIST one of unif, norm, truncnorm, lognorm, triang; TOL
+    /// relative (`5%`) or absolute with a unit (`±0.05mm`); ±TOL is 3σ for norm. Repeatable.
+    #[arg(long)]
+    tol: Vec<String>,
+    /// A TOML file of tolerances: `[tolerances]` then `"valve.ks" = "norm:10%"` lines.
+    #[arg(long, value_name = "FILE.toml")]
+    tolerances: Option<PathBuf>,
+    /// Seed: run i draws from ChaCha8 stream i of it.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// How the samples fill the tolerance space.
+    #[arg(long, default_value = "random", value_parser = ["random", "lhs", "sobol"])]
+    sampling: String,
+    /// Yield spec: `"METRIC in [LO,HI]"`, e.g. `"dp_final_mpa in [1.1,1.3]"`.
+    #[arg(long)]
+    spec: Option<String>,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+fn input(e: impl std::fmt::Display) -> CliError {
+    CliError::Input(e.to_string())
+}
+
+fn scenario_of(name: &str) -> Result<StudyScenario, CliError> {
+    if Path::new(name).extension().is_some_and(|e| e == "csv") {
+        let pedal = crate::hil_cmd::read_pedal_csv(Path::new(name))?;
+        return Ok(StudyScenario::Hil {
+            name: name.to_string(),
+            pedal,
+        });
+    }
+    StudyScenario::from_name(name).map_err(input)
+}
+
+/// Parse one `--param` into an axis.
+fn axis(spec: &str, single: Option<&SweepArgs>, nominal: &pdl_core::Params) -> Result<Axis, CliError> {
+    let (name, values) = match spec.split_once('=') {
+        Some((n, v)) => (n.trim(), Some(v.trim())),
+        None => (spec.trim(), None),
+    };
+    let param = paths::resolve(name).map_err(input)?;
+    let field = format!("--param {}", param.path);
+    let value = |t: &str| parse_value(t, param, &field).map_err(input);
+    let range = |from: f64, to: f64, steps: usize, log: bool| spaced(&field, from, to, steps, log).map_err(input);
+    let values = match (values, single) {
+        (Some(v), _) if v.contains(':') => {
+            let parts: Vec<&str> = v.split(':').collect();
+            let log = parts.len() == 4 && parts[3] == "log";
+            if !(parts.len() == 3 || log) {
+                return Err(CliError::Input(format!(
+                    "{field}={v}: expected FROM:TO:STEPS or FROM:TO:STEPS:log"
+                )));
+            }
+            let steps = parts[2]
+                .parse()
+                .map_err(|_| CliError::Input(format!("{field}={v}: STEPS `{}` is not a whole number", parts[2])))?;
+            range(value(parts[0])?, value(parts[1])?, steps, log)?
+        }
+        (Some(v), _) => v.split(',').map(value).collect::<Result<_, _>>()?,
+        (None, Some(a)) if !a.values.is_empty() => a.values.iter().map(|v| value(v)).collect::<Result<_, _>>()?,
+        (None, Some(a)) if a.from.is_some() => {
+            let (from, to) = (value(a.from.as_deref().unwrap())?, value(a.to.as_deref().unwrap())?);
+            range(from, to, a.steps.unwrap_or(11), a.log)?
+        }
+        (None, a) => {
+            let n = param.get(nominal).map_err(input)?;
+            if n == 0.0 {
+                return Err(CliError::Input(format!(
+                    "{field}: nominal value is 0, so ±20 % is empty; give values (NAME=a,b,c) or a range"
+                )));
+            }
+            let steps = a.and_then(|a| a.steps).unwrap_or(11);
+            let (lo, hi) = (0.8 * n, 1.2 * n);
+            range(lo.min(hi), lo.max(hi), steps, a.is_some_and(|a| a.log))?
+        }
+    };
+    if values.is_empty() {
+        return Err(CliError::Input(format!("{field}: no values")));
+    }
+    Ok(Axis { param, values })
+}
+
+/// Run `pdl sweep`.
+pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
+    let c = &args.common;
+    let base = load_params(c.params.as_deref())?;
+    let scenario = scenario_of(&c.scenario)?;
+    let nominal = scenario.prepare(&base);
+    let several = args.param.len() > 1;
+    if several && (!args.values.is_empty() || args.from.is_some() || args.log || args.steps.is_some()) {
+        return Err(CliError::Input(
+            "--values/--from/--to/--steps/--log apply to a single --param; with several, write NAME=VALUES".into(),
+        ));
+    }
+    let axes = args
+        .param
+        .iter()
+        .map(|p| axis(p, if several { None } else { Some(args) }, &nominal))
+        .collect::<Result<Vec<_>, _>>()?;
+    for (k, a) in axes.iter().enumerate() {
+        if axes[..k].iter().any(|b| b.param == a.param) {
+            return Err(CliError::Input(format!("--param {}: given twice", a.param.path)));
+        }
+    }
+    let study = Study::new(&base, scenario, Design::Sweep(Grid { axes }), c.metric.clone()).map_err(input)?;
+    run_study(&study, c, None)
+}
+
+/// Run `pdl mc`.
+pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
+    let c = &args.common;
+    let base = load_params(c.params.as_deref())?;
+    let scenario = scenario_of(&c.scenario)?;
+    let nominal = scenario.prepare(&base);
+    let mut tolerances = Vec::new();
+    if let Some(path) = &args.tolerances {
+        let bad = |why: String| CliError::Input(format!("--tolerances {}: {why}", path.display()));
+        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        let doc: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
+        for key in doc.keys() {
+            if key != "tolerances" {
+                return Err(bad(format!("unknown section `{key}`; expected [tolerances]")));
+            }
+        }
+        let table = doc
+            .get("tolerances")
+            .and_then(|t| t.as_table())
+            .ok_or_else(|| bad("expected a [tolerances] table".into()))?;
+        for (name, spec) in table {
+            let spec = spec
+                .as_str()
+                .ok_or_else(|| bad(format!("{name}: the tolerance must be a string like \"norm:5%\"")))?;
+            let param = paths::resolve(name).map_err(|e| bad(e.to_string()))?;
+            tolerances.push(Tolerance::from_spec(param, spec, &nominal).map_err(|e| bad(e.to_string()))?);
+        }
+    }
+    for t in &args.tol {
+        tolerances.push(Tolerance::parse(t, &nominal).map_err(input)?);
+    }
+    if tolerances.is_empty() {
+        return Err(CliError::Input(
+            "no tolerances: give --tol PATH=DIST:TOL or --tolerances FILE.toml".into(),
+        ));
+    }
+    for (k, t) in tolerances.iter().enumerate() {
+        if tolerances[..k].iter().any(|u| u.param == t.param) {
+            return Err(CliError::Input(format!("--tol {}: given twice", t.param.path)));
+        }
+    }
+    if args.samples == 0 {
+        return Err(CliError::Input("--samples 0: need at least 1 run".into()));
+    }
+    let sampling = Sampling::from_name(&args.sampling).map_err(input)?;
+    let design = Design::MonteCarlo(MonteCarlo {
+        tolerances,
+        samples: args.samples,
+        seed: args.seed,
+        sampling,
+    });
+    let study = Study::new(&base, scenario, design, c.metric.clone()).map_err(input)?;
+    let spec = args
+        .spec
+        .as_deref()
+        .map(|s| Spec::parse(s, &study.metrics))
+        .transpose()
+        .map_err(input)?;
+    run_study(&study, c, spec)
+}
+
+static CANCEL: AtomicBool = AtomicBool::new(false);
+
+/// The results file of a study: its sidecar, and the writer positioned after the done runs.
+struct Output {
+    file: File,
+    path: PathBuf,
+    start: u64,
+}
+
+fn sidecar(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".study.toml");
+    PathBuf::from(s)
+}
+
+/// Open `--out` for this study: fresh (refusing to clobber without `--force`) or resumed.
+fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Result<Option<Output>, CliError> {
+    let Some(path) = &c.out else { return Ok(None) };
+    let bad = |why: String| CliError::Input(format!("--out {}: {why}", path.display()));
+    if path.extension().and_then(|e| e.to_str()) != Some("csv") {
+        return Err(bad("must end in .csv (Parquet output is not built yet)".into()));
+    }
+    if path.is_dir() {
+        return Err(bad("is a directory".into()));
+    }
+    let fingerprint = table::fingerprint(study);
+    let side = sidecar(path);
+    if c.resume && path.exists() {
+        let on_disk = std::fs::read_to_string(&side).map_err(|e| {
+            bad(format!(
+                "cannot resume: {} is missing or unreadable ({e})",
+                side.display()
+            ))
+        })?;
+        if on_disk != fingerprint {
+            let diff = on_disk
+                .lines()
+                .zip(fingerprint.lines())
+                .find(|(a, b)| a != b)
+                .map_or_else(
+                    || "its length".to_string(),
+                    |(a, b)| format!("`{a}` on disk, `{b}` now"),
+                );
+            return Err(bad(format!("cannot resume: a different study ({diff})")));
+        }
+        let reader = BufReader::new(File::open(path).map_err(|e| bad(e.to_string()))?);
+        let existing = table::scan(study, reader, &mut |o| collector.add_outcome(o))
+            .map_err(|e| bad(format!("cannot resume: {e}")))?;
+        let file = OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| bad(e.to_string()))?;
+        file.set_len(existing.good_len).map_err(|e| bad(e.to_string()))?;
+        let mut file = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| bad(e.to_string()))?;
+        file.flush().map_err(|e| bad(e.to_string()))?;
+        if existing.torn {
+            eprintln!("note: dropped a torn last line of {}", path.display());
+        }
+        eprintln!("resuming at run {} of {}", existing.rows, study.len());
+        return Ok(Some(Output {
+            file,
+            path: path.clone(),
+            start: existing.rows,
+        }));
+    }
+    if path.exists() && !c.force && !c.resume {
+        return Err(bad(
+            "exists; pass --resume to continue that study or --force to start over".into(),
+        ));
+    }
+    // The definition first, whole (temporary file renamed), then the table's header.
+    let mut def = crate::atomic_file::AtomicFile::create(&side)?;
+    def.writer()
+        .write_all(fingerprint.as_bytes())
+        .map_err(|e| bad(e.to_string()))?;
+    def.commit()?;
+    let mut file = File::create(path).map_err(|e| bad(e.to_string()))?;
+    table::append(&mut file, &format!("{}\n", table::header(study))).map_err(|e| bad(e.to_string()))?;
+    Ok(Some(Output {
+        file,
+        path: path.clone(),
+        start: 0,
+    }))
+}
+
+enum Reporter {
+    Bar(indicatif::ProgressBar),
+    Json,
+    Off,
+}
+
+impl Reporter {
+    fn new(mode: ProgressMode, total: u64, start: u64) -> Reporter {
+        let mode = match mode {
+            ProgressMode::Auto if std::io::stderr().is_terminal() => ProgressMode::Bar,
+            ProgressMode::Auto => ProgressMode::Off,
+            m => m,
+        };
+        match mode {
+            ProgressMode::Bar => {
+                let bar = indicatif::ProgressBar::new(total);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}  {msg}")
+                        .expect("a valid template"),
+                );
+                bar.set_position(start);
+                Reporter::Bar(bar)
+            }
+            ProgressMode::Json => Reporter::Json,
+            _ => Reporter::Off,
+        }
+    }
+
+    fn update(&self, p: Progress) {
+        match self {
+            Reporter::Bar(bar) => {
+                bar.set_position(p.done);
+                if p.failed > 0 {
+                    bar.set_message(format!("{} failed", p.failed));
+                }
+            }
+            Reporter::Json => eprintln!(
+                "{}",
+                json!({"done": p.done, "total": p.total, "failed": p.failed, "elapsed_s": p.elapsed_s})
+            ),
+            Reporter::Off => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Reporter::Bar(bar) = self {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// Rows of a sweep kept for the printed table (a larger grid is summarised only).
+const SWEEP_TABLE_ROWS: u64 = 1000;
+
+fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), CliError> {
+    let jobs = c
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        return Err(CliError::Input("--jobs 0: need at least 1".into()));
+    }
+    let mut collector = Collector::new(&study.metrics, spec);
+    let mut output = open_output(study, c, &mut collector)?;
+    let start = output.as_ref().map_or(0, |o| o.start);
+    let _ = ctrlc::set_handler(|| CANCEL.store(true, Ordering::SeqCst));
+    let reporter = Reporter::new(c.progress, study.len(), start);
+    let keep = matches!(study.design, Design::Sweep(_)) && study.len() <= SWEEP_TABLE_ROWS;
+    let mut kept: Vec<RunRecord> = Vec::new();
+    let mut text = String::new();
+    let mut sink = |records: &[RunRecord]| -> Result<(), CliError> {
+        for r in records {
+            collector.add(r);
+        }
+        if let Some(out) = &mut output {
+            text.clear();
+            table::format_rows(study, records, &mut text);
+            table::append(&mut out.file, &text).map_err(|e| {
+                CliError::Simulation(format!(
+                    "--out {}: write failed ({e}); runs before this chunk are kept, continue with --resume",
+                    out.path.display()
+                ))
+            })?;
+        }
+        if keep {
+            kept.extend_from_slice(records);
+        }
+        Ok(())
+    };
+    let completion = execute(study, start, jobs, &CANCEL, &mut sink, &mut |p| reporter.update(p))?;
+    reporter.finish();
+    let summary = collector.summary();
+    print_summary(study, &summary, &kept, c.summary);
+    if let Completion::Cancelled { next } = completion {
+        return Err(CliError::Interrupted(format!(
+            "interrupted after {next} of {} runs{}",
+            study.len(),
+            c.out.as_ref().map_or(String::new(), |p| format!(
+                "; {} keeps them, continue with --resume",
+                p.display()
+            ))
+        )));
+    }
+    let failed: u64 = summary.failures.values().sum();
+    if failed > 0 {
+        let kinds: Vec<String> = summary.failures.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        return Err(CliError::Simulation(format!(
+            "{failed} of {} runs failed ({})",
+            summary.runs,
+            kinds.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+impl From<rayon::ThreadPoolBuildError> for CliError {
+    fn from(e: rayon::ThreadPoolBuildError) -> Self {
+        CliError::Simulation(format!("cannot start the worker threads: {e}"))
+    }
+}
+
+fn fmt(x: f64) -> String {
+    if x.is_nan() {
+        "—".into()
+    } else if x == 0.0 || (1e-3..1e5).contains(&x.abs()) {
+        format!("{:.6}", x)
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string()
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+/// Least-squares slope of `y` on `x` over finite pairs.
+fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let pts: Vec<(f64, f64)> = x
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| (*a, *b))
+        .collect();
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return f64::NAN;
+    }
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: StudyFormat) {
+    let params = study.design.params();
+    let sweep_slopes: Vec<(String, f64)> = if params.len() == 1 && !kept.is_empty() {
+        let x: Vec<f64> = kept.iter().map(|r| r.inputs[0]).collect();
+        study
+            .metrics
+            .iter()
+            .enumerate()
+            .map(|(k, m)| {
+                let y: Vec<f64> = kept
+                    .iter()
+                    .map(|r| r.outcome.as_ref().map_or(f64::NAN, |v| v[k]))
+                    .collect();
+                (m.clone(), slope(&x, &y))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    match format {
+        StudyFormat::Json => println!("{}", summary_json(study, s, kept, &sweep_slopes)),
+        StudyFormat::Table => {
+            println!(
+                "scenario {}, {} runs: {} ok, {} failed",
+                study.scenario.name(),
+                s.runs,
+                s.ok,
+                s.runs - s.ok
+            );
+            for (kind, n) in &s.failures {
+                println!("  failed: {n} {kind}");
+            }
+            if !kept.is_empty() {
+                let head: Vec<String> = params
+                    .iter()
+                    .map(|p| format!("{} ({})", p.path, p.unit))
+                    .chain(study.metrics.iter().cloned())
+                    .collect();
+                println!("\n| {} |", head.join(" | "));
+                println!("|{}", "---|".repeat(head.len()));
+                for r in kept {
+                    let mut cells: Vec<String> = r.inputs.iter().map(|&v| fmt(v)).collect();
+                    match &r.outcome {
+                        Ok(v) => cells.extend(v.iter().map(|&x| fmt(x))),
+                        Err(f) => cells.extend(std::iter::repeat_n(format!("failed: {}", f.kind), study.metrics.len())),
+                    }
+                    println!("| {} |", cells.join(" | "));
+                }
+                for (m, b) in &sweep_slopes {
+                    println!(
+                        "slope d({m})/d({}) = {} per {}",
+                        params[0].path,
+                        fmt(*b),
+                        params[0].unit
+                    );
+                }
+            }
+            if let Design::MonteCarlo(mc) = &study.design {
+                println!(
+                    "\nsampling {}, seed {} (run i draws from ChaCha8 stream i)",
+                    mc.sampling.name(),
+                    mc.seed
+                );
+                println!(
+                    "tolerances: {}",
+                    mc.tolerances
+                        .iter()
+                        .map(|t| format!("{}={}", t.param.path, t.spec))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+                println!("convention: {TOLERANCE_CONVENTION}");
+            }
+            if !matches!(study.design, Design::Sweep(_)) || kept.is_empty() {
+                println!("\n| metric | n | mean | sd | P1 | P5 | P50 | P95 | P99 | min | max |");
+                println!("|---|---|---|---|---|---|---|---|---|---|---|");
+                for m in &s.metrics {
+                    let p: Vec<String> = m.percentiles.iter().map(|p| fmt(p.value)).collect();
+                    println!(
+                        "| {} | {} | {} | {} | {} | {} | {} |",
+                        m.name,
+                        m.n,
+                        fmt(m.mean),
+                        fmt(m.sd),
+                        p.join(" | "),
+                        fmt(m.min),
+                        fmt(m.max)
+                    );
+                }
+                println!("\n95 % confidence of the percentiles (order statistics):");
+                for m in &s.metrics {
+                    let p: Vec<String> = m
+                        .percentiles
+                        .iter()
+                        .map(|p| format!("P{}: [{}, {}]", (p.q * 100.0).round(), fmt(p.lo), fmt(p.hi)))
+                        .collect();
+                    println!("  {}: {}", m.name, p.join("  "));
+                }
+                if s.convergence.len() > 1 {
+                    println!("\nconvergence with N (P5 / P50 / P95):");
+                    for row in &s.convergence {
+                        let cells: Vec<String> = row
+                            .metrics
+                            .iter()
+                            .map(|(n, a, b, c)| format!("{n} {} / {} / {}", fmt(*a), fmt(*b), fmt(*c)))
+                            .collect();
+                        println!("  N = {:>8}: {}", row.n, cells.join("; "));
+                    }
+                }
+            }
+            if let Some(y) = &s.yield_ {
+                println!(
+                    "\nyield {} in [{}, {}]: {} of {} = {:.2} % (95 %: {:.2}-{:.2} %)",
+                    y.spec.metric,
+                    fmt(y.spec.lo),
+                    fmt(y.spec.hi),
+                    y.pass,
+                    y.n,
+                    100.0 * y.fraction,
+                    100.0 * y.lo,
+                    100.0 * y.hi
+                );
+            }
+        }
+    }
+}
+
+fn num(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+fn summary_json(study: &Study, s: &StudySummary, kept: &[RunRecord], slopes: &[(String, f64)]) -> Value {
+    let metrics: Vec<Value> = s
+        .metrics
+        .iter()
+        .map(|m| {
+            let mut o = json!({"name": m.name, "n": m.n, "nan": m.nan, "mean": num(m.mean), "sd": num(m.sd), "min": num(m.min), "max": num(m.max)});
+            for p in &m.percentiles {
+                let key = format!("p{}", (p.q * 100.0).round());
+                o[&key] = num(p.value);
+                o[format!("{key}_ci")] = json!([num(p.lo), num(p.hi)]);
+            }
+            o
+        })
+        .collect();
+    let mut out = json!({
+        "scenario": study.scenario.name(),
+        "runs": s.runs,
+        "ok": s.ok,
+        "failures": s.failures,
+        "metrics": metrics,
+    });
+    if let Design::MonteCarlo(mc) = &study.design {
+        out["sampling"] = json!(mc.sampling.name());
+        out["seed"] = json!(mc.seed);
+        out["tolerances"] = mc
+            .tolerances
+            .iter()
+            .map(|t| json!({"param": t.param.path, "spec": t.spec, "sd": t.dist.sd()}))
+            .collect();
+        out["convention"] = json!(TOLERANCE_CONVENTION);
+        out["convergence"] = s
+            .convergence
+            .iter()
+            .map(|r| {
+                let mut o = json!({"n": r.n});
+                for (name, a, b, c) in &r.metrics {
+                    o[name] = json!({"p5": num(*a), "p50": num(*b), "p95": num(*c)});
+                }
+                o
+            })
+            .collect();
+    }
+    if let Some(y) = &s.yield_ {
+        out["yield"] = json!({"metric": y.spec.metric, "lo": y.spec.lo, "hi": y.spec.hi, "pass": y.pass, "n": y.n, "fraction": y.fraction, "ci": [y.lo, y.hi]});
+    }
+    if !kept.is_empty() {
+        let params = study.design.params();
+        out["rows"] = kept
+            .iter()
+            .map(|r| {
+                let mut o = json!({"run": r.index});
+                for (p, v) in params.iter().zip(&r.inputs) {
+                    o[p.path] = json!(v);
+                }
+                match &r.outcome {
+                    Ok(v) => {
+                        for (m, x) in study.metrics.iter().zip(v) {
+                            o[m] = num(*x);
+                        }
+                    }
+                    Err(f) => o["error"] = json!({"kind": f.kind, "message": f.message}),
+                }
+                o
+            })
+            .collect();
+        out["slopes"] = slopes
+            .iter()
+            .map(|(m, b)| json!({"metric": m, "per": study.design.params()[0].path, "slope": num(*b)}))
+            .collect();
+    }
+    out
+}

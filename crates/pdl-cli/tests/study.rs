@@ -1,0 +1,297 @@
+//! `pdl sweep` and `pdl mc` as a user runs them: tables, determinism across `--jobs`, kill -9
+//! and Ctrl-C then `--resume`, and bad input.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn pdl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(args)
+        .output()
+        .expect("pdl runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8(b.to_vec()).unwrap()
+}
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn sweep_ks_alone_prints_eleven_points_and_the_slope() {
+    let o = pdl(&["sweep", "--param", "ks"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let out = text(&o.stdout);
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| valve"))
+        .collect();
+    assert_eq!(rows.len(), 11, "{out}");
+    // ±20 % of 340 N/m, the nominal in the middle.
+    assert!(
+        rows[0].starts_with("| 272 |") && rows[5].starts_with("| 340 |") && rows[10].starts_with("| 408 |"),
+        "{out}"
+    );
+    assert!(out.contains("slope d(dp_final_mpa)/d(valve.ks) = -0.0058"), "{out}");
+    // JSON carries the same rows.
+    let o = pdl(&[
+        "sweep",
+        "--param",
+        "valve.ks=300,340",
+        "--summary",
+        "json",
+        "--metric",
+        "dp_final_mpa",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["rows"].as_array().unwrap().len(), 2);
+    assert!(v["rows"][0]["dp_final_mpa"].as_f64().unwrap() > v["rows"][1]["dp_final_mpa"].as_f64().unwrap());
+}
+
+#[test]
+fn a_grid_over_two_parameters_with_units() {
+    let o = pdl(&[
+        "sweep",
+        "--param",
+        "ks=300,380",
+        "--param",
+        "x0=3mm:3.2mm:3",
+        "--metric",
+        "dp_lim_static_mpa",
+        "--summary",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    assert!((rows[1]["valve.x0"].as_f64().unwrap() - 3.1e-3).abs() < 1e-15);
+    assert_eq!(rows[3]["valve.ks"].as_f64().unwrap(), 380.0);
+}
+
+#[test]
+fn the_same_study_with_any_jobs_writes_byte_identical_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut outputs = Vec::new();
+    for jobs in ["1", "2", "4"] {
+        let out = dir.path().join(format!("mc{jobs}.csv"));
+        let o = pdl(&[
+            "mc",
+            "--samples",
+            "300",
+            "--tol",
+            "ks=norm:10%",
+            "--tol",
+            "x0=unif:±0.05mm",
+            "--sampling",
+            "lhs",
+            "--seed",
+            "9",
+            "--jobs",
+            jobs,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        outputs.push((std::fs::read(&out).unwrap(), text(&o.stdout)));
+    }
+    assert_eq!(outputs[0], outputs[1]);
+    assert_eq!(outputs[0], outputs[2]);
+    assert_eq!(text(&outputs[0].0).lines().count(), 301);
+}
+
+/// Start a study, interrupt it with `signal` once its file holds some rows, resume it and
+/// compare with an uninterrupted run.
+fn interrupt_and_resume(signal: &str, kill_points: &[usize]) {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "mc",
+            "--samples",
+            "6000",
+            "--tol",
+            "ks=norm:10%",
+            "--tol",
+            "ki=norm:5%",
+            "--jobs",
+            "2",
+            "--progress",
+            "off",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.to_str().unwrap().to_string()])
+        .collect()
+    };
+    let whole = dir.path().join("whole.csv");
+    let o = Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(args(&whole))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let expected = std::fs::read(&whole).unwrap();
+    for &rows in kill_points {
+        let part = dir.path().join(format!("part{rows}.csv"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pdl"))
+            .args(args(&part))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        // Wait until the file holds at least `rows` lines, then interrupt.
+        loop {
+            let lines = std::fs::read(&part)
+                .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+                .unwrap_or(0);
+            if lines > rows || t0.elapsed() > Duration::from_secs(60) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let status = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let exit = child.wait().unwrap();
+        let partial = std::fs::read(&part).unwrap();
+        if exit.success() {
+            // It finished before the signal landed: nothing to resume, still identical.
+            assert_eq!(partial, expected);
+            continue;
+        }
+        if signal == "-INT" {
+            assert_eq!(exit.code(), Some(130), "Ctrl-C exits 130");
+        }
+        assert!(partial.len() < expected.len(), "interrupted part way at {rows}");
+        let o = Command::new(env!("CARGO_BIN_EXE_pdl"))
+            .args(args(&part))
+            .arg("--resume")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        assert_eq!(
+            std::fs::read(&part).unwrap(),
+            expected,
+            "resumed from {rows} rows ({signal})"
+        );
+    }
+}
+
+#[test]
+fn kill_9_part_way_then_resume_gives_the_uninterrupted_file() {
+    interrupt_and_resume("-9", &[10, 1500, 4000]);
+}
+
+#[test]
+fn ctrl_c_keeps_what_was_done_and_resume_finishes_it() {
+    interrupt_and_resume("-INT", &[2000]);
+}
+
+#[test]
+fn bad_study_input_is_a_one_line_error_with_exit_2_and_no_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.csv");
+    let o_ = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["sweep", "--param", "kss", "--out", o_], "closest: valve.ks"),
+        (
+            vec!["sweep", "--param", "cd", "--out", o_],
+            "ambiguous; it could be valve.cd, outlet.cd",
+        ),
+        (vec!["sweep", "--param", "ks=1:2", "--out", o_], "FROM:TO:STEPS"),
+        (
+            vec!["sweep", "--param", "x0=3kg,4kg", "--out", o_],
+            "does not fit valve.x0 [m]",
+        ),
+        (
+            vec!["sweep", "--param", "ks", "--metric", "rmse_mpa", "--out", o_],
+            "valve runs report dp_final_mpa",
+        ),
+        (
+            vec!["sweep", "--param", "ks", "--scenario", "fig8", "--out", o_],
+            "must be one of valve",
+        ),
+        (vec!["sweep", "--param", "ks", "--out", "r.parquet"], "must end in .csv"),
+        (vec!["mc", "--out", o_], "no tolerances"),
+        (
+            vec!["mc", "--tol", "ks=norm:5mm", "--out", o_],
+            "does not fit valve.ks [N/m]",
+        ),
+        (vec!["mc", "--tol", "ks=gauss:5%", "--out", o_], "unknown distribution"),
+        (
+            vec!["mc", "--tol", "ks=norm:5%", "--samples", "0", "--out", o_],
+            "at least 1",
+        ),
+        (
+            vec!["mc", "--tol", "ks=norm:5%", "--spec", "rmse in [1,2]", "--out", o_],
+            "not a reported metric",
+        ),
+        (
+            vec!["mc", "--tol", "ks=norm:5%", "--jobs", "0", "--out", o_],
+            "--jobs 0",
+        ),
+    ] {
+        let o = pdl(&args);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+    assert!(files(dir.path()).is_empty(), "{:?}", files(dir.path()));
+    // An existing results file is not clobbered by accident.
+    assert!(
+        pdl(&["mc", "--tol", "ks=norm:5%", "--samples", "5", "--out", o_])
+            .status
+            .success()
+    );
+    let o = pdl(&["mc", "--tol", "ks=norm:5%", "--samples", "5", "--out", o_]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--resume") && text(&o.stderr).contains("--force"));
+    // A tolerance file with a typo names the file and the field.
+    let tol = dir.path().join("tol.toml");
+    std::fs::write(&tol, "[tolerances]\n\"valve.kss\" = \"norm:5%\"\n").unwrap();
+    let o = pdl(&["mc", "--tolerances", tol.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("tol.toml") && text(&o.stderr).contains("valve.ks"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn failed_runs_are_rows_with_their_kind_and_the_exit_status_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f.csv");
+    let tol = dir.path().join("tol.toml");
+    std::fs::write(&tol, "[tolerances]\n\"valve.xm\" = \"norm:±0.5mm\"\n").unwrap();
+    let o = pdl(&[
+        "mc",
+        "--samples",
+        "300",
+        "--tolerances",
+        tol.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("invalid_parameters"));
+    assert!(text(&o.stdout).contains("failed:"), "{}", text(&o.stdout));
+    let csv = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(csv.lines().count(), 301, "every run has its row");
+    assert!(
+        csv.lines()
+            .any(|l| l.contains(",invalid_parameters,") && l.contains("must be > 0 m"))
+    );
+}

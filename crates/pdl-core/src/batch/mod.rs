@@ -1,0 +1,218 @@
+//! Studies: parameter sweeps and Monte Carlo tolerance studies, run in parallel with rayon.
+//!
+//! A study maps a run index to a result through one pure function ([`Study::run`]): the run's
+//! parameter values come from its index alone (a grid point, or stream `i` of the seed), so the
+//! results are bit-identical for any thread count and any chunking. [`execute`] runs a range of
+//! indices in chunks, in parallel inside a chunk, and hands each chunk's results to a sink in
+//! index order; memory is bounded by the chunk, whatever the number of runs.
+
+pub mod design;
+pub mod sampling;
+pub mod scenario;
+pub mod summary;
+pub mod table;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+pub use design::{Axis, Design, Distribution, Grid, MonteCarlo, Tolerance};
+pub use sampling::Sampling;
+pub use scenario::StudyScenario;
+
+use crate::error::{ParamError, PdlError};
+use crate::params::Params;
+
+/// A whole study: what is simulated, what varies, what is reported.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    /// Nominal parameters (the scenario's inputs applied).
+    pub nominal: Params,
+    /// The simulation of each run.
+    pub scenario: StudyScenario,
+    /// What varies.
+    pub design: Design,
+    /// KPI names, in column order.
+    pub metrics: Vec<String>,
+}
+
+/// Why a run produced no KPIs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunFailure {
+    /// Machine-readable kind: `invalid_parameters` or the solver error's kind.
+    pub kind: String,
+    /// The error message.
+    pub message: String,
+}
+
+/// The result of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecord {
+    /// Run index (also its random stream).
+    pub index: u64,
+    /// The varied parameters' values (SI), in the design's order.
+    pub inputs: Vec<f64>,
+    /// The KPIs, or why there are none.
+    pub outcome: Result<Vec<f64>, RunFailure>,
+}
+
+impl Study {
+    /// A study of `design` on `scenario` over `base`; checks the KPI names (empty: the
+    /// scenario's defaults) and that the nominal parameters are valid.
+    pub fn new(
+        base: &Params,
+        scenario: StudyScenario,
+        design: Design,
+        metrics: Vec<String>,
+    ) -> Result<Study, ParamError> {
+        let nominal = scenario.prepare(base);
+        nominal.validate()?;
+        let metrics = if metrics.is_empty() {
+            scenario.default_metrics().into_iter().map(String::from).collect()
+        } else {
+            metrics
+        };
+        scenario.check_metrics(&metrics)?;
+        if let Design::MonteCarlo(mc) = &design {
+            mc.sampling.check(mc.samples, mc.tolerances.len())?;
+        }
+        Ok(Study {
+            nominal,
+            scenario,
+            design,
+            metrics,
+        })
+    }
+
+    /// Number of runs.
+    pub fn len(&self) -> u64 {
+        self.design.len()
+    }
+
+    /// Whether the study has no runs.
+    pub fn is_empty(&self) -> bool {
+        self.design.is_empty()
+    }
+
+    /// The parameters of run `index`, validated.
+    pub fn params_of(&self, index: u64) -> (Vec<f64>, Result<Params, ParamError>) {
+        let inputs = self.design.point(index);
+        let mut p = self.nominal.clone();
+        let applied = self
+            .design
+            .params()
+            .iter()
+            .zip(&inputs)
+            .try_for_each(|(path, &v)| path.set(&mut p, v))
+            .and_then(|()| p.validate())
+            .map(|()| p);
+        (inputs, applied)
+    }
+
+    /// Run `index`: a pure function of the study and the index.
+    pub fn run(&self, index: u64) -> RunRecord {
+        let (inputs, params) = self.params_of(index);
+        let outcome = params
+            .map_err(PdlError::from)
+            .and_then(|p| self.scenario.run(&p, &self.metrics))
+            .map_err(|e| RunFailure {
+                kind: match &e {
+                    PdlError::Param(_) => "invalid_parameters".to_string(),
+                    PdlError::Solver(s) => s.kind().to_string(),
+                },
+                message: e.to_string(),
+            });
+        RunRecord { index, inputs, outcome }
+    }
+}
+
+/// How [`execute`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Completion {
+    /// Every run in the range was done.
+    Finished,
+    /// The cancel flag was raised; the runs before `next` are done and written.
+    Cancelled {
+        /// First run not done.
+        next: u64,
+    },
+}
+
+/// Progress of a running study, for bars and logs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Runs done (including those done before a resume).
+    pub done: u64,
+    /// Runs in the study.
+    pub total: u64,
+    /// Runs that failed so far (this session).
+    pub failed: u64,
+    /// Seconds since this session started.
+    pub elapsed_s: f64,
+}
+
+/// Wall time a chunk aims at: long enough to amortise the hand-over, short enough for prompt
+/// progress and cancellation.
+const CHUNK_TARGET_S: f64 = 0.25;
+
+/// Run `start..study.len()` with `jobs` threads (1: serially on this thread, through the same
+/// code), handing each chunk's records, in index order, to `sink`; `progress` after each chunk.
+/// Raising `cancel` stops between runs; the runs before the first undone one are still sunk.
+pub fn execute<E>(
+    study: &Study,
+    start: u64,
+    jobs: usize,
+    cancel: &AtomicBool,
+    sink: &mut dyn FnMut(&[RunRecord]) -> Result<(), E>,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Completion, E>
+where
+    E: From<rayon::ThreadPoolBuildError>,
+{
+    let jobs = jobs.max(1);
+    let pool = if jobs > 1 {
+        Some(rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?)
+    } else {
+        None
+    };
+    let total = study.len();
+    let began = Instant::now();
+    let mut next = start;
+    let mut chunk = (2 * jobs) as u64;
+    let mut failed = 0;
+    while next < total {
+        let end = (next + chunk).min(total);
+        let t0 = Instant::now();
+        let one = |i: u64| {
+            if cancel.load(Ordering::Relaxed) {
+                None
+            } else {
+                Some(study.run(i))
+            }
+        };
+        let results: Vec<Option<RunRecord>> = match &pool {
+            Some(pool) => pool.install(|| (next..end).into_par_iter().map(one).collect()),
+            None => (next..end).map(one).collect(),
+        };
+        let done: Vec<RunRecord> = results.into_iter().map_while(|r| r).collect();
+        failed += done.iter().filter(|r| r.outcome.is_err()).count() as u64;
+        let n_done = done.len() as u64;
+        sink(&done)?;
+        next += n_done;
+        progress(Progress {
+            done: next,
+            total,
+            failed,
+            elapsed_s: began.elapsed().as_secs_f64(),
+        });
+        if next < end {
+            return Ok(Completion::Cancelled { next });
+        }
+        // Size the next chunk for about CHUNK_TARGET_S of work, in whole rounds of the threads.
+        let rate = n_done as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+        let want = (rate * CHUNK_TARGET_S).clamp(jobs as f64, 65_536.0) as u64;
+        chunk = want.div_ceil(jobs as u64) * jobs as u64;
+    }
+    Ok(Completion::Finished)
+}

@@ -1,0 +1,373 @@
+//! Study statistics: mean, standard deviation, percentiles with distribution-free confidence
+//! intervals, yield against a spec with its Wilson interval, failures by kind, and how the
+//! percentiles converge with the number of runs.
+//!
+//! The collector keeps one `f64` per run and KPI (8 MB per KPI per million runs) so that
+//! percentiles are exact; everything else about a run is streamed to the sink and dropped.
+
+use std::collections::BTreeMap;
+
+use super::RunRecord;
+use crate::error::ParamError;
+
+/// Percentiles reported for every KPI.
+pub const PERCENTILES: [f64; 5] = [0.01, 0.05, 0.50, 0.95, 0.99];
+
+/// A pass/fail spec on one KPI: `NAME in [LO,HI]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spec {
+    /// KPI name.
+    pub metric: String,
+    /// Lower bound (inclusive).
+    pub lo: f64,
+    /// Upper bound (inclusive).
+    pub hi: f64,
+}
+
+impl Spec {
+    /// Parse `dp_final_mpa in [1.1,1.3]` (either bound may be `-inf`/`inf`).
+    pub fn parse(text: &str, metrics: &[String]) -> Result<Spec, ParamError> {
+        let bad = |why: &str| ParamError::invalid("--spec", text, why.to_string());
+        let (name, range) = text
+            .split_once(" in ")
+            .ok_or_else(|| bad("expected `METRIC in [LO,HI]`"))?;
+        let name = name.trim();
+        if !metrics.iter().any(|m| m == name) {
+            return Err(bad(&format!(
+                "`{name}` is not a reported metric ({})",
+                metrics.join(", ")
+            )));
+        }
+        let inner = range
+            .trim()
+            .strip_prefix('[')
+            .and_then(|r| r.strip_suffix(']'))
+            .ok_or_else(|| bad("the range must be written [LO,HI]"))?;
+        let (lo, hi) = inner
+            .split_once(',')
+            .ok_or_else(|| bad("the range must be written [LO,HI]"))?;
+        let num = |s: &str| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| bad(&format!("`{}` is not a number", s.trim())))
+        };
+        let (lo, hi) = (num(lo)?, num(hi)?);
+        if lo.is_nan() || hi.is_nan() || lo > hi {
+            return Err(bad("need LO ≤ HI"));
+        }
+        Ok(Spec {
+            metric: name.to_string(),
+            lo,
+            hi,
+        })
+    }
+}
+
+/// One percentile with its 95 % confidence interval (order statistics, binomial).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Percentile {
+    /// Probability, e.g. 0.05.
+    pub q: f64,
+    /// Estimate.
+    pub value: f64,
+    /// Lower end of the 95 % interval.
+    pub lo: f64,
+    /// Upper end of the 95 % interval.
+    pub hi: f64,
+}
+
+/// Statistics of one KPI over the successful runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricSummary {
+    /// KPI name.
+    pub name: String,
+    /// Finite values counted.
+    pub n: u64,
+    /// Runs whose value was NaN (e.g. a modulation period with fewer than two openings).
+    pub nan: u64,
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation.
+    pub sd: f64,
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+    /// P1, P5, P50, P95, P99.
+    pub percentiles: Vec<Percentile>,
+}
+
+/// Yield against a spec.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Yield {
+    /// The spec.
+    pub spec: Spec,
+    /// Runs inside it.
+    pub pass: u64,
+    /// Runs judged (successful runs; a failed run fails the spec too and is counted here).
+    pub n: u64,
+    /// `pass / n`.
+    pub fraction: f64,
+    /// Wilson 95 % interval of the fraction.
+    pub lo: f64,
+    /// See `lo`.
+    pub hi: f64,
+}
+
+/// Percentiles of every KPI on the first `n` runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvergenceRow {
+    /// Number of runs.
+    pub n: u64,
+    /// `(name, P5, P50, P95)` per KPI.
+    pub metrics: Vec<(String, f64, f64, f64)>,
+}
+
+/// The whole summary of a study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudySummary {
+    /// Runs done.
+    pub runs: u64,
+    /// Runs that gave KPIs.
+    pub ok: u64,
+    /// Failed runs by kind.
+    pub failures: BTreeMap<String, u64>,
+    /// Per-KPI statistics.
+    pub metrics: Vec<MetricSummary>,
+    /// Yield, if a spec was given.
+    pub yield_: Option<Yield>,
+    /// Percentiles at N = 100, 1000, … and at all runs.
+    pub convergence: Vec<ConvergenceRow>,
+}
+
+/// Accumulates run records into a [`StudySummary`].
+#[derive(Debug, Clone)]
+pub struct Collector {
+    names: Vec<String>,
+    values: Vec<Vec<f64>>,
+    runs: u64,
+    failures: BTreeMap<String, u64>,
+    spec: Option<(usize, Spec)>,
+    pass: u64,
+}
+
+impl Collector {
+    /// A collector for KPIs `names` (the study's order), with an optional spec.
+    pub fn new(names: &[String], spec: Option<Spec>) -> Collector {
+        let spec = spec.map(|s| {
+            (
+                names
+                    .iter()
+                    .position(|n| *n == s.metric)
+                    .expect("spec checked against the metrics"),
+                s,
+            )
+        });
+        Collector {
+            names: names.to_vec(),
+            values: vec![Vec::new(); names.len()],
+            runs: 0,
+            failures: BTreeMap::new(),
+            spec,
+            pass: 0,
+        }
+    }
+
+    /// Count one run.
+    pub fn add(&mut self, record: &RunRecord) {
+        self.add_outcome(
+            record
+                .outcome
+                .as_ref()
+                .map(|v| v.as_slice())
+                .map_err(|f| f.kind.as_str()),
+        );
+    }
+
+    /// Count one run from its KPIs or its failure kind (also used when re-reading a file).
+    pub fn add_outcome(&mut self, outcome: Result<&[f64], &str>) {
+        self.runs += 1;
+        match outcome {
+            Ok(values) => {
+                for (col, &v) in self.values.iter_mut().zip(values) {
+                    col.push(v);
+                }
+                if let Some((k, spec)) = &self.spec {
+                    let v = values[*k];
+                    if v >= spec.lo && v <= spec.hi {
+                        self.pass += 1;
+                    }
+                }
+            }
+            Err(kind) => *self.failures.entry(kind.to_string()).or_insert(0) += 1,
+        }
+    }
+
+    /// The summary of everything counted so far.
+    pub fn summary(&self) -> StudySummary {
+        let ok = self
+            .values
+            .first()
+            .map_or(self.runs - self.failures.values().sum::<u64>(), |c| c.len() as u64);
+        let metrics = self
+            .names
+            .iter()
+            .zip(&self.values)
+            .map(|(n, v)| metric_summary(n, v))
+            .collect();
+        let yield_ = self.spec.as_ref().map(|(_, spec)| {
+            let n = self.runs;
+            let (lo, hi) = wilson(self.pass, n);
+            Yield {
+                spec: spec.clone(),
+                pass: self.pass,
+                n,
+                fraction: self.pass as f64 / n.max(1) as f64,
+                lo,
+                hi,
+            }
+        });
+        let mut sizes: Vec<u64> = std::iter::successors(Some(100u64), |n| n.checked_mul(10))
+            .take_while(|&n| n < ok)
+            .collect();
+        sizes.push(ok);
+        let convergence = sizes
+            .into_iter()
+            .filter(|&n| n > 0)
+            .map(|n| ConvergenceRow {
+                n,
+                metrics: self
+                    .names
+                    .iter()
+                    .zip(&self.values)
+                    .map(|(name, v)| {
+                        let mut s: Vec<f64> = v[..n as usize].iter().copied().filter(|x| !x.is_nan()).collect();
+                        s.sort_by(f64::total_cmp);
+                        (name.clone(), quantile(&s, 0.05), quantile(&s, 0.5), quantile(&s, 0.95))
+                    })
+                    .collect(),
+            })
+            .collect();
+        StudySummary {
+            runs: self.runs,
+            ok,
+            failures: self.failures.clone(),
+            metrics,
+            yield_,
+            convergence,
+        }
+    }
+}
+
+fn metric_summary(name: &str, values: &[f64]) -> MetricSummary {
+    let mut s: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    // Two-pass mean and variance: exact enough whatever the offset of the values.
+    let mean = if n > 0 {
+        s.iter().sum::<f64>() / n as f64
+    } else {
+        f64::NAN
+    };
+    let sd = if n > 1 {
+        (s.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    let percentiles = PERCENTILES
+        .iter()
+        .map(|&q| {
+            let (lo, hi) = order_statistic_ci(&s, q);
+            Percentile {
+                q,
+                value: quantile(&s, q),
+                lo,
+                hi,
+            }
+        })
+        .collect();
+    MetricSummary {
+        name: name.to_string(),
+        n: n as u64,
+        nan: (values.len() - n) as u64,
+        mean,
+        sd,
+        min: s.first().copied().unwrap_or(f64::NAN),
+        max: s.last().copied().unwrap_or(f64::NAN),
+        percentiles,
+    }
+}
+
+/// Linear-interpolated quantile of sorted values (NumPy's default, "linear").
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        1 => sorted[0],
+        n => {
+            let h = q * (n - 1) as f64;
+            let k = (h.floor() as usize).min(n - 2);
+            sorted[k] + (h - k as f64) * (sorted[k + 1] - sorted[k])
+        }
+    }
+}
+
+/// Distribution-free 95 % interval of the `q` quantile: order statistics at
+/// `n q ∓ 1.96 sqrt(n q (1 − q))` (normal approximation of the binomial); NaN ends where the
+/// sample is too small to bound the quantile.
+fn order_statistic_ci(sorted: &[f64], q: f64) -> (f64, f64) {
+    let n = sorted.len() as f64;
+    let half = 1.96 * (n * q * (1.0 - q)).sqrt();
+    let lo = (n * q - half).floor();
+    let hi = (n * q + half).ceil();
+    let at = |r: f64| {
+        if r >= 1.0 && r <= n {
+            sorted[r as usize - 1]
+        } else {
+            f64::NAN
+        }
+    };
+    (at(lo), at(hi))
+}
+
+/// Wilson score 95 % interval of a binomial proportion.
+fn wilson(pass: u64, n: u64) -> (f64, f64) {
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let (z, n, p) = (1.96f64, n as f64, pass as f64 / n as f64);
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statistics_of_a_known_sample() {
+        let names = vec!["a".to_string()];
+        let mut c = Collector::new(&names, Some(Spec::parse("a in [10,89]", &names).unwrap()));
+        for i in 0..100 {
+            c.add_outcome(Ok(&[i as f64]));
+        }
+        c.add_outcome(Err("event_storm"));
+        let s = c.summary();
+        assert_eq!((s.runs, s.ok), (101, 100));
+        assert_eq!(s.failures["event_storm"], 1);
+        let m = &s.metrics[0];
+        assert_eq!(m.mean, 49.5);
+        assert!((m.sd - 29.011_491_975_882_016).abs() < 1e-12);
+        assert_eq!(m.percentiles[2].value, 49.5);
+        assert!((m.percentiles[1].value - 4.95).abs() < 1e-12);
+        // The 95 % interval of the median of 100 values spans ranks 40-60.
+        assert_eq!((m.percentiles[2].lo, m.percentiles[2].hi), (39.0, 59.0));
+        let y = s.yield_.unwrap();
+        assert_eq!((y.pass, y.n), (80, 101));
+        assert!(y.lo < y.fraction && y.fraction < y.hi);
+        assert_eq!(s.convergence.last().unwrap().n, 100);
+        for bad in ["a in [2,1]", "b in [1,2]", "a [1,2]", "a in 1,2"] {
+            assert!(Spec::parse(bad, &names).is_err(), "{bad}");
+        }
+    }
+}

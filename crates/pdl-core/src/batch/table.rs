@@ -1,0 +1,231 @@
+//! The results table of a study (CSV, one row per run, in index order) and resuming from it.
+//!
+//! Rows are written a chunk at a time, so after an interruption, even `kill -9`, the file holds
+//! a prefix of the runs, possibly ending in a torn line. [`scan`] checks a file against the
+//! study before it is continued: the header must match, every complete row must carry the next
+//! run index and the right number of fields, and only a torn *last* line is dropped; anything
+//! else is corruption and is reported, never silently used.
+
+use std::io::{BufRead, Write};
+
+use super::{Design, RunRecord, Study};
+
+/// The header line (without newline).
+pub fn header(study: &Study) -> String {
+    let mut cols = vec!["run".to_string()];
+    if matches!(study.design, Design::MonteCarlo(_)) {
+        cols.push("stream".into());
+    }
+    cols.push("status".into());
+    cols.extend(study.design.params().iter().map(|p| p.path.to_string()));
+    cols.extend(study.metrics.iter().cloned());
+    cols.push("error".into());
+    cols.join(",")
+}
+
+/// Append the rows of `records` to `out`. Numbers use Rust's shortest round-trip form, so a
+/// value read back is bit-identical; a failed run leaves its KPIs empty and quotes its error.
+pub fn format_rows(study: &Study, records: &[RunRecord], out: &mut String) {
+    use std::fmt::Write as _;
+    let mc = matches!(study.design, Design::MonteCarlo(_));
+    for r in records {
+        let _ = write!(out, "{}", r.index);
+        if mc {
+            let _ = write!(out, ",{}", r.index);
+        }
+        match &r.outcome {
+            Ok(_) => out.push_str(",ok"),
+            Err(f) => {
+                let _ = write!(out, ",{}", f.kind);
+            }
+        }
+        for v in &r.inputs {
+            let _ = write!(out, ",{v}");
+        }
+        match &r.outcome {
+            Ok(values) => {
+                for v in values {
+                    let _ = write!(out, ",{v}");
+                }
+                out.push_str(",\n");
+            }
+            Err(f) => {
+                for _ in &study.metrics {
+                    out.push(',');
+                }
+                let _ = writeln!(out, ",\"{}\"", f.message.replace('"', "\"\"").replace('\n', " "));
+            }
+        }
+    }
+}
+
+/// Everything that defines a study's results, as text: written beside the table
+/// (`FILE.study.toml`) and compared on resume.
+pub fn fingerprint(study: &Study) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# pdl {} study: the definition of the runs in the table beside this file",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(s, "[study]\nscenario = \"{}\"", study.scenario.name());
+    let _ = writeln!(s, "metrics = {:?}", study.metrics);
+    match &study.design {
+        Design::Sweep(g) => {
+            let _ = writeln!(s, "design = \"sweep\"");
+            for a in &g.axes {
+                let _ = writeln!(
+                    s,
+                    "[[study.axis]]\nparam = \"{}\"\nvalues = {:?}",
+                    a.param.path, a.values
+                );
+            }
+        }
+        Design::MonteCarlo(m) => {
+            let _ = writeln!(
+                s,
+                "design = \"monte_carlo\"\nsamples = {}\nseed = {}\nsampling = \"{}\"",
+                m.samples,
+                m.seed,
+                m.sampling.name()
+            );
+            for t in &m.tolerances {
+                let _ = writeln!(
+                    s,
+                    "[[study.tolerance]]\nparam = \"{}\"\nspec = \"{}\"\ndist = \"{:?}\"",
+                    t.param.path, t.spec, t.dist
+                );
+            }
+        }
+    }
+    let _ = writeln!(s, "\n# nominal parameters\n[nominal]");
+    let nominal = study.nominal.to_toml_string();
+    for line in nominal.lines() {
+        // Sections nest under [nominal] so the file stays one valid TOML document.
+        if let Some(sec) = line.strip_prefix('[') {
+            let _ = writeln!(s, "[nominal.{sec}");
+        } else {
+            let _ = writeln!(s, "{line}");
+        }
+    }
+    s
+}
+
+/// What a results file on disk holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Existing {
+    /// Complete rows: runs `0..rows` are done.
+    pub rows: u64,
+    /// Byte length of the header and the complete rows (a torn last line starts here).
+    pub good_len: u64,
+    /// Whether a torn last line was found (and will be dropped).
+    pub torn: bool,
+}
+
+/// Why a file cannot be resumed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ResumeError {
+    /// The file could not be read.
+    #[error("{0}")]
+    Io(String),
+    /// It is not this study's table.
+    #[error("the header differs from this study's: found `{found}`, expected `{expected}`")]
+    Header {
+        /// Header on disk.
+        found: String,
+        /// This study's header.
+        expected: String,
+    },
+    /// A complete row that cannot be this study's.
+    #[error("corrupted at line {line}: {why}")]
+    Corrupt {
+        /// 1-based line number.
+        line: u64,
+        /// What is wrong.
+        why: String,
+    },
+}
+
+/// One row read back: its KPIs, or its failure kind.
+pub type RowOutcome<'a> = Result<&'a [f64], &'a str>;
+
+/// Check `reader` (a results file) against `study`, feeding each complete row's outcome to
+/// `row` in order.
+pub fn scan<R: BufRead>(
+    study: &Study,
+    mut reader: R,
+    row: &mut dyn FnMut(RowOutcome<'_>),
+) -> Result<Existing, ResumeError> {
+    let expected = header(study);
+    let mut line = Vec::new();
+    let io = |e: std::io::Error| ResumeError::Io(e.to_string());
+    let n = reader.read_until(b'\n', &mut line).map_err(io)?;
+    let head = String::from_utf8_lossy(&line);
+    if n == 0 || !line.ends_with(b"\n") || head.trim_end_matches('\n') != expected {
+        return Err(ResumeError::Header {
+            found: head.trim_end().to_string(),
+            expected,
+        });
+    }
+    let mc = matches!(study.design, Design::MonteCarlo(_));
+    let n_inputs = study.design.params().len();
+    let n_metrics = study.metrics.len();
+    let lead = if mc { 3 } else { 2 };
+    let n_cols = lead + n_inputs + n_metrics + 1;
+    let mut good_len = n as u64;
+    let mut rows = 0u64;
+    let mut values = vec![0.0; n_metrics];
+    loop {
+        line.clear();
+        let n = reader.read_until(b'\n', &mut line).map_err(io)?;
+        if n == 0 {
+            return Ok(Existing {
+                rows,
+                good_len,
+                torn: false,
+            });
+        }
+        if !line.ends_with(b"\n") {
+            return Ok(Existing {
+                rows,
+                good_len,
+                torn: true,
+            });
+        }
+        let lineno = rows + 2;
+        let corrupt = |why: String| ResumeError::Corrupt { line: lineno, why };
+        let text = std::str::from_utf8(&line[..line.len() - 1]).map_err(|_| corrupt("not UTF-8".into()))?;
+        let fields: Vec<&str> = text.splitn(n_cols, ',').collect();
+        if fields.len() != n_cols {
+            return Err(corrupt(format!("{} fields, expected {n_cols}", fields.len())));
+        }
+        if fields[0] != rows.to_string() || (mc && fields[1] != rows.to_string()) {
+            return Err(corrupt(format!("run `{}` where run {rows} belongs", fields[0])));
+        }
+        let status = fields[lead - 1];
+        let metric_fields = &fields[lead + n_inputs..lead + n_inputs + n_metrics];
+        for f in &fields[lead..lead + n_inputs] {
+            f.parse::<f64>()
+                .map_err(|_| corrupt(format!("input `{f}` is not a number")))?;
+        }
+        if status == "ok" {
+            for (v, f) in values.iter_mut().zip(metric_fields) {
+                *v = f.parse().map_err(|_| corrupt(format!("value `{f}` is not a number")))?;
+            }
+            row(Ok(&values));
+        } else if status.is_empty() || metric_fields.iter().any(|f| !f.is_empty()) {
+            return Err(corrupt(format!("status `{status}` with values")));
+        } else {
+            row(Err(status));
+        }
+        rows += 1;
+        good_len += n as u64;
+    }
+}
+
+/// Write `text` to `out` and flush it to the operating system (it survives `kill -9`).
+pub fn append(out: &mut impl Write, text: &str) -> std::io::Result<()> {
+    out.write_all(text.as_bytes())?;
+    out.flush()
+}

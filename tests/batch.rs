@@ -1,0 +1,183 @@
+//! The batch engine against physics and its own guarantees: the sweep slope and the Monte
+//! Carlo spread predicted by the static law, determinism whatever the threads and chunks,
+//! failures recorded, and results files checked on resume.
+
+use std::sync::atomic::AtomicBool;
+
+use pdl_core::batch::design::{Axis, Grid, MonteCarlo, Tolerance};
+use pdl_core::batch::summary::Collector;
+use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute, table};
+use pdl_core::params::{Params, paths};
+
+fn run_all(study: &Study, jobs: usize) -> Vec<RunRecord> {
+    let mut out = Vec::new();
+    let cancel = AtomicBool::new(false);
+    let done = execute::<rayon::ThreadPoolBuildError>(
+        study,
+        0,
+        jobs,
+        &cancel,
+        &mut |r: &[RunRecord]| {
+            out.extend_from_slice(r);
+            Ok(())
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(done, Completion::Finished);
+    out
+}
+
+fn fig7_mc(samples: u64, sampling: Sampling, tols: &[&str]) -> Study {
+    let scenario = StudyScenario::from_name("fig7").unwrap();
+    let nominal = scenario.prepare(&Params::default());
+    let tolerances = tols.iter().map(|t| Tolerance::parse(t, &nominal).unwrap()).collect();
+    let design = Design::MonteCarlo(MonteCarlo {
+        tolerances,
+        samples,
+        seed: 2026,
+        sampling,
+    });
+    Study::new(
+        &Params::default(),
+        scenario,
+        design,
+        vec!["dp_final_mpa".into(), "dp_lim_static_mpa".into()],
+    )
+    .unwrap()
+}
+
+#[test]
+fn raising_ks_lowers_the_limited_dp_by_the_static_law_slope() {
+    let p = Params::default();
+    let ks = paths::resolve("ks").unwrap();
+    let values: Vec<f64> = (0..11).map(|k| 340.0 * (0.8 + 0.04 * k as f64)).collect();
+    let design = Design::Sweep(Grid {
+        axes: vec![Axis {
+            param: ks,
+            values: values.clone(),
+        }],
+    });
+    let study = Study::new(&p, StudyScenario::Valve, design, vec!["dp_final_mpa".into()]).unwrap();
+    let dp: Vec<f64> = run_all(&study, 2)
+        .iter()
+        .map(|r| r.outcome.as_ref().unwrap()[0] * 1e6)
+        .collect();
+    // Least-squares slope of the dynamic plateau against k_s.
+    let n = values.len() as f64;
+    let (mx, my) = (values.iter().sum::<f64>() / n, dp.iter().sum::<f64>() / n);
+    let slope = values.iter().zip(&dp).map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+        / values.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
+    // Static law: Δp_lim = (K_i I − k_s (x_0 + x_m)) / A_s, so dΔp/dk_s = −(x_0 + x_m)/A_s.
+    let a_s = std::f64::consts::PI * p.valve.rv.powi(2) * p.valve.phi_deg.to_radians().cos().powi(2);
+    let predicted = -(p.valve.x0 + p.valve.xm) / a_s;
+    assert!(
+        (slope / predicted - 1.0).abs() < 0.05,
+        "slope {slope} Pa/(N/m), static law {predicted}"
+    );
+    assert!(dp.windows(2).all(|w| w[1] < w[0]), "Δp falls as k_s rises: {dp:?}");
+}
+
+#[test]
+fn monte_carlo_spread_matches_the_linearised_static_law() {
+    let tols = [
+        "valve.ks=norm:10%",
+        "valve.ki=norm:5%",
+        "valve.x0=norm:±0.05mm",
+        "valve.rv=norm:1%",
+    ];
+    let study = fig7_mc(3000, Sampling::Random, &tols);
+    let records = run_all(&study, 2);
+    let mut c = Collector::new(&study.metrics, None);
+    records.iter().for_each(|r| c.add(r));
+    let s = c.summary();
+    assert_eq!(s.ok, 3000);
+    let p = Params::default();
+    let v = &p.valve;
+    let i = 0.14;
+    let a_s = std::f64::consts::PI * v.rv.powi(2) * v.phi_deg.to_radians().cos().powi(2);
+    let dp = (v.ki * i - v.ks * (v.x0 + v.xm)) / a_s;
+    // Sensitivities of the static law times each σ (3σ at the tolerance).
+    let terms = [
+        (v.x0 + v.xm) / a_s * (0.10 * v.ks / 3.0),
+        i / a_s * (0.05 * v.ki / 3.0),
+        v.ks / a_s * (0.05e-3 / 3.0),
+        2.0 * dp / v.rv * (0.01 * v.rv / 3.0),
+    ];
+    let sd_lin = terms.iter().map(|t| t * t).sum::<f64>().sqrt() * 1e-6;
+    for m in &s.metrics {
+        // σ of a sample of 3000 has a relative standard error of 1.3 %.
+        assert!(
+            (m.sd / sd_lin - 1.0).abs() < 0.05,
+            "{}: MC σ {} MPa, linearised {sd_lin}",
+            m.name,
+            m.sd
+        );
+        assert!((m.mean - dp * 1e-6).abs() < 0.02, "{}: mean {}", m.name, m.mean);
+    }
+}
+
+#[test]
+fn results_are_bit_identical_for_any_thread_count_and_sampling_is_index_pure() {
+    for sampling in [Sampling::Random, Sampling::Lhs, Sampling::Sobol] {
+        let study = fig7_mc(64, sampling, &["ks=norm:10%", "x0=unif:±0.05mm"]);
+        let serial = run_all(&study, 1);
+        for jobs in [2, 4] {
+            assert_eq!(run_all(&study, jobs), serial, "{sampling:?} with {jobs} threads");
+        }
+        // Any run alone gives what it gave inside the study.
+        assert_eq!(study.run(37), serial[37]);
+    }
+}
+
+#[test]
+fn failed_runs_are_recorded_with_their_kind_and_the_study_goes_on() {
+    // A stroke toleranced so wide that some samples are negative.
+    let study = fig7_mc(400, Sampling::Random, &["valve.xm=norm:±0.5mm"]);
+    let records = run_all(&study, 2);
+    assert_eq!(records.len(), 400);
+    let failed: Vec<_> = records.iter().filter(|r| r.outcome.is_err()).collect();
+    assert!(!failed.is_empty() && failed.len() < 40, "{} failed", failed.len());
+    for r in &failed {
+        let f = r.outcome.as_ref().unwrap_err();
+        assert_eq!(f.kind, "invalid_parameters");
+        assert!(f.message.contains("valve.xm") && r.inputs[0] <= 0.0, "{}", f.message);
+    }
+    let mut c = Collector::new(&study.metrics, None);
+    records.iter().for_each(|r| c.add(r));
+    assert_eq!(c.summary().failures["invalid_parameters"], failed.len() as u64);
+}
+
+#[test]
+fn a_results_file_is_checked_before_it_is_resumed() {
+    let study = fig7_mc(20, Sampling::Lhs, &["ks=norm:10%"]);
+    let records = run_all(&study, 2);
+    let mut text = format!("{}\n", table::header(&study));
+    table::format_rows(&study, &records[..12], &mut text);
+    let scan = |t: &str| table::scan(&study, std::io::Cursor::new(t.as_bytes().to_vec()), &mut |_| {});
+    let full = scan(&text).unwrap();
+    assert_eq!((full.rows, full.torn, full.good_len), (12, false, text.len() as u64));
+    // A torn last line (a crash mid-write) is dropped ...
+    let torn = &text[..text.len() - 7];
+    let e = scan(torn).unwrap();
+    assert_eq!((e.rows, e.torn), (11, true));
+    // ... but a damaged complete line is corruption, not data.
+    let lines: Vec<&str> = text.lines().collect();
+    let swapped = format!("{}\n{}\n{}\n", lines[0], lines[2], lines[1]);
+    assert!(scan(&swapped).unwrap_err().to_string().contains("line 2"));
+    let garbled = text.replacen(",ok,", ",ok,x", 1);
+    assert!(scan(&garbled).unwrap_err().to_string().contains("corrupted"));
+    let other = fig7_mc(20, Sampling::Lhs, &["ki=norm:10%"]);
+    let e = table::scan(&other, std::io::Cursor::new(text.into_bytes()), &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("header"), "{e}");
+    // Values read back are the values written, bit for bit.
+    let mut back = Vec::new();
+    let mut t2 = format!("{}\n", table::header(&study));
+    table::format_rows(&study, &records, &mut t2);
+    table::scan(&study, std::io::Cursor::new(t2.into_bytes()), &mut |o| {
+        back.push(o.unwrap().to_vec())
+    })
+    .unwrap();
+    let orig: Vec<Vec<f64>> = records.iter().map(|r| r.outcome.clone().unwrap()).collect();
+    assert_eq!(back, orig);
+}
