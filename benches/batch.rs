@@ -1,0 +1,78 @@
+//! Criterion benchmark of the batch engine: trajectories per second of a Monte Carlo study of
+//! the fig7 valve and of the mild braking run, with 1 and 2 worker threads, through the same
+//! `execute` that `pdl mc` uses (KPIs only, nothing written). The throughput is in runs, so
+//! criterion's elements/s are trajectories/s; parallel efficiency = (2-thread rate) / (2 ×
+//! 1-thread rate).
+
+// criterion_group! generates undocumented functions.
+#![allow(missing_docs)]
+
+use std::hint::black_box;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use pdl_core::batch::design::{MonteCarlo, Tolerance};
+use pdl_core::batch::{Design, RunRecord, Sampling, Study, StudyScenario, execute};
+use pdl_core::params::Params;
+
+fn study(scenario: &str, samples: u64) -> Study {
+    let scenario = StudyScenario::from_name(scenario).unwrap();
+    let nominal = scenario.prepare(&Params::default());
+    let tolerances = [
+        "valve.ks=norm:10%",
+        "valve.ki=norm:5%",
+        "valve.x0=norm:±0.05mm",
+        "valve.rv=norm:1%",
+    ]
+    .iter()
+    .map(|t| Tolerance::parse(t, &nominal).unwrap())
+    .collect();
+    let design = Design::MonteCarlo(MonteCarlo {
+        tolerances,
+        samples,
+        seed: 1,
+        sampling: Sampling::Random,
+    });
+    Study::new(&Params::default(), scenario, design, Vec::new()).unwrap()
+}
+
+/// Run the whole study, keeping only a checksum of the first KPI (constant memory).
+fn run(study: &Study, jobs: usize) -> f64 {
+    let cancel = AtomicBool::new(false);
+    let mut sum = 0.0;
+    execute::<rayon::ThreadPoolBuildError>(
+        study,
+        0,
+        jobs,
+        &cancel,
+        &mut |r: &[RunRecord]| {
+            sum += r.iter().map(|r| r.outcome.as_ref().map_or(0.0, |v| v[0])).sum::<f64>();
+            Ok(())
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    sum
+}
+
+fn bench(c: &mut Criterion, group_name: &str, scenario: &str, samples: u64, secs: u64) {
+    let s = study(scenario, samples);
+    let mut group = c.benchmark_group(group_name);
+    group.sample_size(10).measurement_time(Duration::from_secs(secs));
+    group.throughput(Throughput::Elements(samples));
+    for jobs in [1, 2] {
+        group.bench_with_input(BenchmarkId::new("jobs", jobs), &jobs, |b, &jobs| {
+            b.iter(|| black_box(run(&s, jobs)))
+        });
+    }
+    group.finish();
+}
+
+fn batch(c: &mut Criterion) {
+    bench(c, "batch_fig7", "fig7", 2000, 8);
+    bench(c, "batch_mild", "mild", 8, 10);
+}
+
+criterion_group!(benches, batch);
+criterion_main!(benches);
