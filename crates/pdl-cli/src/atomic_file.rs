@@ -40,6 +40,7 @@ impl AtomicFile {
             .map_err(|e| bad(format!("write failed ({e})")))?;
         tmp.persist(&target)
             .map_err(|e| bad(format!("cannot rename into place ({})", e.error)))?;
+        readable_by_all(&target);
         Ok(())
     }
 }
@@ -85,7 +86,7 @@ impl AtomicPath {
 }
 
 /// Temporary files are created private (0600); an output file is an ordinary one (0644).
-fn readable_by_all(path: &Path) {
+pub(crate) fn readable_by_all(path: &Path) {
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
@@ -95,7 +96,7 @@ fn readable_by_all(path: &Path) {
 
 /// A temporary file in `target`'s directory (so the final rename stays on one file system),
 /// named `.pdl-partial-…suffix`; errors name `flag` and the target.
-fn temp_beside(target: &Path, flag: &str, suffix: &str) -> Result<tempfile::NamedTempFile, CliError> {
+pub(crate) fn temp_beside(target: &Path, flag: &str, suffix: &str) -> Result<tempfile::NamedTempFile, CliError> {
     let bad = |why: String| CliError::Input(format!("{flag} {}: {why}", target.display()));
     if target.is_dir() {
         return Err(bad("is a directory".into()));

@@ -6,6 +6,7 @@
 mod atomic_file;
 mod csv_out;
 mod hil_cmd;
+mod parquet_out;
 mod plot;
 mod study_cmd;
 mod tune_cmd;

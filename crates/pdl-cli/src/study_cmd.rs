@@ -56,8 +56,9 @@ pub struct CommonArgs {
     /// Parameter file (TOML) merged over the defaults: the nominal design.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
-    /// Stream one row per run to this CSV file (pandas: `pd.read_csv(FILE)`).
-    #[arg(long, value_name = "FILE.csv")]
+    /// Stream one row per run to this file: CSV (`pd.read_csv`), or Parquet (`pd.read_parquet`;
+    /// rows stream to `FILE.parquet.partial.csv` until the study is done).
+    #[arg(long, value_name = "FILE.csv|FILE.parquet")]
     out: Option<PathBuf>,
     /// Continue the interrupted study in `--out` (checked against this study first).
     #[arg(long, requires = "out")]
@@ -297,18 +298,41 @@ fn sidecar(out: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// Where a study's rows go: the CSV itself, or the journal of a Parquet file.
+fn table_path(out: &Path) -> PathBuf {
+    if is_parquet(out) {
+        let mut s = out.as_os_str().to_owned();
+        s.push(".partial.csv");
+        PathBuf::from(s)
+    } else {
+        out.to_path_buf()
+    }
+}
+
+fn is_parquet(out: &Path) -> bool {
+    out.extension().and_then(|e| e.to_str()) == Some("parquet")
+}
+
 /// Open `--out` for this study: fresh (refusing to clobber without `--force`) or resumed.
 fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Result<Option<Output>, CliError> {
-    let Some(path) = &c.out else { return Ok(None) };
-    let bad = |why: String| CliError::Input(format!("--out {}: {why}", path.display()));
-    if path.extension().and_then(|e| e.to_str()) != Some("csv") {
-        return Err(bad("must end in .csv (Parquet output is not built yet)".into()));
+    let Some(out) = &c.out else { return Ok(None) };
+    let bad = |why: String| CliError::Input(format!("--out {}: {why}", out.display()));
+    if !matches!(out.extension().and_then(|e| e.to_str()), Some("csv" | "parquet")) {
+        return Err(bad("must end in .csv or .parquet".into()));
     }
-    if path.is_dir() {
+    if out.is_dir() {
         return Err(bad("is a directory".into()));
     }
+    let path = table_path(out);
     let fingerprint = table::fingerprint(study);
-    let side = sidecar(path);
+    let side = sidecar(out);
+    if is_parquet(out) && out.exists() && !c.force {
+        return Err(bad(if c.resume && !path.exists() {
+            "is complete; nothing to resume (--force starts over)".into()
+        } else {
+            "exists; pass --force to start over".into()
+        }));
+    }
     if c.resume && path.exists() {
         let on_disk = std::fs::read_to_string(&side).map_err(|e| {
             bad(format!(
@@ -327,33 +351,37 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
                 );
             return Err(bad(format!("cannot resume: a different study ({diff})")));
         }
-        let reader = BufReader::new(File::open(path).map_err(|e| bad(e.to_string()))?);
+        let reader = BufReader::new(File::open(&path).map_err(|e| bad(e.to_string()))?);
         let existing = table::scan(study, reader, &mut |o| collector.add_outcome(o))
             .map_err(|e| bad(format!("cannot resume: {e}")))?;
         let file = OpenOptions::new()
             .write(true)
-            .open(path)
+            .open(&path)
             .map_err(|e| bad(e.to_string()))?;
         file.set_len(existing.good_len).map_err(|e| bad(e.to_string()))?;
-        let mut file = OpenOptions::new()
+        let file = OpenOptions::new()
             .append(true)
-            .open(path)
+            .open(&path)
             .map_err(|e| bad(e.to_string()))?;
-        file.flush().map_err(|e| bad(e.to_string()))?;
         if existing.torn {
             eprintln!("note: dropped a torn last line of {}", path.display());
         }
         eprintln!("resuming at run {} of {}", existing.rows, study.len());
         return Ok(Some(Output {
             file,
-            path: path.clone(),
+            path,
             start: existing.rows,
         }));
     }
     if path.exists() && !c.force && !c.resume {
-        return Err(bad(
-            "exists; pass --resume to continue that study or --force to start over".into(),
-        ));
+        return Err(bad(format!(
+            "{} exists; pass --resume to continue that study or --force to start over",
+            if path == *out {
+                "it".to_string()
+            } else {
+                path.display().to_string()
+            }
+        )));
     }
     // The definition first, whole (temporary file renamed), then the table's header.
     let mut def = crate::atomic_file::AtomicFile::create(&side)?;
@@ -361,13 +389,9 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
         .write_all(fingerprint.as_bytes())
         .map_err(|e| bad(e.to_string()))?;
     def.commit()?;
-    let mut file = File::create(path).map_err(|e| bad(e.to_string()))?;
+    let mut file = File::create(&path).map_err(|e| bad(e.to_string()))?;
     table::append(&mut file, &format!("{}\n", table::header(study))).map_err(|e| bad(e.to_string()))?;
-    Ok(Some(Output {
-        file,
-        path: path.clone(),
-        start: 0,
-    }))
+    Ok(Some(Output { file, path, start: 0 }))
 }
 
 enum Reporter {
@@ -471,6 +495,14 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
                 p.display()
             ))
         )));
+    }
+    if let (Some(out), Some(o)) = (&c.out, &output) {
+        if is_parquet(out) {
+            crate::parquet_out::convert(study, &o.path, out)?;
+            std::fs::remove_file(&o.path).map_err(|e| {
+                CliError::Simulation(format!("--out {}: cannot remove the journal ({e})", o.path.display()))
+            })?;
+        }
     }
     let failed: u64 = summary.failures.values().sum();
     if failed > 0 {

@@ -222,7 +222,10 @@ fn bad_study_input_is_a_one_line_error_with_exit_2_and_no_files() {
             vec!["sweep", "--param", "ks", "--scenario", "fig8", "--out", o_],
             "must be one of valve",
         ),
-        (vec!["sweep", "--param", "ks", "--out", "r.parquet"], "must end in .csv"),
+        (
+            vec!["sweep", "--param", "ks", "--out", "r.json"],
+            "must end in .csv or .parquet",
+        ),
         (vec!["mc", "--out", o_], "no tolerances"),
         (
             vec!["mc", "--tol", "ks=norm:5mm", "--out", o_],
@@ -294,4 +297,78 @@ fn failed_runs_are_rows_with_their_kind_and_the_exit_status_says_so() {
         csv.lines()
             .any(|l| l.contains(",invalid_parameters,") && l.contains("must be > 0 m"))
     );
+}
+
+#[test]
+fn parquet_output_appears_when_the_study_is_done_and_resumes_like_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "mc",
+            "--samples",
+            "4000",
+            "--tol",
+            "ks=norm:10%",
+            "--tol",
+            "xm=norm:±0.4mm",
+            "--jobs",
+            "2",
+            "--progress",
+            "off",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.to_str().unwrap().to_string()])
+        .collect()
+    };
+    let whole = dir.path().join("whole.parquet");
+    let o = Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(args(&whole))
+        .output()
+        .unwrap();
+    // Some strokes are negative: those runs fail, are recorded, and the exit status says so.
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    let bytes = std::fs::read(&whole).unwrap();
+    assert!(bytes.starts_with(b"PAR1") && bytes.ends_with(b"PAR1"));
+    assert_eq!(files(dir.path()), ["whole.parquet", "whole.parquet.study.toml"]);
+    // Killed part way: the journal holds the rows, no Parquet yet; resumed: the same file.
+    let part = dir.path().join("part.parquet");
+    let journal = dir.path().join("part.parquet.partial.csv");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(args(&part))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while std::fs::read(&journal)
+        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+        .unwrap_or(0)
+        < 500
+        && t0.elapsed() < Duration::from_secs(60)
+    {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    let exit = child.wait().unwrap();
+    if !exit.success() && exit.code() != Some(1) {
+        assert!(!part.exists() && journal.exists());
+        let o = Command::new(env!("CARGO_BIN_EXE_pdl"))
+            .args(args(&part))
+            .arg("--resume")
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    }
+    assert_eq!(std::fs::read(&part).unwrap(), bytes);
+    assert!(!journal.exists());
+    // Resuming a finished Parquet study is refused, not silently redone.
+    let o = Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(args(&part))
+        .arg("--resume")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("complete"), "{}", text(&o.stderr));
 }
