@@ -12,8 +12,9 @@ use pdl_core::{ParamError, PdlError};
 use serde_json::{Map, Value, json};
 
 use crate::atomic_file::AtomicFile;
-use crate::csv_out::{CsvRecorder, HEADER};
+use crate::csv_out::{HEADER, write_rows};
 use crate::{CliError, load_params};
+use pdl_core::trace::ValveTrace;
 
 /// How to print the summary.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -203,10 +204,9 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         let sys = ValveSystem::new(&case.params);
         let result = match out.as_mut() {
             Some(f) => {
-                let mut rec = CsvRecorder::new(args.dt_out_s, case.params.inputs.t_end_s);
+                let mut rec = ValveTrace::new(args.dt_out_s, case.params.inputs.t_end_s);
                 let r = valve_run::simulate_system(&sys, &case.params, &mut rec);
-                rec.write_to(&sys, f.writer(), multi.then_some(case.label.as_str()))
-                    .map_err(io_err)?;
+                write_rows(&rec.columns(&sys), f.writer(), multi.then_some(case.label.as_str())).map_err(io_err)?;
                 r
             }
             None => valve_run::simulate_system(&sys, &case.params, &mut ()),

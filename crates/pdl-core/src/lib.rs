@@ -22,6 +22,7 @@ pub mod physics;
 pub mod scenario;
 pub mod solver;
 pub mod system;
+pub mod trace;
 pub mod valve_run;
 
 pub use error::{ParamError, PdlError, SolverError};

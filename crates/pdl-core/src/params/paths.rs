@@ -18,7 +18,7 @@ pub struct ParamPath {
     /// SI unit of the value (`-` for dimensionless).
     pub unit: &'static str,
     get: fn(&Params) -> Option<f64>,
-    set: fn(&mut Params, f64) -> bool,
+    set: fn(&mut Params, f64) -> Result<(), &'static str>,
 }
 
 impl std::fmt::Debug for ParamPath {
@@ -42,10 +42,10 @@ impl ParamPath {
 
     /// Set the value in `params` (not validated: call [`Params::validate`] after).
     pub fn set(&self, params: &mut Params, value: f64) -> Result<(), ParamError> {
-        if (self.set)(params, value) {
-            Ok(())
-        } else {
-            Err(self.wrong_profile())
+        match (self.set)(params, value) {
+            Ok(()) => Ok(()),
+            Err(WRONG_PROFILE) => Err(self.wrong_profile()),
+            Err(why) => Err(ParamError::invalid(self.path, value, why)),
         }
     }
 
@@ -59,6 +59,24 @@ impl ParamPath {
     }
 }
 
+const WRONG_PROFILE: &str = "wrong profile";
+
+/// A count held as `u64`: a whole number in `[0, 2^53]` (so that it is exact as `f64`).
+fn whole(v: f64) -> Result<u64, &'static str> {
+    if v.is_finite() && v >= 0.0 && v.fract() == 0.0 && v <= 9_007_199_254_740_992.0 {
+        Ok(v as u64)
+    } else {
+        Err("must be a whole number ≥ 0")
+    }
+}
+
+impl ParamPath {
+    /// Whether the parameter is a count (`solver.max_steps`): whole numbers only.
+    pub fn is_count(&self) -> bool {
+        COUNTS.iter().any(|c| c.path == self.path)
+    }
+}
+
 macro_rules! field {
     ($sec:ident . $f:ident, $unit:expr) => {
         ParamPath {
@@ -67,7 +85,21 @@ macro_rules! field {
             get: |p| Some(p.$sec.$f),
             set: |p, v| {
                 p.$sec.$f = v;
-                true
+                Ok(())
+            },
+        }
+    };
+}
+
+macro_rules! count {
+    ($sec:ident . $f:ident) => {
+        ParamPath {
+            path: concat!(stringify!($sec), ".", stringify!($f)),
+            unit: "-",
+            get: |p| Some(p.$sec.$f as f64),
+            set: |p, v| {
+                p.$sec.$f = whole(v)?;
+                Ok(())
             },
         }
     };
@@ -85,9 +117,9 @@ macro_rules! profile_field {
             set: |p, v| match profile_slot(&mut p.inputs.$f, $name) {
                 Some(slot) => {
                     *slot = v;
-                    true
+                    Ok(())
                 }
-                None => false,
+                None => Err(WRONG_PROFILE),
             },
         }
     };
@@ -224,12 +256,18 @@ const FIELDS: [ParamPath; 94] = [
     field!(inputs.t_end_s, "s"),
 ];
 
+const COUNTS: [ParamPath; 2] = [count!(solver.max_steps), count!(solver.max_events)];
+
 const PM_PROFILE: [ParamPath; 8] = profile!(pm_pa, "Pa");
 const CURRENT_PROFILE: [ParamPath; 8] = profile!(current_a, "A");
 
 /// Every scalar parameter path, in the order of the parameter file.
 pub fn all() -> impl Iterator<Item = &'static ParamPath> {
-    FIELDS.iter().chain(PM_PROFILE.iter()).chain(CURRENT_PROFILE.iter())
+    FIELDS
+        .iter()
+        .chain(COUNTS.iter())
+        .chain(PM_PROFILE.iter())
+        .chain(CURRENT_PROFILE.iter())
 }
 
 /// Resolve a name (a whole path or a unique dot-boundary suffix of one) to its path.
@@ -267,7 +305,7 @@ pub fn resolve(name: &str) -> Result<&'static ParamPath, ParamError> {
             ))
         }
         many => Err(ParamError::invalid(
-            "--param",
+            "parameter",
             name,
             format!(
                 "ambiguous; it could be {}",
@@ -295,6 +333,7 @@ mod tests {
                 }
             }
             toml::Value::Float(x) => out.push((prefix.to_string(), *x)),
+            toml::Value::Integer(i) => out.push((prefix.to_string(), *i as f64)),
             _ => {}
         }
     }
@@ -330,7 +369,7 @@ mod tests {
                 assert_eq!(entry.get(&p).unwrap(), value, "{path}");
                 // Writing goes to the same field the serde tree shows.
                 let mut q = p.clone();
-                entry.set(&mut q, value * 1.5 + 1.0).unwrap();
+                entry.set(&mut q, (value * 1.5 + 1.0).round()).unwrap();
                 let changed: Vec<_> = tree_of(&q)
                     .into_iter()
                     .zip(tree_of(&p))
@@ -349,7 +388,7 @@ mod tests {
                 entry.path
             );
         }
-        assert_eq!(all().count(), FIELDS.len() + 16);
+        assert_eq!(all().count(), FIELDS.len() + COUNTS.len() + 16);
         assert!(all().all(|e| !e.unit.is_empty() && e.unit != "?"));
     }
 
@@ -372,6 +411,14 @@ mod tests {
         assert!(e.contains("no such parameter") && e.contains("valve.ks"), "{e}");
         let e = resolve("vehicle.mas").unwrap_err().to_string();
         assert!(e.contains("vehicle.mass"), "{e}");
+        // Counts take whole numbers only.
+        let mut p = Params::default();
+        let steps = resolve("max_steps").unwrap();
+        assert!(steps.is_count());
+        steps.set(&mut p, 500.0).unwrap();
+        assert_eq!(p.solver.max_steps, 500);
+        let e = steps.set(&mut p, 1.5).unwrap_err().to_string();
+        assert!(e.contains("solver.max_steps") && e.contains("whole number"), "{e}");
         // A profile field of another kind is a clear error, not a silent no-op.
         let mut p = Params::default();
         let e = resolve("current_a.to")

@@ -1,0 +1,103 @@
+//! Valve trajectories for output: samples on a fixed grid from the dense output plus the state
+//! just after every event, turned into named columns (SI inside, unit in every name) after the
+//! run, so recording costs the run almost nothing. The CLI writes them as CSV; Python gets them
+//! as NumPy arrays.
+
+use crate::solver::{DenseOutput, Recorder};
+use crate::system::Vector;
+use crate::system::valve::{V, VW, ValveMode, ValveSystem, X};
+
+/// Records `(t, y, mode)` every `dt_s` and at every event.
+pub struct ValveTrace {
+    dt_s: f64,
+    next_index: u64,
+    t_origin: f64,
+    rows: Vec<(f64, Vector<4>, ValveMode)>,
+    events: Vec<(f64, usize)>,
+}
+
+/// A valve trajectory as columns, in output units (named in each field).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ValveColumns {
+    /// Time (s).
+    pub t_s: Vec<f64>,
+    /// Core position, 0 at the seat (mm).
+    pub x_mm: Vec<f64>,
+    /// Core velocity (mm/s).
+    pub v_mm_s: Vec<f64>,
+    /// Master-cylinder pressure (MPa).
+    pub pm_mpa: Vec<f64>,
+    /// Wheel-cylinder pressure (MPa).
+    pub pw_mpa: Vec<f64>,
+    /// `p_m − p_w` (MPa).
+    pub dp_mpa: Vec<f64>,
+    /// Flow into the wheel cylinder (cm³/s).
+    pub q_cm3_s: Vec<f64>,
+    /// Coil current (mA).
+    pub i_ma: Vec<f64>,
+    /// Core mode (`seated`, `free`, `full_open`).
+    pub mode: Vec<&'static str>,
+}
+
+impl ValveTrace {
+    /// Sample every `dt_s` over a run of `t_end_s` (the buffer is reserved up front).
+    pub fn new(dt_s: f64, t_end_s: f64) -> Self {
+        let expected = (t_end_s / dt_s).ceil().min(1e7) as usize + 16;
+        ValveTrace {
+            dt_s,
+            next_index: 0,
+            t_origin: 0.0,
+            rows: Vec::with_capacity(expected),
+            events: Vec::new(),
+        }
+    }
+
+    /// Every event: its time (s) and kind (an index into the system's `EVENT_KINDS`).
+    pub fn events(&self) -> &[(f64, usize)] {
+        &self.events
+    }
+
+    /// The columns of the recorded rows.
+    pub fn columns(&self, sys: &ValveSystem) -> ValveColumns {
+        let mut c = ValveColumns::default();
+        for (t, y, mode) in &self.rows {
+            let t = *t;
+            let pm = sys.pm_pa(t);
+            let pw = sys.pw_pa(y[VW], mode.segment);
+            c.t_s.push(t);
+            c.x_mm.push(y[X] * 1e3);
+            c.v_mm_s.push(y[V] * 1e3);
+            c.pm_mpa.push(pm * 1e-6);
+            c.pw_mpa.push(pw * 1e-6);
+            c.dp_mpa.push((pm - pw) * 1e-6);
+            c.q_cm3_s.push(sys.flow_m3_s(t, y, mode) * 1e6);
+            c.i_ma.push(sys.current_a(t) * 1e3);
+            c.mode.push(mode.core_name());
+        }
+        c
+    }
+}
+
+impl Recorder<4, ValveMode> for ValveTrace {
+    fn on_start(&mut self, t: f64, _y: &Vector<4>, _mode: &ValveMode) {
+        self.t_origin = t;
+        self.next_index = 0;
+    }
+
+    fn on_step(&mut self, mode: &ValveMode, dense: &dyn DenseOutput<4>) {
+        loop {
+            // Multiply rather than accumulate, so the grid does not drift.
+            let t = self.t_origin + self.next_index as f64 * self.dt_s;
+            if t > dense.t1() {
+                break;
+            }
+            self.rows.push((t, dense.eval(t), *mode));
+            self.next_index += 1;
+        }
+    }
+
+    fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<4>, after: &Vector<4>, mode: &ValveMode) {
+        self.rows.push((t, *after, *mode));
+        self.events.push((t, kind));
+    }
+}
