@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Args, ValueEnum};
-use pdl_core::batch::design::{Axis, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, parse_value, spaced};
+use pdl_core::batch::design::{Axis, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, around, parse_value, spaced};
 use pdl_core::batch::summary::{Collector, Spec, StudySummary};
 use pdl_core::batch::{Completion, Design, Progress, RunRecord, Sampling, Study, StudyScenario, execute, table};
 use pdl_core::params::paths;
@@ -178,14 +178,13 @@ fn axis(spec: &str, single: Option<&SweepArgs>, nominal: &pdl_core::Params) -> R
         }
         (None, a) => {
             let n = param.get(nominal).map_err(input)?;
-            if n == 0.0 {
-                return Err(CliError::Input(format!(
-                    "{field}: nominal value is 0, so ±20 % is empty; give values (NAME=a,b,c) or a range"
-                )));
-            }
-            let steps = a.and_then(|a| a.steps).unwrap_or(11);
-            let (lo, hi) = (0.8 * n, 1.2 * n);
-            range(lo.min(hi), lo.max(hi), steps, a.is_some_and(|a| a.log))?
+            around(
+                &field,
+                n,
+                a.and_then(|a| a.steps).unwrap_or(11),
+                a.is_some_and(|a| a.log),
+            )
+            .map_err(input)?
         }
     };
     if values.is_empty() {

@@ -3,13 +3,17 @@
 //! engine's typed errors onto the exception hierarchy under `pdl.PdlError`; long runs release
 //! the GIL.
 
-use numpy::IntoPyArray;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use pdl_core::batch::design::{Axis, Grid, MonteCarlo, Tolerance, around};
 use pdl_core::batch::scenario::{HIL_METRICS, VALVE_METRICS};
+use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute};
 use pdl_core::params::paths;
 use pdl_core::params::{ControllerKind, Params};
 use pdl_core::scenario::{BrakeScenario, pedal_time_s};
@@ -254,6 +258,236 @@ fn simulate_hil<'py>(
     Ok(out)
 }
 
+fn scenario_of(name: &str) -> PyResult<StudyScenario> {
+    StudyScenario::from_name(name).map_err(param_err)
+}
+
+/// Run `study` on `n_jobs` threads with the GIL released, checking for Ctrl-C between chunks,
+/// and return its columns: `run`, `status`, `error`, one array per varied parameter and KPI
+/// (NaN where a run failed). The runs are those the CLI would make for the same study.
+fn run_columns<'py>(py: Python<'py>, study: &Study, n_jobs: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+    let jobs = match n_jobs {
+        Some(0) => return Err(ParamError::new_err("n_jobs = 0: need at least 1")),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let cancel = AtomicBool::new(false);
+    let mut interrupt: Option<PyErr> = None;
+    let mut records: Vec<RunRecord> = Vec::with_capacity(study.len().min(1 << 24) as usize);
+    let done = py.detach(|| {
+        execute::<rayon::ThreadPoolBuildError>(
+            study,
+            0,
+            jobs,
+            &cancel,
+            &mut |r: &[RunRecord]| {
+                records.extend_from_slice(r);
+                Ok(())
+            },
+            &mut |_| {
+                if let Err(e) = Python::attach(|py| py.check_signals()) {
+                    interrupt = Some(e);
+                    cancel.store(true, Ordering::SeqCst);
+                }
+            },
+        )
+    });
+    let done = done.map_err(|e| PdlError::new_err(format!("cannot start the worker threads: {e}")))?;
+    if let (Completion::Cancelled { .. }, Some(e)) = (done, interrupt) {
+        return Err(e);
+    }
+    let out = PyDict::new(py);
+    out.set_item(
+        "run",
+        records.iter().map(|r| r.index).collect::<Vec<u64>>().into_pyarray(py),
+    )?;
+    for (k, p) in study.design.params().iter().enumerate() {
+        out.set_item(
+            p.path,
+            records
+                .iter()
+                .map(|r| r.inputs[k])
+                .collect::<Vec<f64>>()
+                .into_pyarray(py),
+        )?;
+    }
+    for (k, m) in study.metrics.iter().enumerate() {
+        let col: Vec<f64> = records
+            .iter()
+            .map(|r| r.outcome.as_ref().map_or(f64::NAN, |v| v[k]))
+            .collect();
+        out.set_item(m, col.into_pyarray(py))?;
+    }
+    let status: Vec<&str> = records
+        .iter()
+        .map(|r| r.outcome.as_ref().map_or_else(|f| f.kind.as_str(), |_| "ok"))
+        .collect();
+    out.set_item("status", PyList::new(py, status)?)?;
+    let errors: Vec<Option<&str>> = records
+        .iter()
+        .map(|r| r.outcome.as_ref().err().map(|f| f.message.as_str()))
+        .collect();
+    out.set_item("error", PyList::new(py, errors)?)?;
+    Ok(out)
+}
+
+/// A sweep: `axes` is a list of `(path, values)`, spanning a full grid (the last fastest); a
+/// `None` for the values sweeps ±20 % about the nominal in 11 points, as the CLI does.
+#[pyfunction]
+#[pyo3(signature = (params, axes, scenario = "valve", metrics = Vec::new(), n_jobs = None))]
+fn sweep<'py>(
+    py: Python<'py>,
+    params: &PyParams,
+    axes: Vec<(String, Option<Vec<f64>>)>,
+    scenario: &str,
+    metrics: Vec<String>,
+    n_jobs: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let scenario = scenario_of(scenario)?;
+    let nominal = scenario.prepare(&params.inner);
+    let mut grid = Vec::new();
+    for (name, values) in axes {
+        let param = paths::resolve(&name).map_err(param_err)?;
+        if grid.iter().any(|a: &Axis| a.param == param) {
+            return Err(ParamError::new_err(format!("{}: given twice", param.path)));
+        }
+        let values = match values {
+            Some(v) => v,
+            None => around(param.path, param.get(&nominal).map_err(param_err)?, 11, false).map_err(param_err)?,
+        };
+        if values.is_empty() || values.iter().any(|v| !v.is_finite()) {
+            return Err(ParamError::new_err(format!(
+                "{}: values must be finite and not empty",
+                param.path
+            )));
+        }
+        grid.push(Axis { param, values });
+    }
+    if grid.is_empty() {
+        return Err(ParamError::new_err("sweep needs at least one parameter"));
+    }
+    let study = Study::new(&params.inner, scenario, Design::Sweep(Grid { axes: grid }), metrics).map_err(param_err)?;
+    run_columns(py, &study, n_jobs)
+}
+
+/// A Monte Carlo study: `tolerances` as the CLI writes them (`"valve.ks=norm:5%"`).
+#[pyfunction]
+#[pyo3(signature = (params, tolerances, samples = 1000, seed = 1, sampling = "random", scenario = "valve", metrics = Vec::new(), n_jobs = None))]
+#[allow(clippy::too_many_arguments)]
+fn monte_carlo<'py>(
+    py: Python<'py>,
+    params: &PyParams,
+    tolerances: Vec<String>,
+    samples: u64,
+    seed: u64,
+    sampling: &str,
+    scenario: &str,
+    metrics: Vec<String>,
+    n_jobs: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let scenario = scenario_of(scenario)?;
+    let nominal = scenario.prepare(&params.inner);
+    let tolerances: Vec<Tolerance> = tolerances
+        .iter()
+        .map(|t| Tolerance::parse(t, &nominal))
+        .collect::<Result<_, _>>()
+        .map_err(param_err)?;
+    if tolerances.is_empty() {
+        return Err(ParamError::new_err("monte_carlo needs at least one tolerance"));
+    }
+    if samples == 0 {
+        return Err(ParamError::new_err("samples = 0: need at least 1 run"));
+    }
+    let sampling = Sampling::from_name(sampling).map_err(param_err)?;
+    let design = Design::MonteCarlo(MonteCarlo {
+        tolerances,
+        samples,
+        seed,
+        sampling,
+    });
+    let study = Study::new(&params.inner, scenario, design, metrics).map_err(param_err)?;
+    let out = run_columns(py, &study, n_jobs)?;
+    out.set_item("stream", out.get_item("run")?)?;
+    Ok(out)
+}
+
+/// Evaluate the KPIs at the rows of `x` (N, D), column `j` being parameter `names[j]`:
+/// returns (N, k) for k metrics. Runs that fail give NaN rows and their messages.
+#[pyfunction]
+#[pyo3(signature = (params, x, names, scenario = "valve", metrics = Vec::new(), n_jobs = None))]
+fn evaluate<'py>(
+    py: Python<'py>,
+    params: &PyParams,
+    x: &Bound<'py, PyAny>,
+    names: Vec<String>,
+    scenario: &str,
+    metrics: Vec<String>,
+    n_jobs: Option<usize>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Option<String>>)> {
+    let x: PyReadonlyArray2<'py, f64> = x
+        .extract()
+        .map_err(|_| ParamError::new_err("X must be a 2-D array of floats, shape (N, D) with D = len(names)"))?;
+    let view = x.as_array();
+    let (n, d) = view.dim();
+    if d != names.len() {
+        return Err(ParamError::new_err(format!(
+            "X has {d} columns but {} names were given; X must be (N, {})",
+            names.len(),
+            names.len()
+        )));
+    }
+    let params_paths = names
+        .iter()
+        .map(|n| paths::resolve(n))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(param_err)?;
+    let rows: Vec<Vec<f64>> = (0..n).map(|i| view.row(i).to_vec()).collect();
+    if let Some((i, j)) = rows
+        .iter()
+        .enumerate()
+        .find_map(|(i, r)| r.iter().position(|v| !v.is_finite()).map(|j| (i, j)))
+    {
+        return Err(ParamError::new_err(format!(
+            "X[{i}, {j}] = {}: must be finite ({})",
+            rows[i][j], params_paths[j].path
+        )));
+    }
+    let study = Study::new(
+        &params.inner,
+        scenario_of(scenario)?,
+        Design::Points {
+            params: params_paths,
+            rows,
+        },
+        metrics,
+    )
+    .map_err(param_err)?;
+    let cols = run_columns(py, &study, n_jobs)?;
+    let k = study.metrics.len();
+    let mut flat = Vec::with_capacity(n * k);
+    let columns: Vec<Vec<f64>> = study
+        .metrics
+        .iter()
+        .map(|m| {
+            cols.get_item(m)
+                .ok()
+                .flatten()
+                .and_then(|c| c.extract::<Vec<f64>>().ok())
+                .unwrap_or_default()
+        })
+        .collect();
+    for i in 0..n {
+        for c in &columns {
+            flat.push(c[i]);
+        }
+    }
+    let errors: Vec<Option<String>> = cols
+        .get_item("error")?
+        .map_or_else(|| Ok(Vec::new()), |e| e.extract())?;
+    let arr = numpy::ndarray::Array2::from_shape_vec((n, k), flat).map_err(|e| PdlError::new_err(e.to_string()))?;
+    Ok((arr.into_pyarray(py), errors))
+}
+
 /// The compiled module.
 #[pymodule]
 fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -261,6 +495,9 @@ fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add_function(wrap_pyfunction!(simulate_valve, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_hil, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add("PdlError", py.get_type::<PdlError>())?;
     m.add("ParamError", py.get_type::<ParamError>())?;
     m.add("SolverError", py.get_type::<SolverError>())?;

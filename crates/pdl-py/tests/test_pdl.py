@@ -138,3 +138,98 @@ def test_hil_run_summary_matches_table3_in_kind():
     assert pdl_run["stopped"] is True
     assert pdl_run["rmse_mpa"] < 0.3 * pwm_run["rmse_mpa"]
     assert math.isclose(pdl_run["mean_decel_mps2"], 2.33, rel_tol=0.1)
+
+
+def cli_text(*args):
+    exe = os.environ.get("PDL_CLI")
+    if not exe:
+        pytest.skip("PDL_CLI not set (scripts/test-all sets it)")
+    return subprocess.run([exe, *args], capture_output=True, text=True)
+
+
+def test_sweep_equals_the_cli_sweep():
+    t = pdl.sweep("ks", n_jobs=2)
+    assert len(t["run"]) == 11
+    c = cli("sweep", "--param", "ks", "--summary", "json")
+    for k, row in enumerate(c["rows"]):
+        assert t["valve.ks"][k] == row["valve.ks"]
+        assert t["dp_final_mpa"][k] == row["dp_final_mpa"]
+    # Raising k_s lowers the limited Δp.
+    assert np.all(np.diff(t["dp_final_mpa"]) < 0)
+
+
+def test_monte_carlo_equals_the_cli_bit_for_bit_and_ignores_n_jobs(tmp_path):
+    tol = {"valve.ks": "norm:10%", "valve.x0": "unif:±0.05mm"}
+    a = pdl.monte_carlo(tol, samples=200, seed=9, sampling="lhs", n_jobs=1)
+    b = pdl.monte_carlo(tol, samples=200, seed=9, sampling="lhs", n_jobs=2)
+    for k in a:
+        assert list(a[k]) == list(b[k]), k
+    out = tmp_path / "mc.csv"
+    r = cli_text("mc", "--samples", "200", "--seed", "9", "--sampling", "lhs", "--tol", "valve.ks=norm:10%",
+                 "--tol", "valve.x0=unif:±0.05mm", "--out", str(out), "--progress", "off")
+    assert r.returncode == 0, r.stderr
+    lines = out.read_text().splitlines()
+    header = lines[0].split(",")
+    rows = [dict(zip(header, line.split(","))) for line in lines[1:]]
+    assert len(rows) == 200
+    for k, row in enumerate(rows):
+        assert int(row["stream"]) == a["stream"][k]
+        for col in ("valve.ks", "valve.x0", "dp_final_mpa", "settle_time_s"):
+            assert float(row[col]) == a[col][k], (k, col)
+
+
+def test_evaluate_is_vectorised_and_checks_its_input():
+    x = np.column_stack([np.linspace(300, 380, 64), np.full(64, 13.15)])
+    y = pdl.evaluate(x, ["ks", "ki"])
+    assert y.shape == (64,) and np.all(np.diff(y) < 0)
+    y2 = pdl.evaluate(x, ["ks", "ki"], metric=["dp_final_mpa", "dp_lim_static_mpa"])
+    assert y2.shape == (64, 2) and np.array_equal(y2[:, 0], y)
+    # The same point as a single run gives the same value.
+    p = pdl.Params({"valve.ks": x[5, 0]})
+    assert pdl.simulate_valve(p).summary["dp_final_mpa"] == y[5]
+    for bad, needle in [
+        (np.ones(3), "2-D"),
+        (np.ones((3, 3)), "3 columns but 2 names"),
+        ([["a", "b"]], "array of numbers"),
+        (np.array([[np.nan, 13.0]]), "must be finite"),
+    ]:
+        with pytest.raises(pdl.ParamError, match=needle):
+            pdl.evaluate(bad, ["ks", "ki"])
+    with pytest.raises(pdl.ParamError, match="no such parameter"):
+        pdl.evaluate(x, ["kss", "ki"])
+    with pytest.raises(pdl.ParamError, match="n_jobs = 0"):
+        pdl.evaluate(x, ["ks", "ki"], n_jobs=0)
+    # A non-physical row: raise by default, NaN on request.
+    xm = np.array([[0.3e-3], [-0.1e-3]])
+    with pytest.raises(pdl.SolverError, match="row 1"):
+        pdl.evaluate(xm, ["xm"])
+    assert np.isnan(pdl.evaluate(xm, ["xm"], on_error="nan")[1])
+
+
+def test_failed_runs_of_a_study_are_rows_not_exceptions():
+    t = pdl.monte_carlo(["valve.xm=norm:±0.5mm"], samples=300, seed=3)
+    bad = [i for i, s in enumerate(t["status"]) if s != "ok"]
+    assert bad and all(t["status"][i] == "invalid_parameters" for i in bad)
+    assert all(np.isnan(t["dp_final_mpa"][i]) and "valve.xm" in t["error"][i] for i in bad)
+    for args, needle in [
+        ({"tolerances": {"valve.ks": "gauss:5%"}}, "unknown distribution"),
+        ({"tolerances": {"valve.ks": "norm:5%"}, "samples": 0}, "samples"),
+        ({"tolerances": {"valve.ks": "norm:5%"}, "sampling": "halton"}, "random, lhs, sobol"),
+        ({"tolerances": {"valve.ks": "norm:5%"}, "scenario": "fig8"}, "must be one of valve"),
+        ({"tolerances": {"valve.ks": "norm:5%"}, "metrics": ["rmse_mpa"]}, "valve runs report"),
+    ]:
+        with pytest.raises(pdl.ParamError, match=needle):
+            pdl.monte_carlo(**args)
+
+
+def test_ctrl_c_interrupts_a_long_study_promptly():
+    import signal
+    import threading
+    import time
+
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t0 = time.monotonic()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        pdl.monte_carlo({"valve.ks": "norm:10%"}, samples=10_000_000, n_jobs=2)
+    assert time.monotonic() - t0 < 5.0

@@ -84,6 +84,20 @@ pub fn spaced(name: &str, from: f64, to: f64, steps: usize, log: bool) -> Result
         .collect())
 }
 
+/// The default sweep of a parameter: ±20 % about its nominal value `n` in `steps` points (11 by
+/// convention), evenly or logarithmically spaced.
+pub fn around(name: &str, n: f64, steps: usize, log: bool) -> Result<Vec<f64>, ParamError> {
+    if n == 0.0 {
+        return Err(ParamError::invalid(
+            name,
+            n,
+            "nominal value is 0, so ±20 % is empty; give the values or a range",
+        ));
+    }
+    let (lo, hi) = (0.8 * n, 1.2 * n);
+    spaced(name, lo.min(hi), lo.max(hi), steps, log)
+}
+
 /// A tolerance distribution about a nominal value (SALib's names).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Distribution {
@@ -399,6 +413,13 @@ pub enum Design {
     Sweep(Grid),
     /// A Monte Carlo tolerance study.
     MonteCarlo(MonteCarlo),
+    /// Explicit points (e.g. from SALib): row `i` holds the values of `params` for run `i`.
+    Points {
+        /// The parameters, in column order.
+        params: Vec<&'static ParamPath>,
+        /// One row of values per run.
+        rows: Vec<Vec<f64>>,
+    },
 }
 
 impl Design {
@@ -407,6 +428,7 @@ impl Design {
         match self {
             Design::Sweep(g) => g.len(),
             Design::MonteCarlo(m) => m.samples,
+            Design::Points { rows, .. } => rows.len() as u64,
         }
     }
 
@@ -420,6 +442,7 @@ impl Design {
         match self {
             Design::Sweep(g) => g.axes.iter().map(|a| a.param).collect(),
             Design::MonteCarlo(m) => m.tolerances.iter().map(|t| t.param).collect(),
+            Design::Points { params, .. } => params.clone(),
         }
     }
 
@@ -428,6 +451,7 @@ impl Design {
         match self {
             Design::Sweep(g) => g.point(index),
             Design::MonteCarlo(m) => m.point(index),
+            Design::Points { rows, .. } => rows[index as usize].clone(),
         }
     }
 }

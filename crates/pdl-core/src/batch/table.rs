@@ -98,6 +98,10 @@ pub fn fingerprint(study: &Study) -> String {
                 );
             }
         }
+        Design::Points { params, rows } => {
+            let names: Vec<&str> = params.iter().map(|p| p.path).collect();
+            let _ = writeln!(s, "design = \"points\"\nparams = {names:?}\nrows = {rows:?}");
+        }
     }
     let _ = writeln!(s, "\n# nominal parameters\n[nominal]");
     let nominal = study.nominal.to_toml_string();

@@ -11,7 +11,7 @@ carries its unit (``dp_final_mpa``, ``t_s``).
 
 from __future__ import annotations
 
-from typing import Any, Dict, Iterator, List, Optional, Tuple
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -26,6 +26,9 @@ __all__ = [
     "HilResult",
     "simulate_valve",
     "simulate_hil",
+    "sweep",
+    "monte_carlo",
+    "evaluate",
     "PdlError",
     "ParamError",
     "SolverError",
@@ -240,3 +243,129 @@ def simulate_hil(scenario: str = "mild", controller: str = "pdl", params: Option
     if not isinstance(p, Params):
         raise ParamError(f"params must be a pdl.Params, not {type(p).__name__}")
     return HilResult(_pdl.simulate_hil(p._inner, scenario, controller))
+
+
+def _table(columns: Dict[str, Any], order: List[str]) -> Any:
+    """A pandas DataFrame if pandas is installed, else the dict of NumPy arrays."""
+    cols = {k: (np.asarray(columns[k]) if k not in ("status", "error") else columns[k]) for k in order}
+    try:
+        import pandas as pd
+    except ImportError:
+        return cols
+    return pd.DataFrame(cols)
+
+
+def _params_of(params: Optional[Params]) -> Params:
+    p = params if params is not None else Params()
+    if not isinstance(p, Params):
+        raise ParamError(f"params must be a pdl.Params, not {type(p).__name__}")
+    return p
+
+
+def _metric_list(metrics: Union[None, str, Sequence[str]]) -> List[str]:
+    if metrics is None:
+        return []
+    if isinstance(metrics, str):
+        return [metrics]
+    return [str(m) for m in metrics]
+
+
+def sweep(
+    axes: Union[str, Mapping[str, Optional[Sequence[float]]]],
+    *,
+    params: Optional[Params] = None,
+    scenario: str = "valve",
+    metrics: Union[None, str, Sequence[str]] = None,
+    n_jobs: Optional[int] = None,
+) -> Any:
+    """Sweep parameters over a full grid, as ``pdl sweep`` does, with the same results.
+
+    ``axes`` is a parameter name (±20 % about its nominal value in 11 points) or a mapping
+    from names to values (SI; ``None`` for the ±20 % default), the last varying fastest.
+    Returns a tidy table: one row per run with ``run``, the parameters, the KPIs, ``status``
+    and ``error`` (a pandas DataFrame if pandas is installed, else a dict of NumPy arrays).
+    """
+    if isinstance(axes, str):
+        axes = {axes: None}
+    if not isinstance(axes, Mapping) or not axes:
+        raise ParamError("axes must be a parameter name or a non-empty mapping of names to values")
+    spec = [(str(k), None if v is None else [float(x) for x in v]) for k, v in axes.items()]
+    cols = _pdl.sweep(_params_of(params)._inner, spec, scenario, _metric_list(metrics), n_jobs)
+    names = [Params.resolve(k) for k, _ in spec]
+    metric_names = [k for k in cols if k not in ("run", "status", "error") and k not in names]
+    return _table(cols, ["run", *names, *metric_names, "status", "error"])
+
+
+def monte_carlo(
+    tolerances: Union[Mapping[str, str], Sequence[str]],
+    *,
+    samples: int = 1000,
+    seed: int = 1,
+    sampling: str = "random",
+    params: Optional[Params] = None,
+    scenario: str = "valve",
+    metrics: Union[None, str, Sequence[str]] = None,
+    n_jobs: Optional[int] = None,
+) -> Any:
+    """A Monte Carlo tolerance study, as ``pdl mc`` runs it, bit for bit the same.
+
+    ``tolerances`` maps parameter names to tolerances (``{"valve.ks": "norm:10%",
+    "valve.x0": "unif:±0.05mm"}``) or lists ``"path=dist:tol"`` strings; ±tol is 3σ for
+    ``norm``. Run ``i`` draws from ChaCha8 stream ``i`` of ``seed``, so the result does not
+    depend on ``n_jobs``. Returns a tidy table as :func:`sweep` does, with ``stream``.
+    """
+    if isinstance(tolerances, Mapping):
+        specs = [f"{k}={v}" for k, v in tolerances.items()]
+    elif isinstance(tolerances, str):
+        specs = [tolerances]
+    else:
+        specs = [str(t) for t in tolerances]
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ParamError(f"samples = {samples!r}: must be a whole number ≥ 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ParamError(f"seed = {seed!r}: must be a whole number ≥ 0")
+    cols = _pdl.monte_carlo(
+        _params_of(params)._inner, specs, samples, seed, sampling, scenario, _metric_list(metrics), n_jobs
+    )
+    names = [Params.resolve(t.split("=", 1)[0]) for t in specs]
+    metric_names = [k for k in cols if k not in ("run", "stream", "status", "error") and k not in names]
+    return _table(cols, ["run", "stream", *names, *metric_names, "status", "error"])
+
+
+def evaluate(
+    X: Any,
+    names: Sequence[str],
+    scenario: str = "valve",
+    metric: Union[None, str, Sequence[str]] = None,
+    *,
+    params: Optional[Params] = None,
+    n_jobs: Optional[int] = None,
+    on_error: str = "raise",
+) -> np.ndarray:
+    """Evaluate KPIs at many parameter points at once, in parallel: ``f(X) -> Y``.
+
+    ``X`` is (N, D), column ``j`` the values (SI) of parameter ``names[j]``. With ``metric`` a
+    name the result is (N,); with a list, (N, k); by default the scenario's first KPI. So
+    SALib's ``ProblemSpec(...).evaluate(lambda X: pdl.evaluate(X, names))`` works directly.
+    A run that fails raises its error (``on_error="raise"``) or gives NaN (``"nan"``).
+    """
+    if on_error not in ("raise", "nan"):
+        raise ParamError(f"on_error = {on_error!r}: must be 'raise' or 'nan'")
+    try:
+        x = np.ascontiguousarray(X, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParamError("X must be a 2-D array of numbers, shape (N, D)") from None
+    if x.ndim != 2:
+        raise ParamError(f"X has shape {x.shape}; it must be 2-D, (N, D) with D = len(names) = {len(names)}")
+    if isinstance(names, str):
+        names = [names]
+    single = isinstance(metric, str) or metric is None
+    metrics = _metric_list(metric)
+    y, errors = _pdl.evaluate(_params_of(params)._inner, x, [str(n) for n in names], scenario, metrics, n_jobs)
+    failed = [(i, e) for i, e in enumerate(errors) if e is not None]
+    if failed and on_error == "raise":
+        i, e = failed[0]
+        raise SolverError(f"row {i} of X ({len(failed)} rows failed): {e}")
+    if single:
+        return np.asarray(y[:, 0])
+    return np.asarray(y)

@@ -1,9 +1,20 @@
 """Type stubs of the compiled module `pdl._pdl` (checked by `mypy.stubtest` in the test command)."""
 
-from typing import Any, Dict, List, Tuple, final
+from typing import Any, Dict, List, Optional, Tuple, final
 
 __version__: str
-__all__ = ["ParamError", "PdlError", "SolverError", "_Params", "__version__", "simulate_hil", "simulate_valve"]
+__all__ = [
+    "ParamError",
+    "PdlError",
+    "SolverError",
+    "_Params",
+    "__version__",
+    "evaluate",
+    "monte_carlo",
+    "simulate_hil",
+    "simulate_valve",
+    "sweep",
+]
 
 class PdlError(Exception): ...
 class ParamError(PdlError): ...
@@ -27,3 +38,28 @@ class _Params:
 
 def simulate_valve(params: _Params, dt_out_s: float = 1e-4) -> Dict[str, Any]: ...
 def simulate_hil(params: _Params, scenario: str = "mild", controller: str = "pdl") -> Dict[str, Any]: ...
+def sweep(
+    params: _Params,
+    axes: List[Tuple[str, Optional[List[float]]]],
+    scenario: str = "valve",
+    metrics: List[str] = ...,
+    n_jobs: Optional[int] = None,
+) -> Dict[str, Any]: ...
+def monte_carlo(
+    params: _Params,
+    tolerances: List[str],
+    samples: int = 1000,
+    seed: int = 1,
+    sampling: str = "random",
+    scenario: str = "valve",
+    metrics: List[str] = ...,
+    n_jobs: Optional[int] = None,
+) -> Dict[str, Any]: ...
+def evaluate(
+    params: _Params,
+    x: Any,
+    names: List[str],
+    scenario: str = "valve",
+    metrics: List[str] = ...,
+    n_jobs: Optional[int] = None,
+) -> Tuple[Any, List[Optional[str]]]: ...
