@@ -411,6 +411,9 @@ fn monte_carlo<'py>(
     Ok(out)
 }
 
+/// The KPIs of `evaluate`, (N, k), and each row's error message (`None` if it ran).
+type Evaluated<'py> = (Bound<'py, PyArray2<f64>>, Vec<Option<String>>);
+
 /// Evaluate the KPIs at the rows of `x` (N, D), column `j` being parameter `names[j]`:
 /// returns (N, k) for k metrics. Runs that fail give NaN rows and their messages.
 #[pyfunction]
@@ -423,7 +426,7 @@ fn evaluate<'py>(
     scenario: &str,
     metrics: Vec<String>,
     n_jobs: Option<usize>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Option<String>>)> {
+) -> PyResult<Evaluated<'py>> {
     let x: PyReadonlyArray2<'py, f64> = x
         .extract()
         .map_err(|_| ParamError::new_err("X must be a 2-D array of floats, shape (N, D) with D = len(names)"))?;
