@@ -43,7 +43,7 @@ fn run(study: &Study, jobs: usize) -> f64 {
     let mut sum = 0.0;
     execute::<rayon::ThreadPoolBuildError>(
         study,
-        0,
+        0..study.len(),
         jobs,
         &cancel,
         &mut |r: &[RunRecord]| {

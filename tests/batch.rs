@@ -14,7 +14,7 @@ fn run_all(study: &Study, jobs: usize) -> Vec<RunRecord> {
     let cancel = AtomicBool::new(false);
     let done = execute::<rayon::ThreadPoolBuildError>(
         study,
-        0,
+        0..study.len(),
         jobs,
         &cancel,
         &mut |r: &[RunRecord]| {

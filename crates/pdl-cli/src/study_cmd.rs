@@ -481,7 +481,9 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
         }
         Ok(())
     };
-    let completion = execute(study, start, jobs, &CANCEL, &mut sink, &mut |p| reporter.update(p))?;
+    let completion = execute(study, start..study.len(), jobs, &CANCEL, &mut sink, &mut |p| {
+        reporter.update(p)
+    })?;
     reporter.finish();
     let summary = collector.summary();
     print_summary(study, &summary, &kept, c.summary);

@@ -265,7 +265,22 @@ fn scenario_of(name: &str) -> PyResult<StudyScenario> {
 /// Run `study` on `n_jobs` threads with the GIL released, checking for Ctrl-C between chunks,
 /// and return its columns: `run`, `status`, `error`, one array per varied parameter and KPI
 /// (NaN where a run failed). The runs are those the CLI would make for the same study.
-fn run_columns<'py>(py: Python<'py>, study: &Study, n_jobs: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+fn run_columns<'py>(
+    py: Python<'py>,
+    study: &Study,
+    n_jobs: Option<usize>,
+    range: Option<(u64, u64)>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let runs = match range {
+        None => 0..study.len(),
+        Some((a, b)) if a <= b && b <= study.len() => a..b,
+        Some((a, b)) => {
+            return Err(ParamError::new_err(format!(
+                "runs {a}..{b}: must lie within 0..{}",
+                study.len()
+            )));
+        }
+    };
     let jobs = match n_jobs {
         Some(0) => return Err(ParamError::new_err("n_jobs = 0: need at least 1")),
         Some(n) => n,
@@ -273,11 +288,11 @@ fn run_columns<'py>(py: Python<'py>, study: &Study, n_jobs: Option<usize>) -> Py
     };
     let cancel = AtomicBool::new(false);
     let mut interrupt: Option<PyErr> = None;
-    let mut records: Vec<RunRecord> = Vec::with_capacity(study.len().min(1 << 24) as usize);
+    let mut records: Vec<RunRecord> = Vec::with_capacity((runs.end - runs.start).min(1 << 24) as usize);
     let done = py.detach(|| {
         execute::<rayon::ThreadPoolBuildError>(
             study,
-            0,
+            runs.clone(),
             jobs,
             &cancel,
             &mut |r: &[RunRecord]| {
@@ -334,7 +349,7 @@ fn run_columns<'py>(py: Python<'py>, study: &Study, n_jobs: Option<usize>) -> Py
 /// A sweep: `axes` is a list of `(path, values)`, spanning a full grid (the last fastest); a
 /// `None` for the values sweeps ±20 % about the nominal in 11 points, as the CLI does.
 #[pyfunction]
-#[pyo3(signature = (params, axes, scenario = "valve", metrics = Vec::new(), n_jobs = None))]
+#[pyo3(signature = (params, axes, scenario = "valve", metrics = Vec::new(), n_jobs = None, runs = None))]
 fn sweep<'py>(
     py: Python<'py>,
     params: &PyParams,
@@ -342,6 +357,7 @@ fn sweep<'py>(
     scenario: &str,
     metrics: Vec<String>,
     n_jobs: Option<usize>,
+    runs: Option<(u64, u64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario = scenario_of(scenario)?;
     let nominal = scenario.prepare(&params.inner);
@@ -367,12 +383,13 @@ fn sweep<'py>(
         return Err(ParamError::new_err("sweep needs at least one parameter"));
     }
     let study = Study::new(&params.inner, scenario, Design::Sweep(Grid { axes: grid }), metrics).map_err(param_err)?;
-    run_columns(py, &study, n_jobs)
+    run_columns(py, &study, n_jobs, runs)
 }
 
-/// A Monte Carlo study: `tolerances` as the CLI writes them (`"valve.ks=norm:5%"`).
+/// A Monte Carlo study: `tolerances` as the CLI writes them (`"valve.ks=norm:5%"`); `runs`
+/// `(a, b)` runs only those indices (one task of a cluster), with the same results.
 #[pyfunction]
-#[pyo3(signature = (params, tolerances, samples = 1000, seed = 1, sampling = "random", scenario = "valve", metrics = Vec::new(), n_jobs = None))]
+#[pyo3(signature = (params, tolerances, samples = 1000, seed = 1, sampling = "random", scenario = "valve", metrics = Vec::new(), n_jobs = None, runs = None))]
 #[allow(clippy::too_many_arguments)]
 fn monte_carlo<'py>(
     py: Python<'py>,
@@ -384,6 +401,7 @@ fn monte_carlo<'py>(
     scenario: &str,
     metrics: Vec<String>,
     n_jobs: Option<usize>,
+    runs: Option<(u64, u64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario = scenario_of(scenario)?;
     let nominal = scenario.prepare(&params.inner);
@@ -406,7 +424,7 @@ fn monte_carlo<'py>(
         sampling,
     });
     let study = Study::new(&params.inner, scenario, design, metrics).map_err(param_err)?;
-    let out = run_columns(py, &study, n_jobs)?;
+    let out = run_columns(py, &study, n_jobs, runs)?;
     out.set_item("stream", out.get_item("run")?)?;
     Ok(out)
 }
@@ -465,7 +483,7 @@ fn evaluate<'py>(
         metrics,
     )
     .map_err(param_err)?;
-    let cols = run_columns(py, &study, n_jobs)?;
+    let cols = run_columns(py, &study, n_jobs, None)?;
     let k = study.metrics.len();
     let mut flat = Vec::with_capacity(n * k);
     let columns: Vec<Vec<f64>> = study

@@ -233,3 +233,38 @@ def test_ctrl_c_interrupts_a_long_study_promptly():
     with pytest.raises(KeyboardInterrupt):
         pdl.monte_carlo({"valve.ks": "norm:10%"}, samples=10_000_000, n_jobs=2)
     assert time.monotonic() - t0 < 5.0
+
+
+def test_salib_sobol_indices_match_the_linearised_static_law():
+    pytest.importorskip("SALib")
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).parent.parent / "examples" / "sobol_valve.py"
+    spec = importlib.util.spec_from_file_location("sobol_valve", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    s = mod.sobol_indices(512)
+    lin = mod.linearised_shares()
+    # Nearly additive: first-order and total indices both match the variance shares.
+    for k in range(4):
+        assert abs(s["S1"][k] - lin[k]) < 0.08, (k, s["S1"][k], lin[k])
+        assert abs(s["ST"][k] - lin[k]) < 0.05, (k, s["ST"][k], lin[k])
+    assert sum(s["S1"]) == pytest.approx(1.0, abs=0.1)
+
+
+def test_dask_local_cluster_gives_the_local_result():
+    distributed = pytest.importorskip("distributed")
+    import pdl.dask
+
+    tol = {"valve.ks": "norm:10%", "valve.ki": "norm:5%"}
+    local = pdl.monte_carlo(tol, samples=500, seed=4, sampling="lhs")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            remote = pdl.dask.monte_carlo(client, tol, samples=500, seed=4, sampling="lhs", chunk=128, n_jobs=1)
+            grid = pdl.dask.sweep(client, {"ks": [300.0, 340.0, 380.0]}, chunk=2, n_jobs=1)
+            with pytest.raises(pdl.ParamError, match="unknown distribution"):
+                pdl.dask.monte_carlo(client, {"valve.ks": "gauss:5%"}, samples=10)
+    for k in local:
+        assert list(local[k]) == list(remote[k]), k
+    assert list(grid["dp_final_mpa"]) == list(pdl.sweep({"ks": [300.0, 340.0, 380.0]})["dp_final_mpa"])

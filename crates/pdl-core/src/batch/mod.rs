@@ -156,12 +156,13 @@ pub struct Progress {
 /// progress and cancellation.
 const CHUNK_TARGET_S: f64 = 0.25;
 
-/// Run `start..study.len()` with `jobs` threads (1: serially on this thread, through the same
-/// code), handing each chunk's records, in index order, to `sink`; `progress` after each chunk.
-/// Raising `cancel` stops between runs; the runs before the first undone one are still sunk.
+/// Run the indices `runs` (within `0..study.len()`) with `jobs` threads (1: serially on this
+/// thread, through the same code), handing each chunk's records, in index order, to `sink`;
+/// `progress` after each chunk. Raising `cancel` stops between runs; the runs before the first
+/// undone one are still sunk. A range is what a resumed study or one task of a cluster runs.
 pub fn execute<E>(
     study: &Study,
-    start: u64,
+    runs: std::ops::Range<u64>,
     jobs: usize,
     cancel: &AtomicBool,
     sink: &mut dyn FnMut(&[RunRecord]) -> Result<(), E>,
@@ -176,9 +177,9 @@ where
     } else {
         None
     };
-    let total = study.len();
+    let total = runs.end.min(study.len());
     let began = Instant::now();
-    let mut next = start;
+    let mut next = runs.start;
     let mut chunk = (2 * jobs) as u64;
     let mut failed = 0;
     while next < total {

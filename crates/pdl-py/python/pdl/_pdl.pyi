@@ -44,6 +44,7 @@ def sweep(
     scenario: str = "valve",
     metrics: List[str] = ...,
     n_jobs: Optional[int] = None,
+    runs: Optional[Tuple[int, int]] = None,
 ) -> Dict[str, Any]: ...
 def monte_carlo(
     params: _Params,
@@ -54,6 +55,7 @@ def monte_carlo(
     scenario: str = "valve",
     metrics: List[str] = ...,
     n_jobs: Optional[int] = None,
+    runs: Optional[Tuple[int, int]] = None,
 ) -> Dict[str, Any]: ...
 def evaluate(
     params: _Params,
