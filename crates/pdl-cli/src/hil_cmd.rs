@@ -7,9 +7,8 @@ use clap::{Args, ValueEnum};
 use pdl_core::hil_run::{self, HilRun};
 use pdl_core::params::{ControllerKind, Params, Profile};
 use pdl_core::scenario::{self, BrakeScenario};
-use pdl_core::solver::{DenseOutput, Recorder};
-use pdl_core::system::Vector;
-use pdl_core::system::brake::{BrakeMode, BrakeSystem, N, event, ix};
+use pdl_core::system::brake::BrakeSystem;
+use pdl_core::trace::{HilColumns, HilTrace};
 use pdl_core::{ParamError, PdlError};
 use serde_json::{Map, Value, json};
 
@@ -144,7 +143,7 @@ fn run_one(
     base: &Params,
     pedal: &Pedal,
     controller: ControllerKind,
-    rec: Option<&mut TraceRecorder>,
+    rec: Option<&mut HilTrace>,
 ) -> Result<HilRun, CliError> {
     let mut p = scenario::with_pedal(base, pedal.profile.clone());
     p.control.controller = controller;
@@ -167,98 +166,68 @@ fn param_err(e: ParamError) -> CliError {
 pub const HIL_HEADER: &str =
     "t_s,v_kmh,pm_mpa,pw_mpa,p_regen_mpa,p_equiv_mpa,pw_est_mpa,i_ma,t_motor_nm,soc,decel_mps2,outlet_open,dist_m";
 
-/// Keeps the state at every ECU sample; rows are formatted after the run.
-pub struct TraceRecorder {
-    rows: Vec<(f64, Vector<N>, BrakeMode)>,
+/// The paper's Figure 14-16 panels.
+fn panels(c: &HilColumns) -> Vec<crate::plot::Panel> {
+    use crate::plot::{Panel, Series};
+    use plotters::style::RGBColor;
+    let blue = RGBColor(31, 119, 180);
+    let orange = RGBColor(230, 120, 20);
+    let green = RGBColor(40, 150, 60);
+    let red = RGBColor(200, 40, 40);
+    let pts = |ys: &[f64]| c.t_s.iter().copied().zip(ys.iter().copied()).collect::<Vec<_>>();
+    let one = |name, color, points| Series { name, color, points };
+    vec![
+        Panel {
+            title: "Vehicle speed".into(),
+            y_label: "speed (km/h)",
+            series: vec![one("v", blue, pts(&c.v_kmh))],
+        },
+        Panel {
+            title: "Driver demand and equivalent pressure".into(),
+            y_label: "pressure (MPa)",
+            series: vec![
+                one("p_m (demand)", blue, pts(&c.pm_mpa)),
+                one("p_equiv = p_regen + p_w", red, pts(&c.p_equiv_mpa)),
+            ],
+        },
+        Panel {
+            title: "Master and wheel cylinder".into(),
+            y_label: "pressure (MPa)",
+            series: vec![one("p_m", blue, pts(&c.pm_mpa)), one("p_w", orange, pts(&c.pw_mpa))],
+        },
+        Panel {
+            title: "Regenerative braking, equivalent pressure".into(),
+            y_label: "pressure (MPa)",
+            series: vec![one("p_regen", green, pts(&c.p_regen_mpa))],
+        },
+        Panel {
+            title: "Inlet coil current".into(),
+            y_label: "current (mA)",
+            series: vec![one("I", red, pts(&c.i_ma))],
+        },
+    ]
 }
 
-impl Recorder<N, BrakeMode> for TraceRecorder {
-    fn on_step(&mut self, _mode: &BrakeMode, _dense: &dyn DenseOutput<N>) {}
-    fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<N>, after: &Vector<N>, mode: &BrakeMode) {
-        if kind == event::CONTROL_SAMPLE || kind == event::VEHICLE_STOP {
-            self.rows.push((t, *after, *mode));
+fn write_trace<W: Write>(c: &HilColumns, out: &mut W) -> std::io::Result<()> {
+    writeln!(out, "{HIL_HEADER}")?;
+    let cols = c.named();
+    let mut line = String::new();
+    for k in 0..c.t_s.len() {
+        line.clear();
+        for (j, (name, col)) in cols.iter().enumerate() {
+            if j > 0 {
+                line.push(',');
+            }
+            // The outlet state is a flag: written 0/1.
+            if *name == "outlet_open" {
+                line.push_str(if col[k] > 0.5 { "1" } else { "0" });
+            } else {
+                line.push_str(&col[k].to_string());
+            }
         }
+        writeln!(out, "{line}")?;
     }
-}
-
-impl TraceRecorder {
-    /// The paper's Figure 14-16 panels.
-    fn panels(&self, sys: &BrakeSystem) -> Vec<crate::plot::Panel> {
-        use crate::plot::{Panel, Series};
-        use plotters::style::RGBColor;
-        let blue = RGBColor(31, 119, 180);
-        let orange = RGBColor(230, 120, 20);
-        let green = RGBColor(40, 150, 60);
-        let red = RGBColor(200, 40, 40);
-        let mut speed = Vec::new();
-        let (mut pm, mut pw, mut preg, mut peq, mut cur) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (t, y, mode) in &self.rows {
-            let s = sys.snapshot(*t, y, mode);
-            let p_regen = sys.blending().p_regen_pa(y[ix::TORQUE]);
-            speed.push((*t, y[ix::SPEED] * 3.6));
-            pm.push((*t, s.pm_pa * 1e-6));
-            pw.push((*t, s.pw_pa * 1e-6));
-            preg.push((*t, p_regen * 1e-6));
-            peq.push((*t, (p_regen + s.pw_pa) * 1e-6));
-            cur.push((*t, y[ix::COIL] * 1e3));
-        }
-        let one = |name, color, points| Series { name, color, points };
-        vec![
-            Panel {
-                title: "Vehicle speed".into(),
-                y_label: "speed (km/h)",
-                series: vec![one("v", blue, speed)],
-            },
-            Panel {
-                title: "Driver demand and equivalent pressure".into(),
-                y_label: "pressure (MPa)",
-                series: vec![
-                    one("p_m (demand)", blue, pm.clone()),
-                    one("p_equiv = p_regen + p_w", red, peq),
-                ],
-            },
-            Panel {
-                title: "Master and wheel cylinder".into(),
-                y_label: "pressure (MPa)",
-                series: vec![one("p_m", blue, pm), one("p_w", orange, pw)],
-            },
-            Panel {
-                title: "Regenerative braking, equivalent pressure".into(),
-                y_label: "pressure (MPa)",
-                series: vec![one("p_regen", green, preg)],
-            },
-            Panel {
-                title: "Inlet coil current".into(),
-                y_label: "current (mA)",
-                series: vec![one("I", red, cur)],
-            },
-        ]
-    }
-
-    fn write_to<W: Write>(&self, sys: &BrakeSystem, out: &mut W) -> std::io::Result<()> {
-        writeln!(out, "{HIL_HEADER}")?;
-        for (t, y, mode) in &self.rows {
-            let s = sys.snapshot(*t, y, mode);
-            let p_regen = sys.blending().p_regen_pa(y[ix::TORQUE]);
-            writeln!(
-                out,
-                "{t},{},{},{},{},{},{},{},{},{},{},{},{}",
-                y[ix::SPEED] * 3.6,
-                s.pm_pa * 1e-6,
-                s.pw_pa * 1e-6,
-                p_regen * 1e-6,
-                (p_regen + s.pw_pa) * 1e-6,
-                (s.pm_pa - p_regen) * 1e-6,
-                y[ix::COIL] * 1e3,
-                y[ix::TORQUE],
-                y[ix::SOC],
-                -s.accel_m_s2,
-                u8::from(mode.outlet_open),
-                y[ix::DIST],
-            )?;
-        }
-        Ok(())
-    }
+    Ok(())
 }
 
 fn summary_json(label: &str, controller: ControllerKind, run: &HilRun) -> Value {
@@ -323,16 +292,14 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     }
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
     let traced = out.is_some() || args.plot.is_some();
-    let mut rec = TraceRecorder {
-        rows: Vec::with_capacity(if traced { 16_384 } else { 0 }),
-    };
+    let mut rec = HilTrace::default();
     let run = run_one(&base, &pedal, controller, traced.then_some(&mut rec))?;
     let mut p = scenario::with_pedal(&base, pedal.profile.clone());
     p.control.controller = controller;
     let sys = BrakeSystem::new(&p);
+    let columns = rec.columns(&sys);
     if let Some(f) = out.as_mut() {
-        rec.write_to(&sys, f.writer())
-            .map_err(|e| CliError::Input(format!("--out: write failed ({e})")))?;
+        write_trace(&columns, f.writer()).map_err(|e| CliError::Input(format!("--out: write failed ({e})")))?;
     }
     if let Some(path) = &args.plot {
         let name = if controller == ControllerKind::Pdl {
@@ -344,7 +311,7 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
             "{} braking, {name}: RMSE {:.2e} MPa, mean deceleration {:.2} m/s²",
             pedal.label, run.kpis.rmse_mpa, run.kpis.mean_decel_mps2
         );
-        crate::plot::draw(path, &title, &rec.panels(&sys))?;
+        crate::plot::draw(path, &title, &panels(&columns))?;
     }
     if let Some(f) = out {
         f.commit()?;

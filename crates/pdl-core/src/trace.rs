@@ -1,10 +1,11 @@
-//! Valve trajectories for output: samples on a fixed grid from the dense output plus the state
+//! Trajectories for output (the valve's and the braking system's): samples on a fixed grid from the dense output plus the state
 //! just after every event, turned into named columns (SI inside, unit in every name) after the
 //! run, so recording costs the run almost nothing. The CLI writes them as CSV; Python gets them
 //! as NumPy arrays.
 
 use crate::solver::{DenseOutput, Recorder};
 use crate::system::Vector;
+use crate::system::brake::{BrakeMode, BrakeSystem, N as BRAKE_N, event as brake_event, ix};
 use crate::system::valve::{V, VW, ValveMode, ValveSystem, X};
 
 /// Records `(t, y, mode)` every `dt_s` and at every event.
@@ -99,5 +100,97 @@ impl Recorder<4, ValveMode> for ValveTrace {
     fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<4>, after: &Vector<4>, mode: &ValveMode) {
         self.rows.push((t, *after, *mode));
         self.events.push((t, kind));
+    }
+}
+
+/// Records the braking system's state at every ECU sample and at the stop.
+#[derive(Default)]
+pub struct HilTrace {
+    rows: Vec<(f64, Vector<BRAKE_N>, BrakeMode)>,
+}
+
+/// A braking run as columns at the ECU rate, in output units (named in each field).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct HilColumns {
+    /// Time (s).
+    pub t_s: Vec<f64>,
+    /// Vehicle speed (km/h).
+    pub v_kmh: Vec<f64>,
+    /// Master-cylinder pressure, the driver's demand (MPa).
+    pub pm_mpa: Vec<f64>,
+    /// Front wheel-cylinder pressure (MPa).
+    pub pw_mpa: Vec<f64>,
+    /// Equivalent pressure of the motor's regenerative torque, eq 28 (MPa).
+    pub p_regen_mpa: Vec<f64>,
+    /// `p_regen + p_w`, what eq 32 compares with `p_m` (MPa).
+    pub p_equiv_mpa: Vec<f64>,
+    /// The paper's sensorless estimate `p_m − p_regen` (MPa).
+    pub pw_est_mpa: Vec<f64>,
+    /// Inlet coil current (mA).
+    pub i_ma: Vec<f64>,
+    /// Motor regenerative torque (N·m).
+    pub t_motor_nm: Vec<f64>,
+    /// Battery state of charge (-).
+    pub soc: Vec<f64>,
+    /// Deceleration (m/s²).
+    pub decel_mps2: Vec<f64>,
+    /// Outlet valve open (1) or shut (0).
+    pub outlet_open: Vec<f64>,
+    /// Distance travelled (m).
+    pub dist_m: Vec<f64>,
+}
+
+impl HilColumns {
+    /// Column names and values, in CSV order.
+    pub fn named(&self) -> [(&'static str, &[f64]); 13] {
+        [
+            ("t_s", &self.t_s),
+            ("v_kmh", &self.v_kmh),
+            ("pm_mpa", &self.pm_mpa),
+            ("pw_mpa", &self.pw_mpa),
+            ("p_regen_mpa", &self.p_regen_mpa),
+            ("p_equiv_mpa", &self.p_equiv_mpa),
+            ("pw_est_mpa", &self.pw_est_mpa),
+            ("i_ma", &self.i_ma),
+            ("t_motor_nm", &self.t_motor_nm),
+            ("soc", &self.soc),
+            ("decel_mps2", &self.decel_mps2),
+            ("outlet_open", &self.outlet_open),
+            ("dist_m", &self.dist_m),
+        ]
+    }
+}
+
+impl HilTrace {
+    /// The columns of the recorded samples.
+    pub fn columns(&self, sys: &BrakeSystem) -> HilColumns {
+        let mut c = HilColumns::default();
+        for (t, y, mode) in &self.rows {
+            let s = sys.snapshot(*t, y, mode);
+            let p_regen = sys.blending().p_regen_pa(y[ix::TORQUE]);
+            c.t_s.push(*t);
+            c.v_kmh.push(y[ix::SPEED] * 3.6);
+            c.pm_mpa.push(s.pm_pa * 1e-6);
+            c.pw_mpa.push(s.pw_pa * 1e-6);
+            c.p_regen_mpa.push(p_regen * 1e-6);
+            c.p_equiv_mpa.push((p_regen + s.pw_pa) * 1e-6);
+            c.pw_est_mpa.push((s.pm_pa - p_regen) * 1e-6);
+            c.i_ma.push(y[ix::COIL] * 1e3);
+            c.t_motor_nm.push(y[ix::TORQUE]);
+            c.soc.push(y[ix::SOC]);
+            c.decel_mps2.push(-s.accel_m_s2);
+            c.outlet_open.push(f64::from(u8::from(mode.outlet_open)));
+            c.dist_m.push(y[ix::DIST]);
+        }
+        c
+    }
+}
+
+impl Recorder<BRAKE_N, BrakeMode> for HilTrace {
+    fn on_step(&mut self, _mode: &BrakeMode, _dense: &dyn DenseOutput<BRAKE_N>) {}
+    fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<BRAKE_N>, after: &Vector<BRAKE_N>, mode: &BrakeMode) {
+        if kind == brake_event::CONTROL_SAMPLE || kind == brake_event::VEHICLE_STOP {
+            self.rows.push((t, *after, *mode));
+        }
     }
 }

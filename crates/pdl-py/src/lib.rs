@@ -18,8 +18,9 @@ use pdl_core::params::paths;
 use pdl_core::params::{ControllerKind, Params};
 use pdl_core::scenario::{BrakeScenario, pedal_time_s};
 use pdl_core::system::HybridSystem;
+use pdl_core::system::brake::BrakeSystem;
 use pdl_core::system::valve::ValveSystem;
-use pdl_core::trace::ValveTrace;
+use pdl_core::trace::{HilTrace, ValveTrace};
 use pdl_core::{ParamError as CoreParamError, PdlError as CorePdlError};
 
 create_exception!(_pdl, PdlError, PyException, "Base class of every error pdl raises.");
@@ -222,7 +223,8 @@ fn stats_dict<'py>(py: Python<'py>, s: &pdl_core::solver::Stats, kinds: &[&str])
     Ok(d)
 }
 
-/// Simulate a braking event: `scenario` mild, medium or dynamic, `controller` pdl or pwm.
+/// Simulate a braking event: `scenario` mild, medium or dynamic, `controller` pdl or pwm; the
+/// state at every ECU sample (the columns of `pdl hil --out`).
 #[pyfunction]
 #[pyo3(signature = (params, scenario = "mild", controller = "pdl"))]
 fn simulate_hil<'py>(
@@ -244,17 +246,33 @@ fn simulate_hil<'py>(
     };
     let mut p = sc.params(&params.inner);
     p.control.controller = kind;
-    let run = py
-        .detach(|| pdl_core::hil_run::simulate(&p, pedal_time_s(&p.inputs.pm_pa), &mut ()))
+    let (run, columns) = py
+        .detach(|| {
+            let mut trace = HilTrace::default();
+            let run = pdl_core::hil_run::simulate(&p, pedal_time_s(&p.inputs.pm_pa), &mut trace)?;
+            Ok::<_, CorePdlError>((run, trace.columns(&BrakeSystem::new(&p))))
+        })
         .map_err(|e| pdl_err(py, e))?;
     let out = PyDict::new(py);
+    let arrays = PyDict::new(py);
+    for (name, col) in columns.named() {
+        arrays.set_item(name, col.to_vec().into_pyarray(py))?;
+    }
+    out.set_item("arrays", arrays)?;
     let summary = PyDict::new(py);
     for m in &HIL_METRICS {
         summary.set_item(m.name, (m.value)(&run))?;
     }
     summary.set_item("wall_s", run.wall_s)?;
     out.set_item("summary", summary)?;
-    out.set_item("stats", stats_dict(py, &run.stats, &[])?)?;
+    out.set_item(
+        "stats",
+        stats_dict(
+            py,
+            &run.stats,
+            <BrakeSystem as HybridSystem<{ pdl_core::system::brake::N }>>::EVENT_KINDS,
+        )?,
+    )?;
     Ok(out)
 }
 

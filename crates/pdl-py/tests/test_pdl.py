@@ -268,3 +268,22 @@ def test_dask_local_cluster_gives_the_local_result():
     for k in local:
         assert list(local[k]) == list(remote[k]), k
     assert list(grid["dp_final_mpa"]) == list(pdl.sweep({"ks": [300.0, 340.0, 380.0]})["dp_final_mpa"])
+
+
+def test_hil_trace_arrays_equal_the_cli_trace(tmp_path):
+    r = pdl.simulate_hil("mild", "pdl")
+    assert r.t.shape == r.pw_mpa.shape == r.p_equiv_mpa.shape
+    assert np.all(np.diff(r.t) > 0)
+    # Eq 32 from the arrays, over the braking event, is the summary's RMSE.
+    event = r.t >= 1.0
+    rmse = np.sqrt(np.mean((r.p_equiv_mpa[event] - r.pm_mpa[event]) ** 2))
+    assert rmse == pytest.approx(r.summary["rmse_mpa"], rel=1e-3)
+    out = tmp_path / "hil.csv"
+    c = cli_text("hil", "--scenario", "mild", "--out", str(out))
+    assert c.returncode == 0, c.stderr
+    lines = out.read_text().splitlines()
+    header = lines[0].split(",")
+    assert header == list(r.arrays)
+    last = [float(v) for v in lines[-1].split(",")]
+    assert last == [float(r.arrays[k][-1]) for k in header]
+    assert len(lines) - 1 == len(r.t)

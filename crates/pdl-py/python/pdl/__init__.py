@@ -224,7 +224,53 @@ class ValveResult(_Result):
 
 
 class HilResult(_Result):
-    """A braking event: ``summary`` (the KPIs of ``pdl hil --summary json``) and ``stats``."""
+    """A braking event at the ECU rate: ``t`` (s) and named arrays (``v_kmh``, ``pm_mpa``,
+    ``pw_mpa``, ``p_regen_mpa``, ``p_equiv_mpa``, ``i_ma``, ...; the columns of ``pdl hil
+    --out``), ``summary`` (the KPIs of ``pdl hil --summary json``) and ``stats``."""
+
+    def __init__(self, raw: Dict[str, Any]) -> None:
+        super().__init__(raw)
+        self.arrays: Dict[str, Any] = dict(raw["arrays"])
+        self.t: np.ndarray = self.arrays["t_s"]
+
+    def __getattr__(self, name: str) -> Any:
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(f"HilResult has no {name!r}; arrays: {', '.join(arrays)}")
+
+    def to_pandas(self) -> Any:
+        """The trace as a pandas DataFrame (needs ``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_pandas needs pandas: pip install pandas") from None
+        return pd.DataFrame(self.arrays)
+
+    def plot(self) -> Any:
+        """The paper's Figure 14-16 panels with matplotlib (needs ``pip install matplotlib``)."""
+        try:
+            import matplotlib.pyplot as plt
+        except ImportError:
+            raise ImportError("plot needs matplotlib: pip install matplotlib") from None
+        fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+        a = self.arrays
+        panels = [
+            ("speed (km/h)", [("v", a["v_kmh"])]),
+            ("pressure (MPa)", [("p_m", a["pm_mpa"]), ("p_equiv", a["p_equiv_mpa"])]),
+            ("pressure (MPa)", [("p_m", a["pm_mpa"]), ("p_w", a["pw_mpa"])]),
+            ("pressure (MPa)", [("p_regen", a["p_regen_mpa"])]),
+            ("current (mA)", [("I", a["i_ma"])]),
+        ]
+        for ax, (label, series) in zip(axes.flat, panels):
+            for name, y in series:
+                ax.plot(self.t, y, label=name)
+            ax.set_ylabel(label)
+            ax.legend()
+        axes.flat[-1].set_visible(False)
+        for ax in axes[-1]:
+            ax.set_xlabel("t (s)")
+        return fig
 
 
 def simulate_valve(params: Optional[Params] = None, *, dt_out_s: float = 1e-4) -> ValveResult:
