@@ -306,15 +306,41 @@ fn run_columns<'py>(
     };
     let cancel = AtomicBool::new(false);
     let mut interrupt: Option<PyErr> = None;
-    let mut records: Vec<RunRecord> = Vec::with_capacity((runs.end - runs.start).min(1 << 24) as usize);
+    // Columns filled chunk by chunk: the records themselves are dropped as they come.
+    let n = (runs.end - runs.start).min(1 << 24) as usize;
+    let n_params = study.design.params().len();
+    let mut run: Vec<u64> = Vec::with_capacity(n);
+    let mut inputs: Vec<Vec<f64>> = vec![Vec::with_capacity(n); n_params];
+    let mut values: Vec<Vec<f64>> = vec![Vec::with_capacity(n); study.metrics.len()];
+    let mut status: Vec<String> = Vec::with_capacity(n);
+    let mut errors: Vec<Option<String>> = Vec::with_capacity(n);
     let done = py.detach(|| {
         execute::<rayon::ThreadPoolBuildError>(
             study,
             runs.clone(),
             jobs,
             &cancel,
-            &mut |r: &[RunRecord]| {
-                records.extend_from_slice(r);
+            &mut |records: &[RunRecord]| {
+                for r in records {
+                    run.push(r.index);
+                    for (col, v) in inputs.iter_mut().zip(&r.inputs) {
+                        col.push(*v);
+                    }
+                    match &r.outcome {
+                        Ok(kpis) => {
+                            for (col, v) in values.iter_mut().zip(kpis) {
+                                col.push(*v);
+                            }
+                            status.push("ok".into());
+                            errors.push(None);
+                        }
+                        Err(f) => {
+                            values.iter_mut().for_each(|col| col.push(f64::NAN));
+                            status.push(f.kind.clone());
+                            errors.push(Some(f.message.clone()));
+                        }
+                    }
+                }
                 Ok(())
             },
             &mut |_| {
@@ -330,36 +356,14 @@ fn run_columns<'py>(
         return Err(e);
     }
     let out = PyDict::new(py);
-    out.set_item(
-        "run",
-        records.iter().map(|r| r.index).collect::<Vec<u64>>().into_pyarray(py),
-    )?;
-    for (k, p) in study.design.params().iter().enumerate() {
-        out.set_item(
-            p.path,
-            records
-                .iter()
-                .map(|r| r.inputs[k])
-                .collect::<Vec<f64>>()
-                .into_pyarray(py),
-        )?;
+    out.set_item("run", run.into_pyarray(py))?;
+    for (p, col) in study.design.params().iter().zip(inputs) {
+        out.set_item(p.path, col.into_pyarray(py))?;
     }
-    for (k, m) in study.metrics.iter().enumerate() {
-        let col: Vec<f64> = records
-            .iter()
-            .map(|r| r.outcome.as_ref().map_or(f64::NAN, |v| v[k]))
-            .collect();
+    for (m, col) in study.metrics.iter().zip(values) {
         out.set_item(m, col.into_pyarray(py))?;
     }
-    let status: Vec<&str> = records
-        .iter()
-        .map(|r| r.outcome.as_ref().map_or_else(|f| f.kind.as_str(), |_| "ok"))
-        .collect();
     out.set_item("status", PyList::new(py, status)?)?;
-    let errors: Vec<Option<&str>> = records
-        .iter()
-        .map(|r| r.outcome.as_ref().err().map(|f| f.message.as_str()))
-        .collect();
     out.set_item("error", PyList::new(py, errors)?)?;
     Ok(out)
 }
