@@ -210,11 +210,6 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         .iter()
         .map(|p| axis(p, if several { None } else { Some(args) }, &nominal))
         .collect::<Result<Vec<_>, _>>()?;
-    for (k, a) in axes.iter().enumerate() {
-        if axes[..k].iter().any(|b| b.param == a.param) {
-            return Err(CliError::Input(format!("--param {}: given twice", a.param.path)));
-        }
-    }
     let study = Study::new(&base, scenario, Design::Sweep(Grid { axes }), c.metric.clone()).map_err(input)?;
     run_study(&study, c, None)
 }
@@ -256,14 +251,6 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
         return Err(CliError::Input(
             "no tolerances: give --tol PATH=DIST:TOL or --tolerances FILE.toml".into(),
         ));
-    }
-    for (k, t) in tolerances.iter().enumerate() {
-        if tolerances[..k].iter().any(|u| u.param == t.param) {
-            return Err(CliError::Input(format!("--tol {}: given twice", t.param.path)));
-        }
-    }
-    if args.samples == 0 {
-        return Err(CliError::Input("--samples 0: need at least 1 run".into()));
     }
     let sampling = Sampling::from_name(&args.sampling).map_err(input)?;
     let design = Design::MonteCarlo(MonteCarlo {

@@ -437,6 +437,57 @@ impl Design {
         self.len() == 0
     }
 
+    /// Check what every front end would otherwise check again: at least one parameter and
+    /// one run, each parameter once, finite sweep values, a sampling that fits.
+    pub fn check(&self) -> Result<(), ParamError> {
+        let params = self.params();
+        if params.is_empty() {
+            return Err(ParamError::invalid(
+                "study",
+                "no parameters",
+                "vary at least one parameter (no tolerances or axes given)",
+            ));
+        }
+        for (k, p) in params.iter().enumerate() {
+            if params[..k].contains(p) {
+                return Err(ParamError::invalid(
+                    p.path,
+                    "given twice",
+                    "each parameter may be varied once",
+                ));
+            }
+        }
+        match self {
+            Design::Sweep(g) => {
+                for a in &g.axes {
+                    if a.values.is_empty() || a.values.iter().any(|v| !v.is_finite()) {
+                        return Err(ParamError::invalid(
+                            a.param.path,
+                            format!("{:?}", a.values),
+                            "sweep values must be finite and not empty",
+                        ));
+                    }
+                }
+            }
+            Design::MonteCarlo(m) => {
+                if m.samples == 0 {
+                    return Err(ParamError::invalid("samples", 0, "need at least 1 run"));
+                }
+                m.sampling.check(m.samples, m.tolerances.len())?;
+            }
+            Design::Points { params, rows } => {
+                if let Some(r) = rows.iter().position(|r| r.len() != params.len()) {
+                    return Err(ParamError::invalid(
+                        "points",
+                        format!("row {r}"),
+                        format!("every row needs {} values", params.len()),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The varied parameters, in column order.
     pub fn params(&self) -> Vec<&'static ParamPath> {
         match self {

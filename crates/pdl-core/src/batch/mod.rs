@@ -74,9 +74,7 @@ impl Study {
             metrics
         };
         scenario.check_metrics(&metrics)?;
-        if let Design::MonteCarlo(mc) = &design {
-            mc.sampling.check(mc.samples, mc.tolerances.len())?;
-        }
+        design.check()?;
         Ok(Study {
             nominal,
             scenario,
