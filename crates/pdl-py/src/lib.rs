@@ -280,15 +280,41 @@ fn scenario_of(name: &str) -> PyResult<StudyScenario> {
     StudyScenario::from_name(name).map_err(param_err)
 }
 
-/// Run `study` on `n_jobs` threads with the GIL released, checking for Ctrl-C between chunks,
-/// and return its columns: `run`, `status`, `error`, one array per varied parameter and KPI
-/// (NaN where a run failed). The runs are those the CLI would make for the same study.
-fn run_columns<'py>(
-    py: Python<'py>,
-    study: &Study,
-    n_jobs: Option<usize>,
-    range: Option<(u64, u64)>,
-) -> PyResult<Bound<'py, PyDict>> {
+/// A study's results as columns, filled chunk by chunk (the run records are dropped as they
+/// come): one per varied parameter and KPI (NaN where a run failed), status and error.
+struct Columns {
+    run: Vec<u64>,
+    inputs: Vec<Vec<f64>>,
+    values: Vec<Vec<f64>>,
+    status: Vec<String>,
+    errors: Vec<Option<String>>,
+}
+
+impl Columns {
+    /// The columns as a dict of NumPy arrays (`status` and `error` as lists), with the study's
+    /// shape under `_params` (resolved paths), `_metrics` and `_runs` (its total number of runs).
+    fn into_dict<'py>(self, py: Python<'py>, study: &Study) -> PyResult<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        let params: Vec<&str> = study.design.params().iter().map(|p| p.path).collect();
+        out.set_item("_params", PyList::new(py, params)?)?;
+        out.set_item("_metrics", PyList::new(py, &study.metrics)?)?;
+        out.set_item("_runs", study.len())?;
+        out.set_item("run", self.run.into_pyarray(py))?;
+        for (p, col) in study.design.params().iter().zip(self.inputs) {
+            out.set_item(p.path, col.into_pyarray(py))?;
+        }
+        for (m, col) in study.metrics.iter().zip(self.values) {
+            out.set_item(m, col.into_pyarray(py))?;
+        }
+        out.set_item("status", PyList::new(py, self.status)?)?;
+        out.set_item("error", PyList::new(py, self.errors)?)?;
+        Ok(out)
+    }
+}
+
+/// Run `study` on `n_jobs` threads with the GIL released, checking for Ctrl-C between chunks.
+/// The runs are those the CLI would make for the same study.
+fn run_columns(py: Python<'_>, study: &Study, n_jobs: Option<usize>, range: Option<(u64, u64)>) -> PyResult<Columns> {
     let runs = match range {
         None => 0..study.len(),
         Some((a, b)) if a <= b && b <= study.len() => a..b,
@@ -355,17 +381,13 @@ fn run_columns<'py>(
     if let (Completion::Cancelled { .. }, Some(e)) = (done, interrupt) {
         return Err(e);
     }
-    let out = PyDict::new(py);
-    out.set_item("run", run.into_pyarray(py))?;
-    for (p, col) in study.design.params().iter().zip(inputs) {
-        out.set_item(p.path, col.into_pyarray(py))?;
-    }
-    for (m, col) in study.metrics.iter().zip(values) {
-        out.set_item(m, col.into_pyarray(py))?;
-    }
-    out.set_item("status", PyList::new(py, status)?)?;
-    out.set_item("error", PyList::new(py, errors)?)?;
-    Ok(out)
+    Ok(Columns {
+        run,
+        inputs,
+        values,
+        status,
+        errors,
+    })
 }
 
 /// A sweep: `axes` is a list of `(path, values)`, spanning a full grid (the last fastest); a
@@ -386,26 +408,14 @@ fn sweep<'py>(
     let mut grid = Vec::new();
     for (name, values) in axes {
         let param = paths::resolve(&name).map_err(param_err)?;
-        if grid.iter().any(|a: &Axis| a.param == param) {
-            return Err(ParamError::new_err(format!("{}: given twice", param.path)));
-        }
         let values = match values {
             Some(v) => v,
             None => around(param.path, param.get(&nominal).map_err(param_err)?, 11, false).map_err(param_err)?,
         };
-        if values.is_empty() || values.iter().any(|v| !v.is_finite()) {
-            return Err(ParamError::new_err(format!(
-                "{}: values must be finite and not empty",
-                param.path
-            )));
-        }
         grid.push(Axis { param, values });
     }
-    if grid.is_empty() {
-        return Err(ParamError::new_err("sweep needs at least one parameter"));
-    }
     let study = Study::new(&params.inner, scenario, Design::Sweep(Grid { axes: grid }), metrics).map_err(param_err)?;
-    run_columns(py, &study, n_jobs, runs)
+    run_columns(py, &study, n_jobs, runs)?.into_dict(py, &study)
 }
 
 /// A Monte Carlo study: `tolerances` as the CLI writes them (`"valve.ks=norm:5%"`); `runs`
@@ -432,12 +442,6 @@ fn monte_carlo<'py>(
         .map(|t| Tolerance::parse(t, &nominal))
         .collect::<Result<_, _>>()
         .map_err(param_err)?;
-    if tolerances.is_empty() {
-        return Err(ParamError::new_err("monte_carlo needs at least one tolerance"));
-    }
-    if samples == 0 {
-        return Err(ParamError::new_err("samples = 0: need at least 1 run"));
-    }
     let sampling = Sampling::from_name(sampling).map_err(param_err)?;
     let design = Design::MonteCarlo(MonteCarlo {
         tolerances,
@@ -446,7 +450,7 @@ fn monte_carlo<'py>(
         sampling,
     });
     let study = Study::new(&params.inner, scenario, design, metrics).map_err(param_err)?;
-    let out = run_columns(py, &study, n_jobs, runs)?;
+    let out = run_columns(py, &study, n_jobs, runs)?.into_dict(py, &study)?;
     out.set_item("stream", out.get_item("run")?)?;
     Ok(out)
 }
@@ -507,28 +511,9 @@ fn evaluate<'py>(
     .map_err(param_err)?;
     let cols = run_columns(py, &study, n_jobs, None)?;
     let k = study.metrics.len();
-    let mut flat = Vec::with_capacity(n * k);
-    let columns: Vec<Vec<f64>> = study
-        .metrics
-        .iter()
-        .map(|m| {
-            cols.get_item(m)
-                .ok()
-                .flatten()
-                .and_then(|c| c.extract::<Vec<f64>>().ok())
-                .unwrap_or_default()
-        })
-        .collect();
-    for i in 0..n {
-        for c in &columns {
-            flat.push(c[i]);
-        }
-    }
-    let errors: Vec<Option<String>> = cols
-        .get_item("error")?
-        .map_or_else(|| Ok(Vec::new()), |e| e.extract())?;
+    let flat: Vec<f64> = (0..n).flat_map(|i| cols.values.iter().map(move |c| c[i])).collect();
     let arr = numpy::ndarray::Array2::from_shape_vec((n, k), flat).map_err(|e| PdlError::new_err(e.to_string()))?;
-    Ok((arr.into_pyarray(py), errors))
+    Ok((arr.into_pyarray(py), cols.errors))
 }
 
 /// The compiled module.
