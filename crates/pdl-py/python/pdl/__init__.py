@@ -178,26 +178,19 @@ class _Result:
         return f"{type(self).__name__}({keys}, ...)"
 
 
-class ValveResult(_Result):
-    """A valve trajectory: ``t`` (s) and named arrays with the unit in the name (``x_mm``,
-    ``pw_mpa``, ...), ``events`` (time and kind of every located event), ``summary``, ``stats``."""
+class _Trace(_Result):
+    """A result with a trajectory: ``t`` (s) and named arrays, also as attributes."""
 
     def __init__(self, raw: Dict[str, Any]) -> None:
         super().__init__(raw)
         self.arrays: Dict[str, Any] = dict(raw["arrays"])
         self.t: np.ndarray = self.arrays["t_s"]
-        self.events: List[Tuple[float, str]] = list(zip(raw["events_t_s"].tolist(), raw["events_kind"]))
-        self.t_events: Dict[str, np.ndarray] = {}
-        for t, kind in self.events:
-            self.t_events.setdefault(kind, [])  # type: ignore[arg-type]
-            self.t_events[kind].append(t)  # type: ignore[attr-defined]
-        self.t_events = {k: np.asarray(v) for k, v in self.t_events.items()}
 
     def __getattr__(self, name: str) -> Any:
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name]
-        raise AttributeError(f"ValveResult has no {name!r}; arrays: {', '.join(arrays)}")
+        raise AttributeError(f"{type(self).__name__} has no {name!r}; arrays: {', '.join(arrays)}")
 
     def to_pandas(self) -> Any:
         """The trajectory as a pandas DataFrame (needs ``pip install pandas``)."""
@@ -206,6 +199,19 @@ class ValveResult(_Result):
         except ImportError:
             raise ImportError("to_pandas needs pandas: pip install pandas") from None
         return pd.DataFrame(self.arrays)
+
+
+class ValveResult(_Trace):
+    """A valve trajectory: ``t`` (s) and named arrays with the unit in the name (``x_mm``,
+    ``pw_mpa``, ...), ``events`` (time and kind of every located event), ``summary``, ``stats``."""
+
+    def __init__(self, raw: Dict[str, Any]) -> None:
+        super().__init__(raw)
+        self.events: List[Tuple[float, str]] = list(zip(raw["events_t_s"].tolist(), raw["events_kind"]))
+        by_kind: Dict[str, List[float]] = {}
+        for t, kind in self.events:
+            by_kind.setdefault(kind, []).append(t)
+        self.t_events: Dict[str, np.ndarray] = {k: np.asarray(v) for k, v in by_kind.items()}
 
     def plot(self, ax: Any = None) -> Any:
         """Plot Δp, p_m and p_w against time with matplotlib (needs ``pip install matplotlib``)."""
@@ -223,29 +229,10 @@ class ValveResult(_Result):
         return ax
 
 
-class HilResult(_Result):
+class HilResult(_Trace):
     """A braking event at the ECU rate: ``t`` (s) and named arrays (``v_kmh``, ``pm_mpa``,
     ``pw_mpa``, ``p_regen_mpa``, ``p_equiv_mpa``, ``i_ma``, ...; the columns of ``pdl hil
     --out``), ``summary`` (the KPIs of ``pdl hil --summary json``) and ``stats``."""
-
-    def __init__(self, raw: Dict[str, Any]) -> None:
-        super().__init__(raw)
-        self.arrays: Dict[str, Any] = dict(raw["arrays"])
-        self.t: np.ndarray = self.arrays["t_s"]
-
-    def __getattr__(self, name: str) -> Any:
-        arrays = self.__dict__.get("arrays", {})
-        if name in arrays:
-            return arrays[name]
-        raise AttributeError(f"HilResult has no {name!r}; arrays: {', '.join(arrays)}")
-
-    def to_pandas(self) -> Any:
-        """The trace as a pandas DataFrame (needs ``pip install pandas``)."""
-        try:
-            import pandas as pd
-        except ImportError:
-            raise ImportError("to_pandas needs pandas: pip install pandas") from None
-        return pd.DataFrame(self.arrays)
 
     def plot(self) -> Any:
         """The paper's Figure 14-16 panels with matplotlib (needs ``pip install matplotlib``)."""
@@ -291,14 +278,37 @@ def simulate_hil(scenario: str = "mild", controller: str = "pdl", params: Option
     return HilResult(_pdl.simulate_hil(p._inner, scenario, controller))
 
 
-def _table(columns: Dict[str, Any], order: List[str]) -> Any:
-    """A pandas DataFrame if pandas is installed, else the dict of NumPy arrays."""
-    cols = {k: (np.asarray(columns[k]) if k not in ("status", "error") else columns[k]) for k in order}
+def _table(columns: Dict[str, Any]) -> Any:
+    """A study's table, columns in the CLI's order: a pandas DataFrame if pandas is installed,
+    else the dict of NumPy arrays (``status`` and ``error`` as lists)."""
+    lead = ["run", "stream"] if "stream" in columns else ["run"]
+    order = [*lead, *columns["_params"], *columns["_metrics"], "status", "error"]
+    cols = {k: columns[k] if k in ("status", "error") else np.asarray(columns[k]) for k in order}
     try:
         import pandas as pd
     except ImportError:
         return cols
     return pd.DataFrame(cols)
+
+
+def _axes_spec(axes: Union[str, Mapping[str, Optional[Sequence[float]]]]) -> List[Tuple[str, Optional[List[float]]]]:
+    if isinstance(axes, str):
+        axes = {axes: None}
+    if not isinstance(axes, Mapping) or not axes:
+        raise ParamError("axes must be a parameter name or a non-empty mapping of names to values")
+    return [(str(k), None if v is None else [float(x) for x in v]) for k, v in axes.items()]
+
+
+def _tolerance_specs(tolerances: Union[Mapping[str, str], Sequence[str]], samples: int, seed: int) -> List[str]:
+    """``"path=dist:tol"`` strings from a mapping or a list; `samples` and `seed` type-checked."""
+    for name, v, least in (("samples", samples, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < least:
+            raise ParamError(f"{name} = {v!r}: must be a whole number ≥ {least}")
+    if isinstance(tolerances, Mapping):
+        return [f"{k}={v}" for k, v in tolerances.items()]
+    if isinstance(tolerances, str):
+        return [tolerances]
+    return [str(t) for t in tolerances]
 
 
 def _params_of(params: Optional[Params]) -> Params:
@@ -331,15 +341,8 @@ def sweep(
     Returns a tidy table: one row per run with ``run``, the parameters, the KPIs, ``status``
     and ``error`` (a pandas DataFrame if pandas is installed, else a dict of NumPy arrays).
     """
-    if isinstance(axes, str):
-        axes = {axes: None}
-    if not isinstance(axes, Mapping) or not axes:
-        raise ParamError("axes must be a parameter name or a non-empty mapping of names to values")
-    spec = [(str(k), None if v is None else [float(x) for x in v]) for k, v in axes.items()]
-    cols = _pdl.sweep(_params_of(params)._inner, spec, scenario, _metric_list(metrics), n_jobs)
-    names = [Params.resolve(k) for k, _ in spec]
-    metric_names = [k for k in cols if k not in ("run", "status", "error") and k not in names]
-    return _table(cols, ["run", *names, *metric_names, "status", "error"])
+    cols = _pdl.sweep(_params_of(params)._inner, _axes_spec(axes), scenario, _metric_list(metrics), n_jobs)
+    return _table(cols)
 
 
 def monte_carlo(
@@ -360,22 +363,11 @@ def monte_carlo(
     ``norm``. Run ``i`` draws from ChaCha8 stream ``i`` of ``seed``, so the result does not
     depend on ``n_jobs``. Returns a tidy table as :func:`sweep` does, with ``stream``.
     """
-    if isinstance(tolerances, Mapping):
-        specs = [f"{k}={v}" for k, v in tolerances.items()]
-    elif isinstance(tolerances, str):
-        specs = [tolerances]
-    else:
-        specs = [str(t) for t in tolerances]
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise ParamError(f"samples = {samples!r}: must be a whole number ≥ 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ParamError(f"seed = {seed!r}: must be a whole number ≥ 0")
+    specs = _tolerance_specs(tolerances, samples, seed)
     cols = _pdl.monte_carlo(
         _params_of(params)._inner, specs, samples, seed, sampling, scenario, _metric_list(metrics), n_jobs
     )
-    names = [Params.resolve(t.split("=", 1)[0]) for t in specs]
-    metric_names = [k for k in cols if k not in ("run", "stream", "status", "error") and k not in names]
-    return _table(cols, ["run", "stream", *names, *metric_names, "status", "error"])
+    return _table(cols)
 
 
 def evaluate(

@@ -16,7 +16,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from . import ParamError, Params, _pdl, _table
+from . import ParamError, Params, _axes_spec, _metric_list, _params_of, _pdl, _table, _tolerance_specs
 
 
 def _chunk_mc(
@@ -35,10 +35,13 @@ def _chunk_sweep(
     return dict(_pdl.sweep(params, axes, scenario, metrics, n_jobs, runs))
 
 
-def _gather(client: Any, futures: List[Any]) -> Dict[str, Any]:
+def _gather(client: Any, futures: List[Any], shape: Dict[str, Any]) -> Dict[str, Any]:
+    """Join the chunks' columns, in order; the study's shape (`_params`, ...) from `shape`."""
     parts: List[Dict[str, Any]] = client.gather(futures)
-    out: Dict[str, Any] = {}
+    out: Dict[str, Any] = {k: v for k, v in shape.items() if k.startswith("_")}
     for key in parts[0]:
+        if key.startswith("_"):
+            continue
         if key in ("status", "error"):
             out[key] = [v for p in parts for v in p[key]]
         else:
@@ -66,23 +69,16 @@ def monte_carlo(
     n_jobs: Optional[int] = None,
 ) -> Any:
     """:func:`pdl.monte_carlo` on a Dask ``client``, one task per ``chunk`` runs."""
-    from . import _metric_list, _params_of
-
-    specs = [f"{k}={v}" for k, v in tolerances.items()] if isinstance(tolerances, Mapping) else [str(t) for t in tolerances]
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise ParamError(f"samples = {samples!r}: must be a whole number ≥ 1")
+    specs = _tolerance_specs(tolerances, samples, seed)
     toml = _params_of(params).to_toml()
     ms = _metric_list(metrics)
     # Check the study on the client first: a bad tolerance is an error here, not on a worker.
-    _chunk_mc(toml, specs, samples, seed, sampling, scenario, ms, 1, (0, 0))
+    shape = _chunk_mc(toml, specs, samples, seed, sampling, scenario, ms, 1, (0, 0))
     futures = [
         client.submit(_chunk_mc, toml, specs, samples, seed, sampling, scenario, ms, n_jobs, r, pure=False)
         for r in _ranges(samples, chunk)
     ]
-    cols = _gather(client, futures)
-    names = [Params.resolve(t.split("=", 1)[0]) for t in specs]
-    metric_names = [k for k in cols if k not in ("run", "stream", "status", "error") and k not in names]
-    return _table(cols, ["run", "stream", *names, *metric_names, "status", "error"])
+    return _table(_gather(client, futures, shape))
 
 
 def sweep(
@@ -96,19 +92,13 @@ def sweep(
     n_jobs: Optional[int] = None,
 ) -> Any:
     """:func:`pdl.sweep` on a Dask ``client``, one task per ``chunk`` grid points."""
-    from . import _metric_list, _params_of
-
-    if isinstance(axes, str):
-        axes = {axes: None}
-    spec = [(str(k), None if v is None else [float(x) for x in v]) for k, v in axes.items()]
+    spec = _axes_spec(axes)
     toml = _params_of(params).to_toml()
     ms = _metric_list(metrics)
-    _chunk_sweep(toml, spec, scenario, ms, 1, (0, 0))  # validates the study here; runs nothing
-    n = 1
-    for _, values in spec:
-        n *= len(values) if values is not None else 11
-    futures = [client.submit(_chunk_sweep, toml, spec, scenario, ms, n_jobs, r, pure=False) for r in _ranges(n, chunk)]
-    cols = _gather(client, futures)
-    names = [Params.resolve(k) for k, _ in spec]
-    metric_names = [k for k in cols if k not in ("run", "status", "error") and k not in names]
-    return _table(cols, ["run", *names, *metric_names, "status", "error"])
+    # Validates the study here and tells its size; runs nothing.
+    shape = _chunk_sweep(toml, spec, scenario, ms, 1, (0, 0))
+    futures = [
+        client.submit(_chunk_sweep, toml, spec, scenario, ms, n_jobs, r, pure=False)
+        for r in _ranges(int(shape["_runs"]), chunk)
+    ]
+    return _table(_gather(client, futures, shape))
