@@ -25,6 +25,40 @@ fn files(dir: &Path) -> Vec<String> {
     v
 }
 
+/// `pdl mc` arguments for a 2-thread study of `samples` runs with tolerances `tols`, to `out`.
+fn mc_args(samples: &str, tols: &[&str], out: &Path) -> Vec<String> {
+    let mut a: Vec<String> = ["mc", "--samples", samples, "--jobs", "2", "--progress", "off", "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    a.push(out.to_str().unwrap().to_string());
+    for t in tols {
+        a.extend(["--tol".to_string(), t.to_string()]);
+    }
+    a
+}
+
+/// Start `pdl` in the background and return once `file` holds more than `rows` lines (or a
+/// minute has passed, or the run finished).
+fn start_until_rows(args: &[String], file: &Path, rows: usize) -> std::process::Child {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let lines = std::fs::read(file)
+            .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+            .unwrap_or(0);
+        if lines > rows || t0.elapsed() > Duration::from_secs(60) || child.try_wait().unwrap().is_some() {
+            return child;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
 #[test]
 fn sweep_ks_alone_prints_eleven_points_and_the_slope() {
     let o = pdl(&["sweep", "--param", "ks"]);
@@ -112,26 +146,7 @@ fn the_same_study_with_any_jobs_writes_byte_identical_files() {
 /// compare with an uninterrupted run.
 fn interrupt_and_resume(signal: &str, kill_points: &[usize]) {
     let dir = tempfile::tempdir().unwrap();
-    let args = |out: &Path| -> Vec<String> {
-        [
-            "mc",
-            "--samples",
-            "6000",
-            "--tol",
-            "ks=norm:10%",
-            "--tol",
-            "ki=norm:5%",
-            "--jobs",
-            "2",
-            "--progress",
-            "off",
-            "--out",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([out.to_str().unwrap().to_string()])
-        .collect()
-    };
+    let args = |out: &Path| mc_args("6000", &["ks=norm:10%", "ki=norm:5%"], out);
     let whole = dir.path().join("whole.csv");
     let o = Command::new(env!("CARGO_BIN_EXE_pdl"))
         .args(args(&whole))
@@ -141,23 +156,7 @@ fn interrupt_and_resume(signal: &str, kill_points: &[usize]) {
     let expected = std::fs::read(&whole).unwrap();
     for &rows in kill_points {
         let part = dir.path().join(format!("part{rows}.csv"));
-        let mut child = Command::new(env!("CARGO_BIN_EXE_pdl"))
-            .args(args(&part))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let t0 = Instant::now();
-        // Wait until the file holds at least `rows` lines, then interrupt.
-        loop {
-            let lines = std::fs::read(&part)
-                .map(|b| b.iter().filter(|&&c| c == b'\n').count())
-                .unwrap_or(0);
-            if lines > rows || t0.elapsed() > Duration::from_secs(60) {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
+        let mut child = start_until_rows(&args(&part), &part, rows);
         let status = Command::new("kill")
             .args([signal, &child.id().to_string()])
             .status()
@@ -302,26 +301,7 @@ fn failed_runs_are_rows_with_their_kind_and_the_exit_status_says_so() {
 #[test]
 fn parquet_output_appears_when_the_study_is_done_and_resumes_like_csv() {
     let dir = tempfile::tempdir().unwrap();
-    let args = |out: &Path| -> Vec<String> {
-        [
-            "mc",
-            "--samples",
-            "4000",
-            "--tol",
-            "ks=norm:10%",
-            "--tol",
-            "xm=norm:±0.4mm",
-            "--jobs",
-            "2",
-            "--progress",
-            "off",
-            "--out",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([out.to_str().unwrap().to_string()])
-        .collect()
-    };
+    let args = |out: &Path| mc_args("4000", &["ks=norm:10%", "xm=norm:±0.4mm"], out);
     let whole = dir.path().join("whole.parquet");
     let o = Command::new(env!("CARGO_BIN_EXE_pdl"))
         .args(args(&whole))
@@ -335,21 +315,7 @@ fn parquet_output_appears_when_the_study_is_done_and_resumes_like_csv() {
     // Killed part way: the journal holds the rows, no Parquet yet; resumed: the same file.
     let part = dir.path().join("part.parquet");
     let journal = dir.path().join("part.parquet.partial.csv");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pdl"))
-        .args(args(&part))
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    while std::fs::read(&journal)
-        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
-        .unwrap_or(0)
-        < 500
-        && t0.elapsed() < Duration::from_secs(60)
-    {
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    let mut child = start_until_rows(&args(&part), &journal, 500);
     child.kill().unwrap();
     let exit = child.wait().unwrap();
     if !exit.success() && exit.code() != Some(1) {
