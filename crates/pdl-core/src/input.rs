@@ -15,6 +15,9 @@ pub struct Signal {
     left: Vec<f64>,
     /// Value at and just after each knot.
     right: Vec<f64>,
+    /// Slope (per second) after each knot, up to the next; 0 after the last. Kept so that an
+    /// evaluation, which the right-hand side makes at every stage, needs no division.
+    slope: Vec<f64>,
     /// Value before the first knot (and everywhere if there are none).
     initial: f64,
 }
@@ -26,6 +29,7 @@ impl Signal {
             t: Vec::new(),
             left: Vec::new(),
             right: Vec::new(),
+            slope: Vec::new(),
             initial: 0.0,
         };
         match profile {
@@ -51,6 +55,12 @@ impl Signal {
                 }
             }
         }
+        s.slope = (0..s.t.len())
+            .map(|k| match s.t.get(k + 1) {
+                Some(t_next) => (s.left[k + 1] - s.right[k]) / (t_next - s.t[k]),
+                None => 0.0,
+            })
+            .collect();
         s
     }
 
@@ -63,6 +73,10 @@ impl Signal {
     /// Index of the last knot at or before `t`, if any.
     #[inline]
     fn knot_before(&self, t: f64) -> Option<usize> {
+        // Profiles have a handful of knots: a scan from the end beats a binary search there.
+        if self.t.len() <= 8 {
+            return self.t.iter().rposition(|&tk| tk <= t);
+        }
         let n = self.t.partition_point(|&tk| tk <= t);
         n.checked_sub(1)
     }
@@ -72,9 +86,8 @@ impl Signal {
     pub fn eval(&self, t: f64) -> (f64, f64) {
         match self.knot_before(t) {
             None => (self.initial, 0.0),
-            Some(k) if k + 1 == self.t.len() => (self.right[k], 0.0),
             Some(k) => {
-                let slope = (self.left[k + 1] - self.right[k]) / (self.t[k + 1] - self.t[k]);
+                let slope = self.slope[k];
                 (self.right[k] + slope * (t - self.t[k]), slope)
             }
         }

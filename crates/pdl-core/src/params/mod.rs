@@ -330,7 +330,9 @@ pub struct SolverParams {
     /// Absolute tolerance, as a fraction of each state's nominal scale (-). Default 1e-6.
     /// The scales are the stroke (m), stroke per ms (m/s) and the clearance volume (m³).
     pub atol: f64,
-    /// Largest step (s). Default 1e-2.
+    /// Largest step (s). Default 0.1: a bound, not an accuracy setting (error control sets the
+    /// step); steps are also cut at every input breakpoint, and guards are checked at each
+    /// step's midpoint as well as its ends, so a long step does not hide an event.
     pub h_max_s: f64,
     /// Smallest step before the run fails with `StepSizeTooSmall` (s). Default 1e-14.
     pub h_min_s: f64,
@@ -351,7 +353,7 @@ impl Default for SolverParams {
             method: Method::Rodas4,
             rtol: 1e-6,
             atol: 1e-6,
-            h_max_s: 1e-2,
+            h_max_s: 0.1,
             h_min_s: 1e-14,
             max_steps: 10_000_000,
             max_events: 1_000_000,

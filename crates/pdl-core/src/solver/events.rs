@@ -5,10 +5,12 @@ use crate::system::{Guards, HybridSystem, MAX_GUARDS};
 
 /// The earliest guard that crossed from `≥ 0` to `< 0` over the step, and the time it did.
 ///
-/// Each crossing is bracketed on the step's dense output and narrowed to `tol_s` by the Illinois
-/// variant of regula falsi (superlinear, and it never leaves the bracket). The time returned is
-/// the bracket's far end, where the guard is already negative, so the reset always sees the
-/// crossing as done.
+/// The guards are also evaluated at the step's midpoint, so a guard that dips below zero and
+/// comes back inside one step (a grazing contact, a force that touches zero) is found even though
+/// both step ends are positive. Each crossing is bracketed on the step's dense output and narrowed
+/// to `tol_s` by the Illinois variant of regula falsi (superlinear, and it never leaves the
+/// bracket). The time returned is the bracket's far end, where the guard is already negative, so
+/// the reset always sees the crossing as done.
 pub(super) fn first_crossing<S, D, const N: usize>(
     sys: &S,
     mode: &S::Mode,
@@ -21,19 +23,38 @@ where
     S: HybridSystem<N>,
     D: DenseOutput<N>,
 {
+    let (t0, t1) = (dense.t0(), dense.t1());
+    let t_mid = 0.5 * (t0 + t1);
+    let g_mid = sys.guards(t_mid, &dense.eval(t_mid), mode);
     let mut best: Option<(f64, usize)> = None;
     for i in 0..MAX_GUARDS {
-        if !(g0[i] >= 0.0 && g1[i] < 0.0) {
+        // A NaN or negative start value brackets nothing.
+        if g0[i].is_nan() || g0[i] < 0.0 {
             continue;
         }
-        let t_hi_limit = best.map_or(dense.t1(), |(t, _)| t);
+        // The first half-step whose ends bracket a crossing.
+        let (a, ga, mut b, mut gb) = if g_mid[i] < 0.0 {
+            (t0, g0[i], t_mid, g_mid[i])
+        } else if g1[i] < 0.0 {
+            (t_mid, g_mid[i], t1, g1[i])
+        } else {
+            continue;
+        };
         let g = |t: f64| sys.guards(t, &dense.eval(t), mode)[i];
         // A later-found guard only matters if it crosses before the best so far.
-        let g_limit = if t_hi_limit < dense.t1() { g(t_hi_limit) } else { g1[i] };
-        if g_limit >= 0.0 {
-            continue;
+        if let Some((t_best, _)) = best {
+            if a >= t_best {
+                continue;
+            }
+            if t_best < b {
+                b = t_best;
+                gb = g(b);
+                if gb >= 0.0 {
+                    continue;
+                }
+            }
         }
-        let t = locate(g, dense.t0(), g0[i], t_hi_limit, g_limit, tol_s);
+        let t = locate(g, a, ga, b, gb, tol_s);
         if best.is_none_or(|(tb, _)| t < tb) {
             best = Some((t, i));
         }
