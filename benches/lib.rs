@@ -1,4 +1,6 @@
-//! Shared set-up of the benchmarks (the benches themselves are in `valve.rs`).
+//! Shared set-up of the benchmarks, and the diffsol peer they are measured against.
+
+pub mod diffsol_peer;
 
 use pdl_core::params::{Method, Params};
 
