@@ -323,7 +323,12 @@ mod tests {
             let run = integrate(&sys, 0.0, sys.initial_state(), 1.5, tol, method, &[]).unwrap();
             let pw = sys.pw_pa(run.y[VW], run.mode.segment);
             assert!((pw - pw_ref).abs() < 5.0, "{}: p_w {pw} vs {pw_ref} Pa", method.name());
-            let lifts: Vec<f64> = run.event_log.iter().filter(|e| e.1 == event::LIFT_OFF).map(|e| e.0).collect();
+            let lifts: Vec<f64> = run
+                .event_log
+                .iter()
+                .filter(|e| e.1 == event::LIFT_OFF)
+                .map(|e| e.0)
+                .collect();
             assert_eq!(lifts.len(), 2, "{}: lift-offs {lifts:?}", method.name());
             assert_eq!(reference.stats.events[event::LIFT_OFF], 2);
             assert!((run.t - 1.5).abs() < 1e-12);

@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the fig7 3.5 MPa valve run: time per trajectory, with
 //! `Throughput::Elements(accepted steps)` so criterion also reports steps per second, and the
 //! pieces of one Rodas4 step (right-hand side, fused Jacobian, LU) against a bare step of the same
-//! size on a linear system.
+//! size on a linear system; group `peers_fig7` runs pdl and diffsol side by side.
 //!
 //! `cargo bench -p pdl-benches` runs everything; `cargo bench -p pdl-benches -- ci` the CI-sized
 //! group (10 samples).
@@ -13,6 +13,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use pdl_benches::diffsol_peer::{self, DiffsolMethod, Tolerance};
 use pdl_benches::fig7_35;
 use pdl_core::params::{Method, SolverParams};
 use pdl_core::solver::integrate;
@@ -52,6 +53,46 @@ fn fig7(c: &mut Criterion) {
         &[1e-3, 1e-4, 1e-5, 1e-7, 1e-8, 1e-9],
         false,
     );
+}
+
+/// pdl and diffsol side by side in one run, on the same model and tolerances; which pairs match
+/// in achieved error is in BENCHMARKS.md (from `benches/peers/work_precision.py`).
+fn peers(c: &mut Criterion) {
+    let mut group = c.benchmark_group("peers_fig7");
+    for rtol in [1e-6, 1e-8] {
+        for method in [Method::Dp5, Method::Rodas4] {
+            let p = fig7_35(method, rtol);
+            let sys = ValveSystem::new(&p);
+            let steps = integrate(&sys, 0.0, sys.initial_state(), 1.5, &p.solver, &mut ())
+                .unwrap()
+                .stats
+                .accepted;
+            group.throughput(Throughput::Elements(steps));
+            group.bench_function(
+                BenchmarkId::new(format!("pdl-{}", method.name()), format!("rtol={rtol:e}")),
+                |b| {
+                    b.iter(|| {
+                        black_box(
+                            integrate(&sys, 0.0, sys.initial_state(), 1.5, &p.solver, &mut ())
+                                .unwrap()
+                                .y,
+                        )
+                    })
+                },
+            );
+        }
+        let p = fig7_35(Method::Rodas4, rtol);
+        let sys = ValveSystem::new(&p);
+        let tol = Tolerance { rtol, atol: rtol };
+        for method in [DiffsolMethod::Bdf, DiffsolMethod::Esdirk34, DiffsolMethod::Tsit45] {
+            let run = || diffsol_peer::integrate(&sys, 0.0, sys.initial_state(), 1.5, tol, method, &[]).unwrap();
+            group.throughput(Throughput::Elements(run().steps as u64));
+            group.bench_function(BenchmarkId::new(method.name(), format!("rtol={rtol:e}")), |b| {
+                b.iter(|| black_box(run().y))
+            });
+        }
+    }
+    group.finish();
 }
 
 fn ci(c: &mut Criterion) {
@@ -148,6 +189,6 @@ fn per_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, fig7, per_step);
+criterion_group!(benches, fig7, per_step, peers);
 criterion_group!(ci_benches, ci);
 criterion_main!(benches, ci_benches);

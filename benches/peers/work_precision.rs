@@ -178,6 +178,8 @@ fn lift_off_error_s(a: &[f64], b: &[f64]) -> f64 {
 
 struct Args {
     case: String,
+    /// Where to write the reference `p_w` on the grid (`t_s,pw_pa`), for the Python peers.
+    reference_out: Option<String>,
     rtols: Vec<f64>,
     repeats: usize,
     solvers: Vec<Solver>,
@@ -186,6 +188,7 @@ struct Args {
 fn parse_args() -> Result<Args, String> {
     let mut args = Args {
         case: "fig7".into(),
+        reference_out: None,
         rtols: vec![1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9],
         repeats: 10,
         solvers: Method::ALL
@@ -199,6 +202,7 @@ fn parse_args() -> Result<Args, String> {
         let mut value = || it.next().ok_or(format!("{flag} needs a value"));
         match flag.as_str() {
             "--case" => args.case = value()?,
+            "--reference-out" => args.reference_out = Some(value()?),
             "--repeats" => args.repeats = value()?.parse().map_err(|e| format!("--repeats: {e}"))?,
             "--rtols" => {
                 args.rtols = value()?
@@ -221,7 +225,7 @@ fn parse_args() -> Result<Args, String> {
             }
             other => {
                 return Err(format!(
-                    "unknown flag `{other}` (allowed: --case fig7|mild, --rtols, --repeats, --solvers)"
+                    "unknown flag `{other}` (allowed: --case fig7|mild, --rtols, --repeats, --solvers, --reference-out)"
                 ));
             }
         }
@@ -236,6 +240,13 @@ fn study<C: Case<N>, const N: usize>(case: &C, y0: Vector<N>, p: &Params, args: 
         .take_while(|t| *t <= t_end + 1e-12)
         .collect();
     let reference = run(case, y0, t_end, &p.solver, Solver::Pdl(Method::Rodas4), 1e-10, &grid).expect("reference run");
+    if let Some(path) = &args.reference_out {
+        let mut csv = String::from("t_s,pw_pa\n");
+        for (t, pw) in grid.iter().zip(&reference.pw_pa) {
+            csv.push_str(&format!("{t:e},{pw:e}\n"));
+        }
+        std::fs::write(path, csv).unwrap_or_else(|e| panic!("--reference-out {path}: {e}"));
+    }
     // The reference cross-checked by an independent integrator on the same model.
     if let Ok(check) = run(
         case,

@@ -85,9 +85,11 @@ impl Orifice {
         let sw = w.sqrt();
         let pp = u * u + self.floor2;
         let t = w2 * pp + self.c2;
-        let t_m14 = 1.0 / t.sqrt().sqrt(); // T^(-1/4)
-        let t_m54 = t_m14 / t; // T^(-5/4)
-        let t_m94 = t_m54 / t; // T^(-9/4)
+        // One division, started alongside the two square roots instead of after them.
+        let inv_t = 1.0 / t;
+        let t_m14 = inv_t.sqrt().sqrt(); // T^(-1/4)
+        let t_m54 = t_m14 * inv_t; // T^(-5/4)
+        let t_m94 = t_m54 * inv_t; // T^(-9/4)
         let n1 = w2 * (0.5 * u * u + self.floor2) + self.c2; // T − A²Δp²/2
         let n2 = t + 0.5 * self.c2;
         let w32 = w * sw;

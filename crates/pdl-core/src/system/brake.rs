@@ -280,7 +280,7 @@ impl BrakeSystem {
         let mut f = Vector::<N>::zeros();
         if mode.core == Core::Free {
             f[X] = y[V];
-            f[V] = inlet.force_n / self.inlet.mass;
+            f[V] = inlet.force_n * self.inlet.inv_mass;
         }
         f[VW] = inlet.q - q_out;
         f[VIN] = inlet.q;

@@ -86,6 +86,8 @@ pub struct InletValve {
     pub(crate) x_cap: f64,
     /// Core mass (kg).
     pub(crate) mass: f64,
+    /// Its inverse (1/kg): the right-hand side multiplies instead of dividing.
+    pub(crate) inv_mass: f64,
     /// Viscous damping (N·s/m).
     pub(crate) b: f64,
     /// `2 C_d² cos φ` of the steady flow force (-).
@@ -125,6 +127,7 @@ impl InletValve {
             xm: v.xm,
             x_cap: geometry.x_cap_m.min(v.xm),
             mass: v.m,
+            inv_mass: 1.0 / v.m,
             b: v.b,
             k_flow_force: 2.0 * v.cd * v.cd * geometry.cos_phi,
             rho_l: fluid.rho * v.damping_length,

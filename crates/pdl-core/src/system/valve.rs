@@ -180,7 +180,7 @@ impl ValveSystem {
         let f_transient = -iv.rho_l * q_dot;
         let (f_contact, contact_x, contact_v) = iv.contact_force(zone, x, vel);
         let force = -mag.force_n + f_spring + f_static + f_transient + f_contact - iv.b * vel;
-        let inv_m = 1.0 / iv.mass;
+        let inv_m = iv.inv_mass;
         f[X] = vel;
         f[V] = force * inv_m;
 
