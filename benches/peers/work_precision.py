@@ -8,8 +8,8 @@
   (BDF, Adams) run the valve model as written independently in `valve_scipy.py`, with terminal
   events and restarts, as a Python user would write it.
 
-Errors are against pdl Rodas4 at rtol 1e-10 (itself cross-checked against diffsol BDF and scipy
-Radau at rtol 1e-10): the RMS of p_w(t) on a 1 ms grid, plus final Δp, lift-off times and, for the
+Errors are against pdl Rodas4 at rtol 1e-10 (itself cross-checked against diffsol BDF, ESDIRK34,
+Tsit45 and scipy Radau at rtol 1e-10): the RMS of p_w(t) on a 1 ms grid, plus final Δp, lift-off times and, for the
 braking run, the stopping distance. Times are per trajectory, min / median / max over repeats,
 without output sampling for the Rust solvers (the error comes from a separate sampled run).
 
@@ -42,14 +42,21 @@ def rust_rows(peers: str, case: str, repeats: int, reference_csv: str | None) ->
     if reference_csv:
         args += ["--reference-out", reference_csv]
     out = subprocess.run(args, check=True, capture_output=True, text=True).stdout
-    rows, check = [], {}
+    rows, checks = [], []
     for line in out.splitlines():
         d = json.loads(line.replace("NaN", "null"))
-        if "reference_check" in d:
-            check = d
-        else:
-            rows.append(d)
-    return rows, check
+        (checks if "reference_check" in d else rows).append(d)
+    return rows, checks
+
+
+def check_note(checks: list[dict], with_distance: bool) -> str:
+    parts = []
+    for c in checks:
+        text = f"{c['reference_check']} {c['pw_rms_pa']:.2e} Pa"
+        if with_distance and c.get("distance_m") is not None:
+            text += f" and {c['distance_m']:.2e} m in stopping distance"
+        parts.append(text)
+    return "; ".join(parts)
 
 
 def cvode_callbacks(valve, mode, guards):
@@ -233,18 +240,17 @@ def main() -> int:
         py_rows, cross = python_rows(valve_scipy.Valve(params), reference,
                                      [float(r) for r in args.python_rtols.split(",")], args.python_repeats)
         rows += py_rows
-        checks["fig7"] = dict(diffsol_bdf_1e10_pa=check.get("pw_rms_pa"), scipy_radau_1e10_pa=cross)
+        checks["fig7"] = dict(diffsol=check, scipy_radau_1e10_pa=cross)
         cases["fig7 valve, 3.5 MPa (1.5 s)"] = rows
         md.append(markdown("fig7 valve, 3.5 MPa ramp, 140 mA (1.5 s)", rows, [
-            f"Reference pdl Rodas4 rtol 1e-10; diffsol BDF at 1e-10 differs by {check.get('pw_rms_pa', float('nan')):.2e} Pa RMS,"
-            f" scipy Radau at 1e-10 by {cross:.2e} Pa RMS."]))
+            f"Reference pdl Rodas4 rtol 1e-10. RMS differences of p_w from it: {check_note(check, False)};"
+            f" scipy Radau 1e-10 {cross:.2e} Pa."]))
     if "mild" in args.cases:
         rows, check = rust_rows(args.peers, "mild", args.mild_repeats, None)
-        checks["mild"] = dict(diffsol_bdf_1e10_pa=check.get("pw_rms_pa"), distance_m=check.get("distance_m"))
+        checks["mild"] = dict(diffsol=check)
         cases["mild braking run (PDL, about 9.5 s)"] = rows
         md.append(markdown("mild braking run, PDL controller (19 states, 1 kHz ECU)", rows, [
-            f"Reference pdl Rodas4 rtol 1e-10; diffsol BDF at 1e-10 differs by {check.get('pw_rms_pa', float('nan')):.2e} Pa RMS"
-            f" and {check.get('distance_m', float('nan')):.2e} m in stopping distance."]))
+            f"Reference pdl Rodas4 rtol 1e-10. Differences from it: {check_note(check, True)}."]))
     text = "\n".join(md)
     print(text)
     if args.md:

@@ -247,23 +247,18 @@ fn study<C: Case<N>, const N: usize>(case: &C, y0: Vector<N>, p: &Params, args: 
         }
         std::fs::write(path, csv).unwrap_or_else(|e| panic!("--reference-out {path}: {e}"));
     }
-    // The reference cross-checked by an independent integrator on the same model.
-    if let Ok(check) = run(
-        case,
-        y0,
-        t_end,
-        &p.solver,
-        Solver::Diffsol(DiffsolMethod::Bdf),
-        1e-10,
-        &grid,
-    ) {
-        println!(
-            "{{\"case\":\"{}\",\"reference_check\":\"diffsol-bdf 1e-10\",\"pw_rms_pa\":{:e},\"dp_final_pa\":{:e},\"distance_m\":{:e}}}",
-            args.case,
-            rms_diff(&check.pw_pa, &reference.pw_pa),
-            (check.dp_final_pa - reference.dp_final_pa).abs(),
-            (check.distance_m - reference.distance_m).abs(),
-        );
+    // The reference cross-checked by independent integrators on the same model.
+    for method in [DiffsolMethod::Bdf, DiffsolMethod::Esdirk34, DiffsolMethod::Tsit45] {
+        if let Ok(check) = run(case, y0, t_end, &p.solver, Solver::Diffsol(method), 1e-10, &grid) {
+            println!(
+                "{{\"case\":\"{}\",\"reference_check\":\"{} 1e-10\",\"pw_rms_pa\":{:e},\"dp_final_pa\":{:e},\"distance_m\":{:e}}}",
+                args.case,
+                method.name(),
+                rms_diff(&check.pw_pa, &reference.pw_pa),
+                (check.dp_final_pa - reference.dp_final_pa).abs(),
+                (check.distance_m - reference.distance_m).abs(),
+            );
+        }
     }
     for &solver in &args.solvers {
         for &rtol in &args.rtols {
