@@ -6,6 +6,14 @@
 
 use crate::params::Profile;
 
+/// One linear piece of a signal: `value + slope·(t − t_start)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Piece {
+    t_start: f64,
+    value: f64,
+    slope: f64,
+}
+
 /// A piecewise-linear signal built once from a [`Profile`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Signal {
@@ -15,9 +23,10 @@ pub struct Signal {
     left: Vec<f64>,
     /// Value at and just after each knot.
     right: Vec<f64>,
-    /// Slope (per second) after each knot, up to the next; 0 after the last. Kept so that an
-    /// evaluation, which the right-hand side makes at every stage, needs no division.
-    slope: Vec<f64>,
+    /// The linear pieces: `pieces[0]` before the first knot, `pieces[k + 1]` from knot `k` to the
+    /// next. Kept so that an evaluation, which the right-hand side makes at every stage, is one
+    /// short scan and one multiply-add, with no division.
+    pieces: Vec<Piece>,
     /// Value before the first knot (and everywhere if there are none).
     initial: f64,
 }
@@ -29,7 +38,7 @@ impl Signal {
             t: Vec::new(),
             left: Vec::new(),
             right: Vec::new(),
-            slope: Vec::new(),
+            pieces: Vec::new(),
             initial: 0.0,
         };
         match profile {
@@ -55,11 +64,20 @@ impl Signal {
                 }
             }
         }
-        s.slope = (0..s.t.len())
-            .map(|k| match s.t.get(k + 1) {
-                Some(t_next) => (s.left[k + 1] - s.right[k]) / (t_next - s.t[k]),
-                None => 0.0,
-            })
+        let first = Piece {
+            t_start: 0.0,
+            value: s.initial,
+            slope: 0.0,
+        };
+        s.pieces = std::iter::once(first)
+            .chain((0..s.t.len()).map(|k| Piece {
+                t_start: s.t[k],
+                value: s.right[k],
+                slope: match s.t.get(k + 1) {
+                    Some(t_next) => (s.left[k + 1] - s.right[k]) / (t_next - s.t[k]),
+                    None => 0.0,
+                },
+            }))
             .collect();
         s
     }
@@ -70,27 +88,18 @@ impl Signal {
         self.right.push(right);
     }
 
-    /// Index of the last knot at or before `t`, if any.
-    #[inline]
-    fn knot_before(&self, t: f64) -> Option<usize> {
-        // Profiles have a handful of knots: a scan from the end beats a binary search there.
-        if self.t.len() <= 8 {
-            return self.t.iter().rposition(|&tk| tk <= t);
-        }
-        let n = self.t.partition_point(|&tk| tk <= t);
-        n.checked_sub(1)
-    }
-
     /// Value and slope (per second) at time `t`; at a knot, the values just after it.
     #[inline]
     pub fn eval(&self, t: f64) -> (f64, f64) {
-        match self.knot_before(t) {
-            None => (self.initial, 0.0),
-            Some(k) => {
-                let slope = self.slope[k];
-                (self.right[k] + slope * (t - self.t[k]), slope)
-            }
-        }
+        // The piece index is the number of knots at or before `t`. Profiles have a handful of
+        // knots, where a forward scan beats a binary search.
+        let k = if self.t.len() <= 8 {
+            self.t.iter().take_while(|&&tk| tk <= t).count()
+        } else {
+            self.t.partition_point(|&tk| tk <= t)
+        };
+        let p = &self.pieces[k];
+        (p.value + p.slope * (t - p.t_start), p.slope)
     }
 
     /// The first knot strictly after `t` (s), or +∞.

@@ -290,13 +290,22 @@ pub enum Method {
     Rosenbrock23,
     /// Dormand-Prince 5(4): explicit, for non-stiff runs; dense output of order 4.
     Dp5,
+    /// Tsitouras 5(4): explicit like DP5, same cost per step, smaller error constants, so fewer
+    /// steps at a given accuracy; dense output of order 4.
+    Tsit5,
     /// DP5 while the run is non-stiff, Rodas4 while it is stiff, switched on a stiffness estimate.
     Auto,
 }
 
 impl Method {
     /// All methods, for help texts and benches.
-    pub const ALL: [Method; 4] = [Method::Rodas4, Method::Rosenbrock23, Method::Dp5, Method::Auto];
+    pub const ALL: [Method; 5] = [
+        Method::Rodas4,
+        Method::Rosenbrock23,
+        Method::Dp5,
+        Method::Tsit5,
+        Method::Auto,
+    ];
 
     /// The name used in TOML and on the command line.
     pub fn name(self) -> &'static str {
@@ -304,6 +313,7 @@ impl Method {
             Method::Rodas4 => "rodas4",
             Method::Rosenbrock23 => "rosenbrock23",
             Method::Dp5 => "dp5",
+            Method::Tsit5 => "tsit5",
             Method::Auto => "auto",
         }
     }
@@ -312,10 +322,13 @@ impl Method {
 impl std::str::FromStr for Method {
     type Err = ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| ParamError::invalid("solver.method", s, "must be one of rodas4, rosenbrock23, dp5, auto"))
+        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            ParamError::invalid(
+                "solver.method",
+                s,
+                "must be one of rodas4, rosenbrock23, dp5, tsit5, auto",
+            )
+        })
     }
 }
 

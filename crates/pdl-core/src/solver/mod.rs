@@ -12,6 +12,7 @@ mod events;
 mod explicit;
 pub mod lu;
 mod rosenbrock;
+mod tsit5;
 
 use crate::error::SolverError;
 use crate::params::{Method, SolverParams};
@@ -20,6 +21,7 @@ use crate::system::{Guards, HybridSystem, MAX_EVENT_KINDS, MAX_GUARDS, Vector};
 pub use auto::Auto;
 pub use explicit::Dp5;
 pub use rosenbrock::{Rodas4, Rosenbrock23};
+pub use tsit5::Tsit5;
 
 /// Work counters of one run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -182,6 +184,7 @@ where
         Method::Rodas4 => drive::<S, R, Rodas4<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Rosenbrock23 => drive::<S, R, Rosenbrock23<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Dp5 => drive::<S, R, Dp5<N>, N>(sys, t0, y0, t_end, opts, recorder),
+        Method::Tsit5 => drive::<S, R, Tsit5<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Auto => drive::<S, R, Auto<N>, N>(sys, t0, y0, t_end, opts, recorder),
     }
 }
