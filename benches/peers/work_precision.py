@@ -146,10 +146,33 @@ def python_rows(valve, reference: np.ndarray, rtols: list[float], repeats: int) 
     return rows, cross
 
 
+def pareto_front(runs: list[dict]) -> list[tuple[float, float]]:
+    """pdl's best (error, median time) trade-offs: no other run is both as accurate and faster."""
+    pts = sorted(((r["pw_rms_pa"], r["t_med_s"]) for r in runs if r["pw_rms_pa"] > 0), key=lambda p: -p[0])
+    front: list[tuple[float, float]] = []
+    for e, t in sorted(pts, key=lambda p: (p[0], p[1])):
+        if not front or t < front[-1][1]:
+            front.append((e, t))
+    return front  # ascending error, descending time
+
+
+def front_time_at(front: list[tuple[float, float]], err: float) -> float | None:
+    """The front's time at `err`, interpolated linearly in log-log between its two neighbours."""
+    if not front or err < front[0][0]:
+        return None
+    for (e0, t0), (e1, t1) in zip(front, front[1:]):
+        if e0 <= err <= e1:
+            w = (np.log(err) - np.log(e0)) / (np.log(e1) - np.log(e0))
+            return float(np.exp(np.log(t0) + w * (np.log(t1) - np.log(t0))))
+    return front[-1][1]
+
+
 def matched(rows: list[dict]) -> list[dict]:
-    """For every peer run, the fastest pdl run (median time) at least as accurate on p_w RMS."""
+    """For every peer run: the fastest pdl run (median time) at least as accurate on p_w RMS, and
+    pdl's Pareto front interpolated at the peer's error."""
     ok = [r for r in rows if "t_med_s" in r]
     pdl = [r for r in ok if r["solver"].startswith("pdl-")]
+    front = pareto_front(pdl)
     out = []
     for r in ok:
         if r["solver"].startswith("pdl-"):
@@ -157,7 +180,9 @@ def matched(rows: list[dict]) -> list[dict]:
         better = [p for p in pdl if p["pw_rms_pa"] <= r["pw_rms_pa"]]
         if better:
             b = min(better, key=lambda p: p["t_med_s"])
-            out.append(dict(peer=r, pdl=b, speedup=r["t_med_s"] / b["t_med_s"]))
+            t_front = front_time_at(front, r["pw_rms_pa"])
+            out.append(dict(peer=r, pdl=b, speedup=r["t_med_s"] / b["t_med_s"],
+                            speedup_front=r["t_med_s"] / t_front if t_front else None))
     return out
 
 
@@ -181,13 +206,17 @@ def markdown(case: str, rows: list[dict], notes: list[str]) -> str:
             else:
                 cells.append(f"{r['pw_rms_pa']:.2g} Pa / {ms(r['t_med_s'])} ms")
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
-    lines += ["", "Each cell: RMS error of p_w(t) / median time per trajectory.", ""]
-    lines.append("| peer run | error (Pa) | median (min-max) ms | fastest pdl run as accurate | error (Pa) | median ms | speed-up |")
-    lines.append("|---|---|---|---|---|---|---|")
+    lines += ["", "Each cell: RMS error of p_w(t) / median time per trajectory. Speed-up: the peer's median time over"
+              " the fastest pdl run at least as accurate; on pdl's front: over pdl's Pareto front (best time for"
+              " each error over all its methods and tolerances) interpolated log-log at the peer's error.", ""]
+    lines.append("| peer run | error (Pa) | median (min-max) ms | fastest pdl run as accurate | error (Pa) | median ms | speed-up |"
+                 " on pdl's front |")
+    lines.append("|---|---|---|---|---|---|---|---|")
     for m in matched(rows):
         p, b = m["peer"], m["pdl"]
+        front = f" {m['speedup_front']:.3g}× |" if m["speedup_front"] else " |"
         lines.append(f"| {p['solver']} {p['rtol']:.0e} | {p['pw_rms_pa']:.3g} | {ms(p['t_med_s'])} ({ms(p['t_min_s'])}-{ms(p['t_max_s'])})"
-                     f" | {b['solver']} {b['rtol']:.0e} | {b['pw_rms_pa']:.3g} | {ms(b['t_med_s'])} | {m['speedup']:.3g}× |")
+                     f" | {b['solver']} {b['rtol']:.0e} | {b['pw_rms_pa']:.3g} | {ms(b['t_med_s'])} | {m['speedup']:.3g}× |" + front)
     return "\n".join(lines) + "\n"
 
 

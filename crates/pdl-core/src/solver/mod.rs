@@ -151,16 +151,18 @@ fn inverse_root(err: f64, k: u32) -> f64 {
     }
 }
 
-/// `x^(-1/5)` for positive finite `x`, the DP5 step-size factor, in about a third of `powf`'s
-/// time: a guess from the exponent bits (`bits(y) ≈ bits(1) + (bits(1) − bits(x))/5`, within
-/// 12 %) and four division-free Newton steps on `y⁻⁵ = x`, `y ← y(6 − x y⁵)/5` (each takes a
-/// relative error `e` to `3e²`), which leave one below 1e-7. The factor is clamped to [0.2, 6] and multiplied by 0.9 anyway.
+/// `x^(-1/5)` for positive finite `x`, the DP5 / Tsit5 step-size factor: a guess from the
+/// exponent bits (`bits(y) ≈ bits(1) + (bits(1) − bits(x))/5`, within 12 %) and two
+/// division-free Newton steps on `y⁻⁵ = x`, `y ← y(6 − x y⁵)/5` (each takes a relative error `e`
+/// to about `3e²`), which leave it below 1 %. That is all a step-size factor needs (it is scaled
+/// by 0.9 and clamped to [0.2, 6]), and it takes 20 ns less a step than `powf` or four Newton
+/// steps: 15 % of a bare DP5 step on a 4-state system (`cargo bench --bench valve -- step_cost`).
 #[inline]
 fn inverse_fifth_root(x: f64) -> f64 {
     const ONE_BITS: i64 = 0x3FF0_0000_0000_0000;
     let guess_bits = ONE_BITS + (ONE_BITS - x.to_bits() as i64) / 5;
     let mut y = f64::from_bits(guess_bits as u64);
-    for _ in 0..4 {
+    for _ in 0..2 {
         let y2 = y * y;
         y *= (6.0 - x * y2 * y2 * y) * 0.2;
     }
@@ -447,7 +449,8 @@ mod tests {
     use super::inverse_root;
 
     /// The step-size factor for every method's exponent matches `powf` over the whole range the
-    /// controller sees (errors from 1e-10 to 1e10 of the tolerance).
+    /// controller sees (errors from 1e-10 to 1e10 of the tolerance): exactly for the square and
+    /// cube roots, within 1 % for the approximate fifth root.
     #[test]
     fn inverse_root_matches_powf() {
         for k in [3, 4, 5, 6] {
@@ -457,7 +460,8 @@ mod tests {
                 let exact = err.powf(-1.0 / k as f64);
                 worst = worst.max((inverse_root(err, k) / exact - 1.0).abs());
             }
-            assert!(worst < 1e-7, "k = {k}: worst relative error {worst:e}");
+            let bound = if k == 5 { 1e-2 } else { 1e-12 };
+            assert!(worst < bound, "k = {k}: worst relative error {worst:e}");
         }
     }
 }
