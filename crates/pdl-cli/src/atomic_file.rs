@@ -15,11 +15,17 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Create the temporary file now, so an unwritable target fails before any work is done.
     pub fn create(target: &Path) -> Result<Self, CliError> {
-        let tmp = temp_beside(target, "--out", "")?;
+        let target = resolve_link(target);
+        let tmp = temp_beside(&target, "--out", "")?;
         Ok(AtomicFile {
-            target: target.to_path_buf(),
+            target,
             writer: BufWriter::with_capacity(1 << 16, tmp),
         })
+    }
+
+    /// The file this becomes.
+    pub fn target(&self) -> &Path {
+        &self.target
     }
 
     /// The writer, for streaming rows.
@@ -57,12 +63,9 @@ impl AtomicPath {
     /// Reserve the temporary path now (ending in `suffix`, which the writer may need to pick
     /// its format), so an unwritable target fails before any work is done.
     pub fn create(target: &Path, flag: &'static str, suffix: &str) -> Result<Self, CliError> {
-        let tmp = temp_beside(target, flag, suffix)?.into_temp_path();
-        Ok(AtomicPath {
-            target: target.to_path_buf(),
-            flag,
-            tmp,
-        })
+        let target = resolve_link(target);
+        let tmp = temp_beside(&target, flag, suffix)?.into_temp_path();
+        Ok(AtomicPath { target, flag, tmp })
     }
 
     /// Where to write.
@@ -85,6 +88,26 @@ impl AtomicPath {
     }
 }
 
+/// A failed write of the `--out` file `target`: the reason, without the temporary file's name
+/// (the temporary file is removed when the writer is dropped).
+pub(crate) fn write_failed(target: &Path, e: std::io::Error) -> CliError {
+    let reason = e.to_string();
+    CliError::Input(format!(
+        "--out {}: write failed ({}); nothing was written",
+        target.display(),
+        reason.split(" at path").next().unwrap_or(&reason)
+    ))
+}
+
+/// The file a symbolic link points to, so that the rename replaces the file and keeps the link;
+/// any other path unchanged.
+pub(crate) fn resolve_link(target: &Path) -> PathBuf {
+    match std::fs::symlink_metadata(target) {
+        Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(target).unwrap_or_else(|_| target.to_path_buf()),
+        _ => target.to_path_buf(),
+    }
+}
+
 /// Temporary files are created private (0600); an output file is an ordinary one (0644).
 pub(crate) fn readable_by_all(path: &Path) {
     #[cfg(unix)]
@@ -100,6 +123,15 @@ pub(crate) fn temp_beside(target: &Path, flag: &str, suffix: &str) -> Result<tem
     let bad = |why: String| CliError::Input(format!("{flag} {}: {why}", target.display()));
     if target.is_dir() {
         return Err(bad("is a directory".into()));
+    }
+    // A device, pipe or socket would be replaced by the final rename (`--out /dev/null` would
+    // delete the device node): pdl writes whole regular files only.
+    if let Ok(meta) = std::fs::metadata(target) {
+        if !meta.is_file() {
+            return Err(bad(
+                "is not a regular file (a device, pipe or socket); give a file path".into(),
+            ));
+        }
     }
     let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,

@@ -299,7 +299,7 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     let sys = BrakeSystem::new(&p);
     let columns = rec.columns(&sys);
     if let Some(f) = out.as_mut() {
-        write_trace(&columns, f.writer()).map_err(|e| CliError::Input(format!("--out: write failed ({e})")))?;
+        write_trace(&columns, f.writer()).map_err(|e| crate::atomic_file::write_failed(f.target(), e))?;
     }
     if let Some(path) = &args.plot {
         let name = if controller == ControllerKind::Pdl {

@@ -104,6 +104,17 @@ fn run(cli: Cli) -> Result<(), CliError> {
     }
 }
 
+/// A clap error as one line: the lines before the first blank one, joined.
+fn one_line(text: &str) -> String {
+    let mut lines = text.lines().take_while(|l| !l.trim().is_empty()).map(str::trim);
+    let mut out = lines.next().unwrap_or("error: bad arguments").to_string();
+    let rest: Vec<&str> = lines.collect();
+    if !rest.is_empty() {
+        out = format!("{} {}", out, rest.join(", "));
+    }
+    out
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -113,10 +124,9 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            // One line, like every other error of pdl; clap's first line names the flag and value.
-            let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("error: bad arguments");
-            eprintln!("{first} (see --help)");
+            // One line, like every other error of pdl: clap's message up to its usage block,
+            // with a list of conflicting flags joined onto it.
+            eprintln!("{} (see --help)", one_line(&e.render().to_string()));
             return ExitCode::from(2);
         }
     };

@@ -67,7 +67,7 @@ pub struct CommonArgs {
     #[arg(long, conflicts_with = "resume")]
     force: bool,
     /// Worker threads (default: all cores). Results are identical for any value.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     jobs: Option<usize>,
     /// Progress on stderr.
     #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
@@ -96,7 +96,7 @@ pub struct SweepArgs {
     #[arg(long, allow_hyphen_values = true, requires = "from")]
     to: Option<String>,
     /// Points in the range (default 11).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     steps: Option<usize>,
     /// Space the range logarithmically.
     #[arg(long)]
@@ -109,7 +109,7 @@ pub struct SweepArgs {
 #[derive(Debug, Args)]
 pub struct McArgs {
     /// Number of runs.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true)]
     samples: u64,
     /// A tolerance `PATH=DIST:TOL`: DIST one of unif, norm, truncnorm, lognorm, triang; TOL
     /// relative (`5%`) or absolute with a unit (`±0.05mm`); ±TOL is 3σ for norm. Repeatable.
@@ -119,7 +119,7 @@ pub struct McArgs {
     #[arg(long, value_name = "FILE.toml")]
     tolerances: Option<PathBuf>,
     /// Seed: run i draws from ChaCha8 stream i of it.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
     seed: u64,
     /// How the samples fill the tolerance space.
     #[arg(long, default_value = "random", value_parser = ["random", "lhs", "sobol"])]
@@ -456,8 +456,10 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
         if let Some(out) = &mut output {
             text.clear();
             table::format_rows(study, records, &mut text);
+            // An output that cannot take the rows (a full disk) is the environment's fault, not
+            // a run's: exit 2, with what was kept and how to go on.
             table::append(&mut out.file, &text).map_err(|e| {
-                CliError::Simulation(format!(
+                CliError::Input(format!(
                     "--out {}: write failed ({e}); runs before this chunk are kept, continue with --resume",
                     out.path.display()
                 ))

@@ -38,25 +38,25 @@ pub enum ScenarioName {
 #[derive(Debug, Args)]
 pub struct ValveArgs {
     /// Plateau of the inlet (master-cylinder) pressure ramp (MPa) [default: 3.5].
-    #[arg(long, value_name = "MPA", conflicts_with = "scenario", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MPA", conflicts_with = "scenario", allow_hyphen_values = true)]
     pm_mpa: Option<f64>,
     /// Coil current, constant from t = 0 (mA) [default: 140].
-    #[arg(long, value_name = "MA", conflicts_with = "scenario", allow_negative_numbers = true)]
+    #[arg(long, value_name = "MA", conflicts_with = "scenario", allow_hyphen_values = true)]
     current_ma: Option<f64>,
     /// Start of the inlet pressure ramp (s) [default: 0.1].
-    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_hyphen_values = true)]
     ramp_start_s: Option<f64>,
     /// End of the inlet pressure ramp, where the plateau is reached (s) [default: 0.6].
-    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_hyphen_values = true)]
     ramp_end_s: Option<f64>,
     /// End of the simulation (s) [default: 1.5].
-    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", conflicts_with = "scenario", allow_hyphen_values = true)]
     t_end_s: Option<f64>,
     /// Parameter file (TOML); names only what it changes. See `pdl params`.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
     /// Relative tolerance (also sets the absolute one, in units of each state's scale) [default: 1e-6].
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     rtol: Option<f64>,
     /// Integration method [default: rodas4].
     #[arg(long, value_parser = parse_method)]
@@ -68,7 +68,7 @@ pub struct ValveArgs {
     #[arg(long, value_name = "FILE.csv")]
     out: Option<PathBuf>,
     /// Output sampling interval of the CSV (s).
-    #[arg(long, value_name = "S", default_value_t = 1e-4, allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", default_value_t = 1e-4, allow_hyphen_values = true)]
     dt_out_s: f64,
     /// Summary format.
     #[arg(long, value_enum, default_value_t = SummaryFormat::Table)]
@@ -189,7 +189,8 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
     };
     let multi = args.scenario.is_some();
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
-    let io_err = |e: std::io::Error| CliError::Input(format!("--out: write failed ({e})"));
+    let target = args.out.clone().unwrap_or_default();
+    let io_err = |e: std::io::Error| crate::atomic_file::write_failed(&target, e);
     if let Some(f) = out.as_mut() {
         let header = if multi {
             format!("case,{HEADER}")

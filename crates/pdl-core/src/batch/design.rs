@@ -269,6 +269,13 @@ pub fn parse_value(text: &str, param: &ParamPath, field: &str) -> Result<f64, Pa
         }
     }
     let (num, unit) = text.split_at(split);
+    let lower = text.to_ascii_lowercase();
+    if ["nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"].contains(&lower.as_str()) {
+        return Err(bad("must be a finite number".into()));
+    }
+    if num.is_empty() {
+        return Err(bad("must start with a number (then an optional unit)".into()));
+    }
     let v: f64 = num.parse().map_err(|_| bad(format!("`{num}` is not a number")))?;
     if !v.is_finite() {
         return Err(bad("must be finite".into()));
@@ -334,7 +341,10 @@ impl Tolerance {
                 other => other,
             })?
         };
-        if !(t.is_finite() && t > 0.0) {
+        if !t.is_finite() {
+            return Err(bad("the tolerance must be a finite number".into()));
+        }
+        if t <= 0.0 {
             return Err(bad(format!("the tolerance must be > 0 (nominal {n} {})", param.unit)));
         }
         let dist = match dist.trim() {
