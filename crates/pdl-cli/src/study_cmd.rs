@@ -309,6 +309,11 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
     if out.is_dir() {
         return Err(bad("is a directory".into()));
     }
+    if std::fs::metadata(out).is_ok_and(|m| !m.is_file()) {
+        return Err(bad(
+            "is not a regular file (a device, pipe or socket); give a file path".into(),
+        ));
+    }
     let path = table_path(out);
     let fingerprint = table::fingerprint(study);
     let side = sidecar(out);

@@ -434,6 +434,14 @@ fn out_device_is_refused_and_left_alone() {
             "{dev} was replaced"
         );
     }
+    // A named pipe as a study's results file.
+    let fifo = dir.path().join("results.csv");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let o = pdl_in(dir.path(), &split(&format!("{MC} --samples 3 --out results.csv")));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("is not a regular file"), "{}", text(&o.stderr));
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+    assert_eq!(entries(dir.path()), BTreeSet::from(["results.csv".to_string()]));
 }
 
 /// A symbolic link as `--out` is written through: the link stays, its target gets the file.
@@ -583,6 +591,7 @@ fn docs_table_lists_every_case_and_only_those() {
         .collect();
     let special = [
         "out-device",
+        "out-study-fifo",
         "out-symlink",
         "disk-full-run",
         "disk-full-study",
