@@ -6,8 +6,9 @@ use crate::system::{Guards, HybridSystem, MAX_GUARDS};
 /// The earliest guard that crossed from `≥ 0` to `< 0` over the step, and the time it did.
 ///
 /// The guards are also evaluated at the step's midpoint, so a guard that dips below zero and
-/// comes back inside one step (a grazing contact, a force that touches zero) is found even though
-/// both step ends are positive. Each crossing is bracketed on the step's dense output and narrowed
+/// comes back inside one step (a grazing contact) is found even though both step ends are
+/// positive, when the dip is deeper than `dip_floor` (the solver's resolution of that guard,
+/// [`HybridSystem::guard_scales`] times `atol`). Each crossing is bracketed on the step's dense output and narrowed
 /// to `tol_s` by the Illinois variant of regula falsi (superlinear, and it never leaves the
 /// bracket). The time returned is the bracket's far end, where the guard is already negative, so
 /// the reset always sees the crossing as done.
@@ -17,6 +18,7 @@ pub(super) fn first_crossing<S, D, const N: usize>(
     dense: &D,
     g0: &Guards,
     g1: &Guards,
+    dip_floor: &Guards,
     tol_s: f64,
 ) -> Option<(f64, usize)>
 where
@@ -32,11 +34,18 @@ where
         if g0[i].is_nan() || g0[i] < 0.0 {
             continue;
         }
-        // The first half-step whose ends bracket a crossing.
-        let (a, ga, mut b, mut gb) = if g_mid[i] < 0.0 {
+        // A dip at the midpoint counts when it is deeper than the solver resolves the guard.
+        let interior = g_mid[i] < -dip_floor[i];
+        // The first half-step whose ends bracket a crossing (the whole step when the midpoint
+        // does not count).
+        let (a, ga, mut b, mut gb) = if interior {
             (t0, g0[i], t_mid, g_mid[i])
         } else if g1[i] < 0.0 {
-            (t_mid, g_mid[i], t1, g1[i])
+            if g_mid[i] >= 0.0 {
+                (t_mid, g_mid[i], t1, g1[i])
+            } else {
+                (t0, g0[i], t1, g1[i])
+            }
         } else {
             continue;
         };

@@ -341,6 +341,7 @@ where
         lp.initial_step(stepper.error_exponent(), t_end - t0)
     };
     let mut last_rejected = false;
+    let dip_floor = sys.guard_scales().map(|s| s * opts.atol);
 
     while lp.t < t_end && lp.terminal.is_none() {
         if lp.stats.accepted + lp.stats.rejected >= opts.max_steps {
@@ -403,7 +404,7 @@ where
 
         let t1 = if hits_stop { t_stop } else { lp.t + h_try };
         let g1 = sys.guards(t1, &y1, &lp.mode);
-        match events::first_crossing(sys, &lp.mode, &stepper, &g0, &g1, opts.event_tol_s) {
+        match events::first_crossing(sys, &lp.mode, &stepper, &g0, &g1, &dip_floor, opts.event_tol_s) {
             Some((t_event, guard)) => {
                 stepper.truncate(t_event);
                 recorder.on_step(&lp.mode, &stepper);

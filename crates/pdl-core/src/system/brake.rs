@@ -555,6 +555,15 @@ impl HybridSystem<N> for BrakeSystem {
         self.scales
     }
 
+    fn guard_scales(&self) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        self.inlet.guard_scales(&mut g);
+        g[G_SEG_LO] = self.scales[VW];
+        g[G_SEG_HI] = self.scales[VW];
+        g[G_STOP] = self.scales[SPEED];
+        g
+    }
+
     fn is_terminal(&self, kind: usize) -> bool {
         kind == event::VEHICLE_STOP
     }

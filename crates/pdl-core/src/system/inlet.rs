@@ -257,6 +257,15 @@ impl InletValve {
         }
     }
 
+    /// Scales of the core's guards (see `HybridSystem::guard_scales`): the zone bounds are
+    /// positions, resolved to `atol` of the stroke; the held core's net force rests at zero when
+    /// the valve sits at its limit, so it is checked at step ends only.
+    pub fn guard_scales(&self, g: &mut Guards) {
+        g[G_ZONE_LO] = self.xm;
+        g[G_ZONE_HI] = self.xm;
+        g[G_RELEASE] = f64::INFINITY;
+    }
+
     /// Apply the reset of core guard `guard`; `force_at` gives the net force at `(x, zone)` with
     /// `v = 0`, for the sticking test. Returns the event kind.
     pub fn on_event(

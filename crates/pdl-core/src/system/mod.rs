@@ -34,6 +34,16 @@ pub trait HybridSystem<const N: usize> {
     /// The kind index the solver reports when it stops at an input breakpoint.
     const BREAKPOINT_KIND: usize;
 
+    /// Nominal magnitude of each guard (its unit), like [`HybridSystem::scales`] for states. Each
+    /// guard is also checked at every step's midpoint, so a dip below zero and back inside one
+    /// step (a grazing contact) is found; a dip counts only if it is deeper than `atol` times
+    /// this scale, the solver's own resolution of that quantity (a core resting a rounding error
+    /// above its seat must not fire impacts without end). `+∞` checks a guard at step ends only,
+    /// for guards that rest at zero in an equilibrium. Default: 0 (every dip counts).
+    fn guard_scales(&self) -> Guards {
+        [0.0; MAX_GUARDS]
+    }
+
     /// Right-hand side `f(t, y)` in `mode`.
     fn rhs(&self, t: f64, y: &Vector<N>, mode: &Self::Mode) -> Vector<N>;
 

@@ -291,6 +291,14 @@ impl HybridSystem<4> for ValveSystem {
     fn scales(&self) -> Vector<4> {
         self.scales
     }
+
+    fn guard_scales(&self) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        self.inlet.guard_scales(&mut g);
+        g[G_SEG_LO] = self.scales[VW];
+        g[G_SEG_HI] = self.scales[VW];
+        g
+    }
 }
 
 #[cfg(test)]
