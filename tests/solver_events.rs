@@ -152,3 +152,77 @@ fn a_terminal_event_stops_the_run_at_the_located_time() {
         assert_eq!((sol.reason, sol.t), (StopReason::Terminal { kind: 0 }, 0.0));
     }
 }
+
+/// A relay with no hysteresis to speak of: `y' = ±1`, switching at `y = ±1e-9`, so it chatters
+/// every 2 ns, far faster than anything physical here.
+struct Relay;
+
+impl HybridSystem<1> for Relay {
+    type Mode = bool;
+    const EVENT_KINDS: &'static [&'static str] = &["switch", "breakpoint"];
+    const BREAKPOINT_KIND: usize = 1;
+    fn rhs(&self, _: f64, _: &Vector<1>, up: &bool) -> Vector<1> {
+        Vector::<1>::new(if *up { 1.0 } else { -1.0 })
+    }
+    fn rhs_jac(&self, t: f64, y: &Vector<1>, m: &bool, jac: &mut Matrix<1>, dfdt: &mut Vector<1>) -> Vector<1> {
+        jac.fill(0.0);
+        dfdt.fill(0.0);
+        self.rhs(t, y, m)
+    }
+    fn guards(&self, _: f64, y: &Vector<1>, up: &bool) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        g[0] = if *up { 1e-9 - y[0] } else { y[0] + 1e-9 };
+        g
+    }
+    fn on_event(&self, _: f64, _: &mut Vector<1>, up: &mut bool, _: usize) -> usize {
+        *up = !*up;
+        0
+    }
+    fn initial_mode(&self, _: f64, _: &mut Vector<1>) -> bool {
+        true
+    }
+    fn next_breakpoint(&self, _: f64, _: &bool) -> f64 {
+        f64::INFINITY
+    }
+    fn scales(&self) -> Vector<1> {
+        Vector::<1>::new(1.0)
+    }
+}
+
+/// Chatter is stopped by the event-rate guard within the first millisecond of simulated time,
+/// with a typed error that says when; without it, by the total-events guard; both are
+/// parameters, and the state at the failure is kept.
+#[test]
+fn chatter_ends_in_a_typed_error_from_the_rate_or_count_guard() {
+    use pdl_core::error::SolverError;
+    for method in Method::ALL {
+        let opts = SolverParams {
+            method,
+            ..SolverParams::default()
+        };
+        let f = integrate(&Relay, 0.0, Vector::<1>::new(0.0), 1.0, &opts, &mut ()).unwrap_err();
+        match f.error {
+            SolverError::EventRate { t_s, max_per_s } => {
+                assert!(t_s < 1e-5, "{}: stopped at {t_s} s", method.name());
+                assert_eq!(max_per_s, 1e6);
+            }
+            other => panic!("{}: {other:?}", method.name()),
+        }
+        assert!(f.y[0].abs() <= 1.1e-9, "{}: state {}", method.name(), f.y[0]);
+        assert!(f.stats.total_events() > 1000 && f.stats.total_events() < 1100);
+
+        let opts = SolverParams {
+            method,
+            max_events_per_s: 1e15,
+            max_events: 3000,
+            ..SolverParams::default()
+        };
+        let f = integrate(&Relay, 0.0, Vector::<1>::new(0.0), 1.0, &opts, &mut ()).unwrap_err();
+        assert!(
+            matches!(f.error, SolverError::EventStorm { max_events: 3000, .. }),
+            "{}: {:?}",
+            method.name(),
+            f.error
+        );
+    }
+}

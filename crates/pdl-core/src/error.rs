@@ -66,6 +66,15 @@ pub enum SolverError {
         /// The limit that was hit.
         max_events: u64,
     },
+    /// More than `solver.max_events_per_s` events per second of simulated time, over a 1 ms
+    /// window (chatter: a guard crossed back and forth faster than any physics here).
+    #[error("more than {max_per_s} events per second of simulated time around t = {t_s} s (event chatter)")]
+    EventRate {
+        /// Time reached (s).
+        t_s: f64,
+        /// The limit that was hit (1/s).
+        max_per_s: f64,
+    },
     /// The right-hand side or the state became NaN or infinite.
     #[error("non-finite state or derivative at t = {t_s} s")]
     NonFinite {
@@ -81,12 +90,25 @@ pub enum SolverError {
 }
 
 impl SolverError {
+    /// The simulated time at which the run stopped (s).
+    pub fn t_s(&self) -> f64 {
+        match *self {
+            SolverError::StepSizeTooSmall { t_s, .. }
+            | SolverError::MaxStepsExceeded { t_s, .. }
+            | SolverError::EventStorm { t_s, .. }
+            | SolverError::EventRate { t_s, .. }
+            | SolverError::NonFinite { t_s }
+            | SolverError::SingularMatrix { t_s } => t_s,
+        }
+    }
+
     /// A short machine-readable name of the kind, for tables and JSON.
     pub fn kind(&self) -> &'static str {
         match self {
             SolverError::StepSizeTooSmall { .. } => "step_size_too_small",
             SolverError::MaxStepsExceeded { .. } => "max_steps_exceeded",
             SolverError::EventStorm { .. } => "event_storm",
+            SolverError::EventRate { .. } => "event_rate",
             SolverError::NonFinite { .. } => "non_finite",
             SolverError::SingularMatrix { .. } => "singular_matrix",
         }

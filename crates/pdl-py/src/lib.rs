@@ -48,14 +48,7 @@ fn pdl_err(py: Python<'_>, e: CorePdlError) -> PyErr {
             let err = SolverError::new_err(s.to_string());
             let value = err.value(py);
             let _ = value.setattr("kind", s.kind());
-            let t = match s {
-                pdl_core::SolverError::StepSizeTooSmall { t_s, .. }
-                | pdl_core::SolverError::MaxStepsExceeded { t_s, .. }
-                | pdl_core::SolverError::EventStorm { t_s, .. }
-                | pdl_core::SolverError::NonFinite { t_s }
-                | pdl_core::SolverError::SingularMatrix { t_s } => t_s,
-            };
-            let _ = value.setattr("t_s", t);
+            let _ = value.setattr("t_s", s.t_s());
             err
         }
     }

@@ -353,6 +353,11 @@ pub struct SolverParams {
     pub max_steps: u64,
     /// Largest number of discrete events (-). Default 1 000 000.
     pub max_events: u64,
+    /// Largest event rate (events per second of simulated time), counted over windows of 1 ms,
+    /// before the run fails with `EventRate`: chatter (a Zeno-like run) is stopped within a
+    /// millisecond of simulated time instead of after `max_events`. Default 1e6, i.e. 1 000
+    /// events in a millisecond; the braking run's 1 kHz ECU and 250 Hz PWM make about two.
+    pub max_events_per_s: f64,
     /// Event-time tolerance of the root finder (s). Default 1e-12.
     pub event_tol_s: f64,
     /// Fixed step (s) for real-time style runs: every step is accepted, no error control; events
@@ -370,6 +375,7 @@ impl Default for SolverParams {
             h_min_s: 1e-14,
             max_steps: 10_000_000,
             max_events: 1_000_000,
+            max_events_per_s: 1e6,
             event_tol_s: 1e-12,
             fixed_step_s: 0.0,
         }
@@ -473,6 +479,7 @@ impl Params {
             return Err(ParamError::invalid("solver.max_steps", 0, "must be ≥ 1"));
         }
         positive("solver.event_tol_s", s.event_tol_s, "s")?;
+        positive("solver.max_events_per_s", s.max_events_per_s, "1/s")?;
         non_negative("solver.fixed_step_s", s.fixed_step_s, "s")?;
         self.outlet.validate()?;
         self.lpa.validate()?;

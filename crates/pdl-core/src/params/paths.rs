@@ -159,7 +159,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 94] = [
+const FIELDS: [ParamPath; 95] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -192,6 +192,7 @@ const FIELDS: [ParamPath; 94] = [
     field!(solver.h_max_s, "s"),
     field!(solver.h_min_s, "s"),
     field!(solver.event_tol_s, "s"),
+    field!(solver.max_events_per_s, "1/s"),
     field!(solver.fixed_step_s, "s"),
     field!(outlet.d_bore, "m"),
     field!(outlet.cd, "-"),

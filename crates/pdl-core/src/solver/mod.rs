@@ -208,7 +208,13 @@ struct Loop<'a, S: HybridSystem<N>, const N: usize> {
     stats: Stats,
     /// Set when a terminal event fired.
     terminal: Option<usize>,
+    /// Start (s) of the current event-rate window, and the events in it.
+    window_t0: f64,
+    window_events: u64,
 }
+
+/// Width of the windows over which `solver.max_events_per_s` is counted (s).
+const RATE_WINDOW_S: f64 = 1e-3;
 
 impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
     fn fail(&self, error: SolverError) -> Box<Failure<N, S::Mode>> {
@@ -268,6 +274,17 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
 
     fn count_event(&mut self, kind: usize) -> Result<(), Box<Failure<N, S::Mode>>> {
         self.stats.events[kind] += 1;
+        if self.t - self.window_t0 > RATE_WINDOW_S {
+            self.window_t0 = self.t;
+            self.window_events = 0;
+        }
+        self.window_events += 1;
+        if self.window_events as f64 > self.opts.max_events_per_s * RATE_WINDOW_S {
+            return Err(self.fail(SolverError::EventRate {
+                t_s: self.t,
+                max_per_s: self.opts.max_events_per_s,
+            }));
+        }
         if self.stats.total_events() > self.opts.max_events {
             return Err(self.fail(SolverError::EventStorm {
                 t_s: self.t,
@@ -330,6 +347,8 @@ where
         mode,
         stats: Stats::default(),
         terminal: None,
+        window_t0: t0,
+        window_events: 0,
     };
     let mut stepper = M::new();
     recorder.on_start(lp.t, &lp.y, &lp.mode);
