@@ -212,10 +212,22 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
             }
             None => valve_run::simulate_system(&sys, &case.params, &mut ()),
         };
-        let run = result.map_err(|e| match e {
-            PdlError::Param(p) => param_error(p, &origins),
-            PdlError::Solver(s) => CliError::Simulation(format!("{}{s}", prefix(&case.label))),
-        })?;
+        let run = match result {
+            Ok(run) => run,
+            Err(PdlError::Param(p)) => return Err(param_error(p, &origins)),
+            // A solver fault keeps what was computed: the file holds every earlier case and this
+            // one up to its last accepted step, and the error says so.
+            Err(PdlError::Solver(s)) => {
+                let kept = match out.take() {
+                    Some(f) => {
+                        f.commit()?;
+                        format!("; the trajectory up to t = {} s is in {}", s.t_s(), target.display())
+                    }
+                    None => String::new(),
+                };
+                return Err(CliError::Simulation(format!("{}{s}{kept}", prefix(&case.label))));
+            }
+        };
         runs.push(run);
     }
     if let Some(f) = out {

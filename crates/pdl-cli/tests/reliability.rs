@@ -612,3 +612,38 @@ fn docs_table_lists_every_case_and_only_those() {
         "rows of docs/reliability.md without a test: {untested:?}"
     );
 }
+
+/// A run the solver cannot finish exits 1 with a typed message and keeps the trajectory it
+/// computed, up to the last accepted step, in `--out`.
+#[test]
+fn solver_fault_keeps_the_partial_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("p.toml"), "[solver]\nmax_steps = 60\n").unwrap();
+    let o = pdl_in(d, &split("valve --params p.toml --out o.csv"));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    let err = text(&o.stderr);
+    assert!(err.contains("more than 60 steps before t = "), "{err}");
+    assert!(
+        err.contains("the trajectory up to t = ") && err.contains("is in o.csv"),
+        "{err}"
+    );
+    let t_fail: f64 = err
+        .split("before t = ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .trim_end_matches(';')
+        .parse()
+        .unwrap();
+    let csv = std::fs::read_to_string(d.join("o.csv")).unwrap();
+    assert!(csv.starts_with("t_s,x_mm"));
+    let last_t: f64 = csv.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!(
+        last_t > 0.1 && last_t <= t_fail + 1e-12,
+        "last row at {last_t} s, failure at {t_fail} s"
+    );
+    assert_eq!(entries(d), BTreeSet::from(["o.csv".to_string(), "p.toml".to_string()]));
+}
