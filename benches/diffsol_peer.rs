@@ -318,6 +318,7 @@ mod tests {
         };
         let reference = solver::integrate(&sys, 0.0, sys.initial_state(), 1.5, &opts, &mut ()).unwrap();
         let pw_ref = sys.pw_pa(reference.y[VW], reference.mode.segment);
+        assert_eq!(reference.stats.events[event::LIFT_OFF], 2);
         for method in DiffsolMethod::ALL {
             let tol = Tolerance { rtol: 1e-8, atol: 1e-8 };
             let run = integrate(&sys, 0.0, sys.initial_state(), 1.5, tol, method, &[]).unwrap();
@@ -330,7 +331,6 @@ mod tests {
                 .map(|e| e.0)
                 .collect();
             assert_eq!(lifts.len(), 2, "{}: lift-offs {lifts:?}", method.name());
-            assert_eq!(reference.stats.events[event::LIFT_OFF], 2);
             assert!((run.t - 1.5).abs() < 1e-12);
         }
     }

@@ -148,9 +148,9 @@ def python_rows(valve, reference: np.ndarray, rtols: list[float], repeats: int) 
 
 def pareto_front(runs: list[dict]) -> list[tuple[float, float]]:
     """pdl's best (error, median time) trade-offs: no other run is both as accurate and faster."""
-    pts = sorted(((r["pw_rms_pa"], r["t_med_s"]) for r in runs if r["pw_rms_pa"] > 0), key=lambda p: -p[0])
+    pts = sorted((r["pw_rms_pa"], r["t_med_s"]) for r in runs if r["pw_rms_pa"] > 0)
     front: list[tuple[float, float]] = []
-    for e, t in sorted(pts, key=lambda p: (p[0], p[1])):
+    for e, t in pts:
         if not front or t < front[-1][1]:
             front.append((e, t))
     return front  # ascending error, descending time

@@ -91,12 +91,29 @@ impl AtomicPath {
 /// A failed write of the `--out` file `target`: the reason, without the temporary file's name
 /// (the temporary file is removed when the writer is dropped).
 pub(crate) fn write_failed(target: &Path, e: std::io::Error) -> CliError {
-    let reason = e.to_string();
     CliError::Input(format!(
         "--out {}: write failed ({}); nothing was written",
         target.display(),
-        reason.split(" at path").next().unwrap_or(&reason)
+        reason_of(&e)
     ))
+}
+
+/// An I/O error's message without tempfile's ` at path …` suffix: the user only needs the reason.
+fn reason_of(e: &dyn std::fmt::Display) -> String {
+    let reason = e.to_string();
+    reason.split(" at path").next().unwrap_or(&reason).to_string()
+}
+
+/// Refuse an output `target` that cannot become a whole file: a directory, or an existing
+/// device, pipe or socket (the final rename would replace it: `--out /dev/null` would delete the
+/// device node). Errors name `flag` and the target.
+pub(crate) fn check_target(target: &Path, flag: &str) -> Result<(), CliError> {
+    let bad = |why: &str| Err(CliError::Input(format!("{flag} {}: {why}", target.display())));
+    match std::fs::metadata(target) {
+        Ok(m) if m.is_dir() => bad("is a directory"),
+        Ok(m) if !m.is_file() => bad("is not a regular file (a device, pipe or socket); give a file path"),
+        _ => Ok(()),
+    }
 }
 
 /// The file a symbolic link points to, so that the rename replaces the file and keeps the link;
@@ -120,19 +137,8 @@ pub(crate) fn readable_by_all(path: &Path) {
 /// A temporary file in `target`'s directory (so the final rename stays on one file system),
 /// named `.pdl-partial-…suffix`; errors name `flag` and the target.
 pub(crate) fn temp_beside(target: &Path, flag: &str, suffix: &str) -> Result<tempfile::NamedTempFile, CliError> {
+    check_target(target, flag)?;
     let bad = |why: String| CliError::Input(format!("{flag} {}: {why}", target.display()));
-    if target.is_dir() {
-        return Err(bad("is a directory".into()));
-    }
-    // A device, pipe or socket would be replaced by the final rename (`--out /dev/null` would
-    // delete the device node): pdl writes whole regular files only.
-    if let Ok(meta) = std::fs::metadata(target) {
-        if !meta.is_file() {
-            return Err(bad(
-                "is not a regular file (a device, pipe or socket); give a file path".into(),
-            ));
-        }
-    }
     let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -141,12 +147,5 @@ pub(crate) fn temp_beside(target: &Path, flag: &str, suffix: &str) -> Result<tem
         .prefix(".pdl-partial-")
         .suffix(suffix)
         .tempfile_in(dir)
-        .map_err(|e| {
-            // tempfile names its own random path; the user only needs the reason.
-            let reason = e.to_string();
-            bad(format!(
-                "cannot write there ({})",
-                reason.split(" at path").next().unwrap_or(&reason)
-            ))
-        })
+        .map_err(|e| bad(format!("cannot write there ({})", reason_of(&e))))
 }

@@ -306,14 +306,7 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
     if !matches!(out.extension().and_then(|e| e.to_str()), Some("csv" | "parquet")) {
         return Err(bad("must end in .csv or .parquet".into()));
     }
-    if out.is_dir() {
-        return Err(bad("is a directory".into()));
-    }
-    if std::fs::metadata(out).is_ok_and(|m| !m.is_file()) {
-        return Err(bad(
-            "is not a regular file (a device, pipe or socket); give a file path".into(),
-        ));
-    }
+    crate::atomic_file::check_target(out, "--out")?;
     let path = table_path(out);
     let fingerprint = table::fingerprint(study);
     let side = sidecar(out);

@@ -19,73 +19,46 @@ struct Piece {
 pub struct Signal {
     /// Knot times (s), strictly increasing.
     t: Vec<f64>,
-    /// Value just before each knot.
-    left: Vec<f64>,
-    /// Value at and just after each knot.
-    right: Vec<f64>,
     /// The linear pieces: `pieces[0]` before the first knot, `pieces[k + 1]` from knot `k` to the
     /// next. Kept so that an evaluation, which the right-hand side makes at every stage, is one
     /// short scan and one multiply-add, with no division.
     pieces: Vec<Piece>,
-    /// Value before the first knot (and everywhere if there are none).
-    initial: f64,
 }
 
 impl Signal {
     /// The signal of a profile.
     pub fn new(profile: &Profile) -> Self {
-        let mut s = Signal {
-            t: Vec::new(),
-            left: Vec::new(),
-            right: Vec::new(),
-            pieces: Vec::new(),
-            initial: 0.0,
-        };
-        match profile {
-            Profile::Constant { value } => s.initial = *value,
+        // Knots as (time, value just before, value at and just after), and the value before them.
+        let (initial, knots): (f64, Vec<(f64, f64, f64)>) = match profile {
+            Profile::Constant { value } => (*value, Vec::new()),
             Profile::Ramp {
                 t_start_s,
                 t_end_s,
                 from,
                 to,
-            } => {
-                s.initial = *from;
-                s.push(*t_start_s, *from, *from);
-                s.push(*t_end_s, *to, *to);
-            }
-            Profile::Step { t_s, before, after } => {
-                s.initial = *before;
-                s.push(*t_s, *before, *after);
-            }
-            Profile::Table { points } => {
-                s.initial = points[0][1];
-                for p in points {
-                    s.push(p[0], p[1], p[1]);
-                }
-            }
-        }
+            } => (*from, vec![(*t_start_s, *from, *from), (*t_end_s, *to, *to)]),
+            Profile::Step { t_s, before, after } => (*before, vec![(*t_s, *before, *after)]),
+            Profile::Table { points } => (points[0][1], points.iter().map(|p| (p[0], p[1], p[1])).collect()),
+        };
         let first = Piece {
             t_start: 0.0,
-            value: s.initial,
+            value: initial,
             slope: 0.0,
         };
-        s.pieces = std::iter::once(first)
-            .chain((0..s.t.len()).map(|k| Piece {
-                t_start: s.t[k],
-                value: s.right[k],
-                slope: match s.t.get(k + 1) {
-                    Some(t_next) => (s.left[k + 1] - s.right[k]) / (t_next - s.t[k]),
+        let pieces = std::iter::once(first)
+            .chain(knots.iter().enumerate().map(|(k, &(t_k, _, right))| Piece {
+                t_start: t_k,
+                value: right,
+                slope: match knots.get(k + 1) {
+                    Some(&(t_next, left_next, _)) => (left_next - right) / (t_next - t_k),
                     None => 0.0,
                 },
             }))
             .collect();
-        s
-    }
-
-    fn push(&mut self, t: f64, left: f64, right: f64) {
-        self.t.push(t);
-        self.left.push(left);
-        self.right.push(right);
+        Signal {
+            t: knots.iter().map(|k| k.0).collect(),
+            pieces,
+        }
     }
 
     /// Value and slope (per second) at time `t`; at a knot, the values just after it.
