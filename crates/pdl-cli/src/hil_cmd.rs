@@ -88,55 +88,11 @@ fn pedal(scenario: &str) -> Result<Pedal, CliError> {
     })
 }
 
-/// Read `t_s,pm_mpa` rows (a header line is required); errors name the line.
+/// Read a pedal file of `t_s,pm_mpa` rows ([`scenario::pedal_from_csv`]).
 pub(crate) fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
-    let bad = |why: String| CliError::Input(format!("--scenario {}: {why}", path.display()));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, header)) = lines.next() else {
-        return Err(bad("empty file; expected a header `t_s,pm_mpa` and rows".into()));
-    };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    if cols != ["t_s", "pm_mpa"] {
-        return Err(bad(format!(
-            "line 1: header must be `t_s,pm_mpa`, found `{}`",
-            header.trim()
-        )));
-    }
-    let mut points = Vec::new();
-    for (k, line) in lines {
-        let lineno = k + 1;
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let parse = |s: &str, what: &str| {
-            s.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| bad(format!("line {lineno}: {what} `{s}` is not a finite number")))
-        };
-        if fields.len() != 2 {
-            return Err(bad(format!(
-                "line {lineno}: expected 2 columns, found {}",
-                fields.len()
-            )));
-        }
-        let t = parse(fields[0], "t_s")?;
-        let p = parse(fields[1], "pm_mpa")?;
-        if p < 0.0 {
-            return Err(bad(format!("line {lineno}: pm_mpa {p} must be ≥ 0 MPa")));
-        }
-        if let Some(last) = points.last().map(|q: &[f64; 2]| q[0])
-            && t <= last
-        {
-            return Err(bad(format!(
-                "line {lineno}: t_s {t} must be after the previous row's {last}"
-            )));
-        }
-        points.push([t, p * 1e6]);
-    }
-    if points.is_empty() {
-        return Err(bad("no data rows".into()));
-    }
-    Ok(Profile::Table { points })
+    let source = format!("--scenario {}", path.display());
+    let text = std::fs::read_to_string(path).map_err(|e| CliError::Input(format!("{source}: {e}")))?;
+    scenario::pedal_from_csv(&text, &source).map_err(|e| CliError::Input(e.to_string()))
 }
 
 fn run_one(

@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Args, ValueEnum};
-use pdl_core::batch::design::{Axis, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, around, parse_value, spaced};
+use pdl_core::batch::design::{
+    Axis, DEFAULT_STEPS, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, around, parse_value, spaced,
+};
 use pdl_core::batch::summary::{Collector, Spec, StudySummary};
 use pdl_core::batch::{Completion, Design, Progress, RunRecord, Sampling, Study, StudyScenario, execute, table};
 use pdl_core::params::paths;
@@ -146,50 +148,30 @@ fn scenario_of(name: &str) -> Result<StudyScenario, CliError> {
     StudyScenario::from_name(name).map_err(input)
 }
 
-/// Parse one `--param` into an axis.
+/// Parse one `--param` into an axis; a lone name takes `--values` / `--from --to` / `--steps`
+/// / `--log` when it is the only axis ([`Axis::parse`] otherwise).
 fn axis(spec: &str, single: Option<&SweepArgs>, nominal: &pdl_core::Params) -> Result<Axis, CliError> {
-    let (name, values) = match spec.split_once('=') {
-        Some((n, v)) => (n.trim(), Some(v.trim())),
-        None => (spec.trim(), None),
+    let Some(a) = single.filter(|_| !spec.contains('=')) else {
+        return Axis::parse(spec, nominal).map_err(input);
     };
-    let param = paths::resolve(name).map_err(input)?;
+    let param = paths::resolve(spec.trim()).map_err(input)?;
     let field = format!("--param {}", param.path);
     let value = |t: &str| parse_value(t, param, &field).map_err(input);
-    let range = |from: f64, to: f64, steps: usize, log: bool| spaced(&field, from, to, steps, log).map_err(input);
-    let values = match (values, single) {
-        (Some(v), _) if v.contains(':') => {
-            let parts: Vec<&str> = v.split(':').collect();
-            let log = parts.len() == 4 && parts[3] == "log";
-            if !(parts.len() == 3 || log) {
-                return Err(CliError::Input(format!(
-                    "{field}={v}: expected FROM:TO:STEPS or FROM:TO:STEPS:log"
-                )));
-            }
-            let steps = parts[2]
-                .parse()
-                .map_err(|_| CliError::Input(format!("{field}={v}: STEPS `{}` is not a whole number", parts[2])))?;
-            range(value(parts[0])?, value(parts[1])?, steps, log)?
-        }
-        (Some(v), _) => v.split(',').map(value).collect::<Result<_, _>>()?,
-        (None, Some(a)) if !a.values.is_empty() => a.values.iter().map(|v| value(v)).collect::<Result<_, _>>()?,
-        (None, Some(a)) if a.from.is_some() => {
-            let (from, to) = (value(a.from.as_deref().unwrap())?, value(a.to.as_deref().unwrap())?);
-            range(from, to, a.steps.unwrap_or(11), a.log)?
-        }
-        (None, a) => {
-            let n = param.get(nominal).map_err(input)?;
-            around(
-                &field,
-                n,
-                a.and_then(|a| a.steps).unwrap_or(11),
-                a.is_some_and(|a| a.log),
-            )
-            .map_err(input)?
-        }
+    let values = if !a.values.is_empty() {
+        a.values.iter().map(|v| value(v)).collect::<Result<_, _>>()?
+    } else if let (Some(from), Some(to)) = (&a.from, &a.to) {
+        spaced(
+            &field,
+            value(from)?,
+            value(to)?,
+            a.steps.unwrap_or(DEFAULT_STEPS),
+            a.log,
+        )
+        .map_err(input)?
+    } else {
+        let n = param.get(nominal).map_err(input)?;
+        around(&field, n, a.steps.unwrap_or(DEFAULT_STEPS), a.log).map_err(input)?
     };
-    if values.is_empty() {
-        return Err(CliError::Input(format!("{field}: no values")));
-    }
     Ok(Axis { param, values })
 }
 
@@ -222,27 +204,9 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
     let nominal = scenario.prepare(&base);
     let mut tolerances = Vec::new();
     if let Some(path) = &args.tolerances {
-        let bad = |why: String| CliError::Input(format!("--tolerances {}: {why}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-        let doc: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
-        for key in doc.keys() {
-            if key != "tolerances" {
-                return Err(bad(format!("unknown section `{key}`; expected [tolerances]")));
-            }
-        }
-        let table = doc
-            .get("tolerances")
-            .and_then(|t| t.as_table())
-            .ok_or_else(|| bad("expected a [tolerances] table".into()))?;
-        for (name, spec) in table {
-            let spec = spec
-                .as_str()
-                .ok_or_else(|| bad(format!("{name}: the tolerance must be a string like \"norm:5%\"")))?;
-            let param = paths::resolve(name).map_err(|e| bad(e.to_string()))?;
-            tolerances.push(Tolerance::from_spec(param, spec, &nominal).map_err(|e| bad(e.to_string()))?);
-        }
+        let source = format!("--tolerances {}", path.display());
+        let text = std::fs::read_to_string(path).map_err(|e| CliError::Input(format!("{source}: {e}")))?;
+        tolerances = Tolerance::parse_file(&text, &source, &nominal).map_err(input)?;
     }
     for t in &args.tol {
         tolerances.push(Tolerance::parse(t, &nominal).map_err(input)?);

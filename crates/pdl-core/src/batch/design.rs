@@ -17,6 +17,46 @@ pub struct Axis {
     pub values: Vec<f64>,
 }
 
+/// Sweep points of an axis when only its name is given (±20 % about nominal).
+pub const DEFAULT_STEPS: usize = 11;
+
+impl Axis {
+    /// Parse `NAME` (±20 % about its nominal value in `nominal`, [`DEFAULT_STEPS`] points),
+    /// `NAME=a,b,c` or `NAME=FROM:TO:STEPS[:log]`; values may carry units (`300N/m`).
+    pub fn parse(spec: &str, nominal: &Params) -> Result<Axis, ParamError> {
+        let (name, values) = match spec.split_once('=') {
+            Some((n, v)) => (n.trim(), Some(v.trim())),
+            None => (spec.trim(), None),
+        };
+        let param = paths::resolve(name)?;
+        let field = format!("--param {}", param.path);
+        let value = |t: &str| parse_value(t, param, &field);
+        let values = match values {
+            Some(v) if v.contains(':') => {
+                let bad = |message: String| ParamError::Parse {
+                    source_name: format!("{field}={v}"),
+                    message,
+                };
+                let parts: Vec<&str> = v.split(':').collect();
+                let log = parts.len() == 4 && parts[3] == "log";
+                if !(parts.len() == 3 || log) {
+                    return Err(bad("expected FROM:TO:STEPS or FROM:TO:STEPS:log".into()));
+                }
+                let steps = parts[2]
+                    .parse()
+                    .map_err(|_| bad(format!("STEPS `{}` is not a whole number", parts[2])))?;
+                spaced(&field, value(parts[0])?, value(parts[1])?, steps, log)?
+            }
+            Some(v) => v.split(',').map(value).collect::<Result<_, _>>()?,
+            None => around(&field, param.get(nominal)?, DEFAULT_STEPS, false)?,
+        };
+        if values.is_empty() {
+            return Err(ParamError::invalid(&field, spec, "no values"));
+        }
+        Ok(Axis { param, values })
+    }
+}
+
 /// A full-factorial grid over one or more axes; the last axis varies fastest.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
@@ -318,6 +358,34 @@ impl Tolerance {
             .ok_or_else(|| ParamError::invalid("--tol", text, "expected PATH=DIST:TOL, e.g. valve.ks=norm:5%"))?;
         let param = paths::resolve(name.trim()).map_err(|e| rename(e, "--tol"))?;
         Self::from_spec(param, spec.trim(), nominal)
+    }
+
+    /// Parse a tolerance file: one `[tolerances]` table of `"valve.ks" = "norm:10%"` entries.
+    /// Errors name `source_name` and the entry.
+    pub fn parse_file(text: &str, source_name: &str, nominal: &Params) -> Result<Vec<Tolerance>, ParamError> {
+        let bad = |message: String| ParamError::Parse {
+            source_name: source_name.to_string(),
+            message,
+        };
+        let doc: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| bad(e.message().trim().to_string()))?;
+        if let Some(key) = doc.keys().find(|k| *k != "tolerances") {
+            return Err(bad(format!("unknown section `{key}`; expected [tolerances]")));
+        }
+        let table = doc
+            .get("tolerances")
+            .and_then(|t| t.as_table())
+            .ok_or_else(|| bad("expected a [tolerances] table".into()))?;
+        let mut out = Vec::with_capacity(table.len());
+        for (name, spec) in table {
+            let spec = spec
+                .as_str()
+                .ok_or_else(|| bad(format!("{name}: the tolerance must be a string like \"norm:5%\"")))?;
+            let param = paths::resolve(name).map_err(|e| bad(e.to_string()))?;
+            out.push(Self::from_spec(param, spec, nominal).map_err(|e| bad(e.to_string()))?);
+        }
+        Ok(out)
     }
 
     /// The tolerance `spec` (`norm:5%`) of `param` about its value in `nominal`.

@@ -106,8 +106,8 @@ pub struct Failure<const N: usize, M> {
     pub error: SolverError,
     /// The last accepted state.
     pub y: Vector<N>,
-    /// The mode then.
-    pub mode: M,
+    /// The mode then; `None` when the run failed before it had one (a non-finite start).
+    pub mode: Option<M>,
     /// Work counters until then.
     pub stats: Stats,
 }
@@ -221,7 +221,7 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
         Box::new(Failure {
             error,
             y: self.y,
-            mode: self.mode,
+            mode: Some(self.mode),
             stats: self.stats,
         })
     }
@@ -255,6 +255,18 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
             t_s: self.t,
             max_events: self.stats.total_events(),
         }))
+    }
+
+    /// Apply the breakpoint due at the current time, then settle the guards it violated.
+    fn breakpoint<R: Recorder<N, S::Mode>>(&mut self, recorder: &mut R) -> Result<Guards, Box<Failure<N, S::Mode>>> {
+        let before = self.y;
+        let kind = self.sys.on_breakpoint(self.t, &mut self.y, &mut self.mode);
+        self.count_event(kind)?;
+        recorder.on_event(self.t, kind, &before, &self.y, &self.mode);
+        if self.sys.is_terminal(kind) {
+            self.terminal = Some(kind);
+        }
+        self.settle(recorder)
     }
 
     fn fire<R: Recorder<N, S::Mode>>(
@@ -337,6 +349,15 @@ where
     R: Recorder<N, S::Mode>,
     M: Stepper<N>,
 {
+    // A start the system cannot even classify into a mode is refused before it is asked to.
+    if !y0.iter().all(|v| v.is_finite()) {
+        return Err(Box::new(Failure {
+            error: SolverError::NonFinite { t_s: t0 },
+            y: y0,
+            mode: None,
+            stats: Stats::default(),
+        }));
+    }
     let mode = sys.initial_mode(t0, &mut y0);
     let mut lp = Loop {
         sys,
@@ -370,6 +391,14 @@ where
             }));
         }
         let t_stop = sys.next_breakpoint(lp.t, &lp.mode).min(t_end);
+        debug_assert!(t_stop >= lp.t, "breakpoint {t_stop} s is before t = {} s", lp.t);
+        if t_stop <= lp.t && t_stop < t_end {
+            // An event located at the very end of a step that ended on a breakpoint: the
+            // breakpoint is due now, not after a zero-length step (which Rosenbrock cannot take).
+            stepper.invalidate();
+            g0 = lp.breakpoint(recorder)?;
+            continue;
+        }
         h = if fixed { opts.fixed_step_s } else { h.min(opts.h_max_s) };
         // Land exactly on a breakpoint rather than leave a sliver step before it.
         let hits_stop = lp.t + 1.01 * h >= t_stop;
@@ -440,15 +469,8 @@ where
                 stepper.accepted();
                 g0 = g1;
                 if hits_stop && t_stop < t_end {
-                    let before = lp.y;
-                    let kind = sys.on_breakpoint(lp.t, &mut lp.y, &mut lp.mode);
-                    lp.count_event(kind)?;
-                    recorder.on_event(lp.t, kind, &before, &lp.y, &lp.mode);
-                    if sys.is_terminal(kind) {
-                        lp.terminal = Some(kind);
-                    }
                     stepper.invalidate();
-                    g0 = lp.settle(recorder)?;
+                    g0 = lp.breakpoint(recorder)?;
                 }
             }
         }

@@ -499,7 +499,9 @@ impl HybridSystem<N> for BrakeSystem {
             outlet_open: false,
             ctrl: ControllerState::default(),
         };
-        // The ECU's first sample is at t, before the dynamics start.
+        // The ECU samples on the grid k/f_s; its first sample is the first grid time at or after
+        // the start (at t itself when a run starts on the grid, as from t = 0).
+        mode.ctrl.sample = ((t - 1e-12) / self.dt_sample_s).ceil().max(0.0) as u64;
         self.on_breakpoint(t, y, &mut mode);
         let (ys, ms) = (*y, mode);
         let force_at = |x: f64, zone: Zone| self.core_force_at(t, &ys, &ms, x, zone);
