@@ -158,3 +158,75 @@ fn signs_coasting_friction_only_and_the_no_slip_option() {
     assert!((no_slip.mean_decel_mps2 / with_regen.mean_decel_mps2 - 1.0).abs() < 0.03);
     assert!(no_slip.energy.slip.abs() < 1e-6 * no_slip.energy.kinetic_start);
 }
+
+/// After every controller sample and PWM edge of a braking run, the right-hand side the system
+/// patches from the one before the breakpoint equals a full evaluation bit for bit (a row the
+/// patch forgot, or one it should not keep, would differ), for both controllers and in every
+/// row; the patch declines with the direct coil model, whose samples jump the state.
+#[test]
+fn the_patched_right_hand_side_after_a_breakpoint_is_the_full_one() {
+    use pdl_core::params::CoilModel;
+    use pdl_core::solver::{DenseOutput, integrate};
+    use pdl_core::system::HybridSystem;
+    use pdl_core::system::brake::BrakeSystem;
+
+    struct Check<'a> {
+        sys: &'a BrakeSystem,
+        mode_before: Option<BrakeMode>,
+        checked: usize,
+    }
+    impl Recorder<N, BrakeMode> for Check<'_> {
+        fn on_step(&mut self, mode: &BrakeMode, _: &dyn DenseOutput<N>) {
+            self.mode_before = Some(*mode);
+        }
+        fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &BrakeMode) {
+            let Some(mode_before) = self.mode_before.take() else {
+                return;
+            };
+            if !(kind == event::CONTROL_SAMPLE || kind == event::PWM_EDGE || kind == event::OUTLET_SWITCH) {
+                return;
+            }
+            assert_eq!(before, after, "a sample with the first-order coil leaves the state");
+            let mut f = self.sys.rhs(t, before, &mode_before);
+            assert!(self.sys.patch_rhs(t, after, mode, &mut f));
+            let full = self.sys.rhs(t, after, mode);
+            for i in 0..N {
+                assert_eq!(
+                    f[i].to_bits(),
+                    full[i].to_bits(),
+                    "row {i} at t = {t} s: {} vs {}",
+                    f[i],
+                    full[i]
+                );
+            }
+            self.checked += 1;
+        }
+    }
+
+    for controller in [ControllerKind::Pdl, ControllerKind::Pwm] {
+        let mut p = BrakeScenario::Medium.params(&Params::default());
+        p.control.controller = controller;
+        let sys = BrakeSystem::new(&p);
+        let mut check = Check {
+            sys: &sys,
+            mode_before: None,
+            checked: 0,
+        };
+        integrate(&sys, 0.0, sys.initial_state(), p.inputs.t_end_s, &p.solver, &mut check).expect("run");
+        assert!(
+            check.checked > 3000,
+            "{controller:?}: {} breakpoints checked",
+            check.checked
+        );
+
+        p.coil.model = CoilModel::Direct;
+        let direct = BrakeSystem::new(&p);
+        let mut f = direct.rhs(0.5, &direct.initial_state(), &check_mode(&direct));
+        assert!(!direct.patch_rhs(0.5, &direct.initial_state(), &check_mode(&direct), &mut f));
+    }
+
+    fn check_mode(sys: &BrakeSystem) -> BrakeMode {
+        let mut y = sys.initial_state();
+        sys.initial_mode(0.0, &mut y)
+    }
+}

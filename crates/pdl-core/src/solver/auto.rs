@@ -159,4 +159,14 @@ impl<const N: usize> Stepper<N> for Auto<N> {
             self.explicit.truncate(t)
         }
     }
+
+    fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
+        if self.implicit_active || self.switch_pending {
+            return None;
+        }
+        // The caller patches rather than invalidates; the idle implicit method forgets its cache
+        // as it would have.
+        self.implicit.invalidate();
+        self.explicit.fsal_mut()
+    }
 }

@@ -150,4 +150,8 @@ impl<const N: usize> Stepper<N> for Dp5<N> {
     fn truncate(&mut self, t: f64) {
         self.t1 = t;
     }
+
+    fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
+        self.f0_valid.then_some(&mut self.f0)
+    }
 }

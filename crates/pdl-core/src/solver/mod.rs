@@ -138,6 +138,11 @@ pub(crate) trait Stepper<const N: usize>: DenseOutput<N> + Sized {
     fn invalidate(&mut self);
     /// Shorten the dense interval to end at `t` (an event inside the step).
     fn truncate(&mut self, t: f64);
+    /// The cached right-hand side at the start of the next step (first-same-as-last methods),
+    /// for [`HybridSystem::patch_rhs`] after a breakpoint; `None` if there is none.
+    fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
+        None
+    }
 }
 
 /// `err^(-1/k)` without `powf` for the exponents the methods use.
@@ -469,8 +474,17 @@ where
                 stepper.accepted();
                 g0 = g1;
                 if hits_stop && t_stop < t_end {
-                    stepper.invalidate();
+                    let events_before = lp.stats.total_events();
                     g0 = lp.breakpoint(recorder)?;
+                    // Only the breakpoint itself fired: the system may patch the cached first
+                    // stage rather than have it recomputed.
+                    let patched = lp.stats.total_events() == events_before + 1
+                        && stepper
+                            .fsal_mut()
+                            .is_some_and(|f| sys.patch_rhs(lp.t, &lp.y, &lp.mode, f));
+                    if !patched {
+                        stepper.invalidate();
+                    }
                 }
             }
         }

@@ -171,6 +171,10 @@ impl<const N: usize> Stepper<N> for Tsit5<N> {
     fn truncate(&mut self, t: f64) {
         self.t1 = t;
     }
+
+    fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
+        self.f0_valid.then_some(&mut self.k[0])
+    }
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@
 //! states feed nothing back): an analytic one for 19 states is future work, and the Rosenbrock
 //! methods tolerate the `√ε` error of a difference Jacobian at the tolerances used here.
 
-use super::inlet::{CORE_EVENT_KINDS, Core, InletValve, Zone, event as core_event};
+use super::inlet::{CORE_EVENT_KINDS, Core, InletState, InletValve, Zone, event as core_event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::control::blending::Blending;
 use crate::control::pdl::PdlController;
@@ -127,6 +127,20 @@ pub struct Snapshot {
     pub p_mech_w: f64,
     /// Battery charging current (A).
     pub i_battery_a: f64,
+}
+
+/// The hydraulic part of one right-hand-side evaluation.
+struct Hydraulics {
+    /// Master-cylinder pressure (Pa).
+    pm: f64,
+    /// Wheel-cylinder pressure (Pa).
+    pw: f64,
+    /// Low-pressure accumulator pressure (Pa).
+    p_lpa: f64,
+    /// Outlet flow, wheel cylinder to accumulator (m³/s).
+    q_out: f64,
+    /// Inlet flow (m³/s) and net core force (N).
+    inlet: InletState,
 }
 
 /// The braking system of a validated parameter set.
@@ -253,8 +267,9 @@ impl BrakeSystem {
         t.mu * (t.c * (bk - t.e * (bk - bk.atan())).atan()).sin()
     }
 
-    fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> (Vector<N>, Snapshot) {
-        let p = &self.params;
+    /// The hydraulic circuit at `(t, y, mode)`: pressures, outlet flow and the inlet core.
+    #[inline(always)]
+    fn hydraulics(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Hydraulics {
         let (pm, pm_dot) = self.pm.eval(t);
         let (pw, dpw_dv) = self.caliper.pressure(y[VW], mode.segment);
         let p_lpa = self.lpa.pressure_pa(y[VLPA]);
@@ -265,32 +280,59 @@ impl BrakeSystem {
         } else {
             self.outlet.flow(self.outlet_area_m2, dp_out)
         };
-        let current = y[COIL];
         let inlet = self.inlet.state(
             mode.core,
             mode.zone,
             y[X],
             y[V],
-            current,
+            y[COIL],
             pm - pw,
             pm_dot + dpw_dv * q_out,
             dpw_dv,
         );
-
-        let mut f = Vector::<N>::zeros();
-        if mode.core == Core::Free {
-            f[X] = y[V];
-            f[V] = inlet.force_n * self.inlet.inv_mass;
+        Hydraulics {
+            pm,
+            pw,
+            p_lpa,
+            q_out,
+            inlet,
         }
+    }
+
+    /// The rows a controller sample can change: the core, the hydraulic volumes, the coil
+    /// current and the motor torque (everything that reads the mode's valve and command state).
+    #[inline(always)]
+    fn command_rows(&self, y: &Vector<N>, mode: &BrakeMode, inlet: InletState, q_out: f64, f: &mut Vector<N>) {
+        let p = &self.params;
+        (f[X], f[V]) = if mode.core == Core::Free {
+            (y[V], inlet.force_n * self.inlet.inv_mass)
+        } else {
+            (0.0, 0.0)
+        };
         f[VW] = inlet.q - q_out;
         f[VIN] = inlet.q;
         f[VLPA] = q_out;
         f[COIL] = match p.coil.model {
             CoilModel::Direct => 0.0,
             CoilModel::FirstOrder => {
-                (self.r_coil_ref * mode.ctrl.inlet_current_a - self.r_coil * current) / p.coil.inductance_h
+                (self.r_coil_ref * mode.ctrl.inlet_current_a - self.r_coil * y[COIL]) / p.coil.inductance_h
             }
         };
+        f[TORQUE] = (mode.ctrl.torque_cmd_nm - y[TORQUE]) / p.motor.tau_s;
+    }
+
+    fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> (Vector<N>, Snapshot) {
+        let p = &self.params;
+        let Hydraulics {
+            pm,
+            pw,
+            p_lpa,
+            q_out,
+            inlet,
+        } = self.hydraulics(t, y, mode);
+
+        let mut f = Vector::<N>::zeros();
+        self.command_rows(y, mode, inlet, q_out, &mut f);
 
         // Vehicle.
         let veh = &p.vehicle;
@@ -337,7 +379,6 @@ impl BrakeSystem {
         f[OMEGA_R] = omega_r_dot;
 
         // Motor and battery.
-        f[TORQUE] = (mode.ctrl.torque_cmd_nm - y[TORQUE]) / p.motor.tau_s;
         let p_mech = t_motor_axle * y[OMEGA_F];
         let p_elec = p.motor.eta * p_mech;
         let b = &p.battery;
@@ -382,7 +423,9 @@ impl BrakeSystem {
             zone,
             ..*mode
         };
-        self.evaluate(t, &y, &free).0[V] * self.inlet.mass
+        // The hydraulics alone: the vehicle (tyre atan/sin) does not act on the core, and this
+        // runs at every guard evaluation while the core is held.
+        self.hydraulics(t, &y, &free).inlet.force_n
     }
 
     fn measure(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Measurements {
@@ -551,6 +594,18 @@ impl HybridSystem<N> for BrakeSystem {
         }
         self.apply_current(y, mode);
         kind
+    }
+
+    fn patch_rhs(&self, t: f64, y: &Vector<N>, mode: &BrakeMode, f: &mut Vector<N>) -> bool {
+        // A breakpoint changes the outlet and the commands, and with the direct coil model the
+        // coil current in `y`; the vehicle, tyre, motor-speed and energy rows read none of them
+        // (the caliper segment they read through p_w only changes at events).
+        if self.params.coil.model == CoilModel::Direct {
+            return false;
+        }
+        let h = self.hydraulics(t, y, mode);
+        self.command_rows(y, mode, h.inlet, h.q_out, f);
+        true
     }
 
     fn scales(&self) -> Vector<N> {

@@ -65,6 +65,17 @@ pub trait HybridSystem<const N: usize> {
     /// scheduled switching. The solver stops exactly there and calls [`HybridSystem::on_breakpoint`].
     fn next_breakpoint(&self, t: f64, mode: &Self::Mode) -> f64;
 
+    /// Called after [`HybridSystem::on_breakpoint`] at `t` fired and no event followed: update
+    /// `f`, the right-hand side at `(t, y)` in the mode before the breakpoint, to the one in
+    /// `mode`, the mode after it, recomputing only the rows a breakpoint can change (a controller
+    /// sample's new coil or torque command), and return `true`; return `false` when that is not
+    /// possible (the breakpoint may have changed `y`), and the solver evaluates the whole
+    /// right-hand side. Saves the explicit methods' first stage after every controller sample,
+    /// one evaluation in seven on the braking run.
+    fn patch_rhs(&self, _t: f64, _y: &Vector<N>, _mode: &Self::Mode, _f: &mut Vector<N>) -> bool {
+        false
+    }
+
     /// Act at a breakpoint reached at `t`: sample a controller, switch a valve, or nothing. May
     /// change `y` (a discrete reset) and `mode`; returns the event kind to report.
     fn on_breakpoint(&self, _t: f64, _y: &mut Vector<N>, _mode: &mut Self::Mode) -> usize {
