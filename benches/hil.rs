@@ -40,7 +40,7 @@ fn peers(c: &mut Criterion) {
     let base = BrakeScenario::Mild.params(&Params::default());
     let t_end = base.inputs.t_end_s;
     for rtol in [1e-6, 1e-8] {
-        for method in [Method::Dp5, Method::Tsit5, Method::Rodas4] {
+        for method in [Method::Bs3, Method::Dp5, Method::Tsit5, Method::Rodas4] {
             let mut p = base.clone();
             p.solver.method = method;
             p.solver.rtol = rtol;

@@ -46,7 +46,13 @@ fn max_error(a: &[f64], b: &[f64]) -> f64 {
 #[test]
 fn fig7_trajectory_converges_monotonically_as_rtol_tightens() {
     let reference = fig7_pw(Method::Rodas4, 1e-10);
-    for method in [Method::Rodas4, Method::Rosenbrock23, Method::Dp5, Method::Tsit5] {
+    for method in [
+        Method::Rodas4,
+        Method::Rosenbrock23,
+        Method::Dp5,
+        Method::Tsit5,
+        Method::Bs3,
+    ] {
         let errors: Vec<f64> = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]
             .iter()
             .map(|&r| max_error(&fig7_pw(method, r), &reference))
@@ -115,6 +121,7 @@ fn each_method_shows_its_order_on_a_smooth_problem() {
         (Method::Rosenbrock23, 2.0),
         (Method::Dp5, 5.0),
         (Method::Tsit5, 5.0),
+        (Method::Bs3, 3.0),
     ] {
         let (e1, e2) = (fixed_step_error(method, 0.1), fixed_step_error(method, 0.05));
         let observed = (e1 / e2).log2();

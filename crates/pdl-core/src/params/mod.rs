@@ -293,17 +293,22 @@ pub enum Method {
     /// Tsitouras 5(4): explicit like DP5, same cost per step, smaller error constants, so fewer
     /// steps at a given accuracy; dense output of order 4.
     Tsit5,
+    /// Bogacki-Shampine 3(2) (MATLAB's `ode23`): explicit, three new stages a step where the
+    /// fifth-order methods take six; for loose tolerances and for runs whose steps a sample
+    /// period bounds (the braking run); dense output of order 3.
+    Bs3,
     /// DP5 while the run is non-stiff, Rodas4 while it is stiff, switched on a stiffness estimate.
     Auto,
 }
 
 impl Method {
     /// All methods, for help texts and benches.
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
         Method::Rodas4,
         Method::Rosenbrock23,
         Method::Dp5,
         Method::Tsit5,
+        Method::Bs3,
         Method::Auto,
     ];
 
@@ -314,6 +319,7 @@ impl Method {
             Method::Rosenbrock23 => "rosenbrock23",
             Method::Dp5 => "dp5",
             Method::Tsit5 => "tsit5",
+            Method::Bs3 => "bs3",
             Method::Auto => "auto",
         }
     }
@@ -326,7 +332,7 @@ impl std::str::FromStr for Method {
             ParamError::invalid(
                 "solver.method",
                 s,
-                "must be one of rodas4, rosenbrock23, dp5, tsit5, auto",
+                "must be one of rodas4, rosenbrock23, dp5, tsit5, bs3, auto",
             )
         })
     }

@@ -8,6 +8,7 @@
 //! of a hybrid automaton in one loop; diffsol is the closest and is benchmarked against this one.
 
 mod auto;
+mod bs3;
 mod events;
 mod explicit;
 pub mod lu;
@@ -19,6 +20,7 @@ use crate::params::{Method, SolverParams};
 use crate::system::{Guards, HybridSystem, MAX_EVENT_KINDS, MAX_GUARDS, Vector};
 
 pub use auto::Auto;
+pub use bs3::Bs3;
 pub use explicit::Dp5;
 pub use rosenbrock::{Rodas4, Rosenbrock23};
 pub use tsit5::Tsit5;
@@ -192,6 +194,7 @@ where
         Method::Rosenbrock23 => drive::<S, R, Rosenbrock23<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Dp5 => drive::<S, R, Dp5<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Tsit5 => drive::<S, R, Tsit5<N>, N>(sys, t0, y0, t_end, opts, recorder),
+        Method::Bs3 => drive::<S, R, Bs3<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Auto => drive::<S, R, Auto<N>, N>(sys, t0, y0, t_end, opts, recorder),
     }
 }
