@@ -59,9 +59,11 @@ fn every_run_keeps_the_core_within_its_stops_and_conserves_volume() {
         let run = simulate(&p, &mut ()).unwrap_or_else(|e| panic!("{name}: {e}"));
         let k = run.kpis;
         let xm = p.valve.xm;
-        // The located impact lies at most one event tolerance past the stop: |v| · tol, and the core
-        // never moves at 2 m/s (its free-fall speed against B is 0.5 m/s).
-        let overshoot = 2.0 * p.solver.event_tol_s;
+        // An impact fires once the core is past its stop by the solver's resolution of position,
+        // atol × stroke (the guard floor, docs/model.md §8), and is located within one event
+        // tolerance after that: |v| · tol, and the core never moves at 2 m/s (its free-fall
+        // speed against B is 0.5 m/s).
+        let overshoot = p.solver.atol * xm + 2.0 * p.solver.event_tol_s;
         assert!(k.x_min_m >= -overshoot, "{name}: x_min {}", k.x_min_m);
         assert!(k.x_max_m <= xm + overshoot, "{name}: x_max {}", k.x_max_m);
         assert!(

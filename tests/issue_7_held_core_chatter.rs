@@ -1,13 +1,18 @@
 //! Regression (issue 7): a core held at the seat with the valve exactly at its limit, where the
 //! net lift-off force rests at zero. Checking that guard at the step midpoint fired false
 //! lift-off / seat-impact pairs from the interpolant's rounding noise until the run died of an
-//! event storm (10⁶ events) with DP5 and Tsit5; found by a random-parameter scan.
+//! event storm (10⁶ events) with DP5 and Tsit5; found by a random-parameter scan (and a fifth
+//! case by the property tests).
 
 use pdl_core::params::{Method, Params, Profile};
 use pdl_core::valve_run::simulate;
 
-/// The four cases the scan found, `(k_s, K_i, x_0, x_m, R_v, m, p_m, ramp, I)` in SI.
-const CASES: [[f64; 9]; 4] = [
+/// The four cases the scan found and a fifth from `tests/properties.rs`, `(k_s, K_i, x_0, x_m,
+/// R_v, m, p_m, ramp, I)` in SI. The fifth: the core's force balance lay within rounding of the
+/// seat, it oscillated through the seat by 10⁻¹⁶ m (far below `atol`), and with a zero event
+/// threshold each pass fired an impact until the event-rate guard stopped the Tsit5 run at
+/// 0.247 s; guards now fire below their resolution floor (docs/model.md §8).
+const CASES: [[f64; 9]; 5] = [
     [
         295.81, 13.938, 2.9286e-3, 2.661e-4, 7.9325e-4, 2.819e-3, 5.8576e6, 0.4422, 0.2482,
     ],
@@ -19,6 +24,17 @@ const CASES: [[f64; 9]; 4] = [
     ],
     [
         250.06, 13.945, 2.9606e-3, 3.307e-4, 7.9109e-4, 2.955e-3, 5.7191e6, 0.0806, 0.2437,
+    ],
+    [
+        354.291_894_297_586_74,
+        15.209_814_871_651_563,
+        3.091_462_352_254_024_7e-3,
+        2.578_942_333_501_688e-4,
+        7.658_561_407_688_559e-4,
+        2.104_164_880_092_803_3e-3,
+        5.469_640_799_015_179e6,
+        0.078_168_594_534_347_31,
+        0.243_012_645_969_758_25,
     ],
 ];
 

@@ -3,22 +3,27 @@
 use super::DenseOutput;
 use crate::system::{Guards, HybridSystem, MAX_GUARDS};
 
-/// The earliest guard that crossed from `≥ 0` to `< 0` over the step, and the time it did.
+/// The earliest guard that crossed below its floor over the step, and the time it did.
 ///
-/// The guards are also evaluated at the step's midpoint, so a guard that dips below zero and
+/// A guard `g` with a finite `floor` (the solver's resolution of it, [`HybridSystem::guard_scales`]
+/// times `atol`) fires when `g < −floor`, not `g < 0`: a crossing shallower than the solver
+/// resolves is noise. Without this, a core whose force balance lies within rounding of its seat
+/// (the valve exactly at its limit) oscillated through the seat by 10⁻¹⁶ m, far below `atol`,
+/// and each pass fired an impact, until the event-rate guard stopped the run (found by the
+/// property tests, Tsit5 at 0.243 A). A guard with an infinite floor fires at `g < 0` and only
+/// on step ends. The guards are also evaluated at the step's midpoint, so a guard that dips and
 /// comes back inside one step (a grazing contact) is found even though both step ends are
-/// positive, when the dip is deeper than `dip_floor` (the solver's resolution of that guard,
-/// [`HybridSystem::guard_scales`] times `atol`). Each crossing is bracketed on the step's dense output and narrowed
-/// to `tol_s` by the Illinois variant of regula falsi (superlinear, and it never leaves the
-/// bracket). The time returned is the bracket's far end, where the guard is already negative, so
-/// the reset always sees the crossing as done.
+/// above the floor. Each crossing is bracketed on the step's dense output and narrowed to
+/// `tol_s` by the Illinois variant of regula falsi (superlinear, and it never leaves the
+/// bracket). The time returned is the bracket's far end, where the guard is already below its
+/// floor, so the reset always sees the crossing as done.
 pub(super) fn first_crossing<S, D, const N: usize>(
     sys: &S,
     mode: &S::Mode,
     dense: &D,
     g0: &Guards,
     g1: &Guards,
-    dip_floor: &Guards,
+    floor: &Guards,
     tol_s: f64,
 ) -> Option<(f64, usize)>
 where
@@ -30,26 +35,27 @@ where
     let g_mid = sys.guards(t_mid, &dense.eval(t_mid), mode);
     let mut best: Option<(f64, usize)> = None;
     for i in 0..MAX_GUARDS {
-        // A NaN or negative start value brackets nothing.
-        if g0[i].is_nan() || g0[i] < 0.0 {
+        let checks_mid = floor[i].is_finite();
+        let shift = if checks_mid { floor[i] } else { 0.0 };
+        let (s0, s_mid, s1) = (g0[i] + shift, g_mid[i] + shift, g1[i] + shift);
+        // A NaN or below-floor start value brackets nothing.
+        if s0.is_nan() || s0 < 0.0 {
             continue;
         }
-        // A dip at the midpoint counts when it is deeper than the solver resolves the guard.
-        let interior = g_mid[i] < -dip_floor[i];
         // The first half-step whose ends bracket a crossing (the whole step when the midpoint
         // does not count).
-        let (a, ga, mut b, mut gb) = if interior {
-            (t0, g0[i], t_mid, g_mid[i])
-        } else if g1[i] < 0.0 {
-            if g_mid[i] >= 0.0 {
-                (t_mid, g_mid[i], t1, g1[i])
+        let (a, ga, mut b, mut gb) = if checks_mid && s_mid < 0.0 {
+            (t0, s0, t_mid, s_mid)
+        } else if s1 < 0.0 {
+            if s_mid >= 0.0 {
+                (t_mid, s_mid, t1, s1)
             } else {
-                (t0, g0[i], t1, g1[i])
+                (t0, s0, t1, s1)
             }
         } else {
             continue;
         };
-        let g = |t: f64| sys.guards(t, &dense.eval(t), mode)[i];
+        let g = |t: f64| sys.guards(t, &dense.eval(t), mode)[i] + shift;
         // A later-found guard only matters if it crosses before the best so far.
         if let Some((t_best, _)) = best {
             if a >= t_best {
@@ -69,6 +75,12 @@ where
         }
     }
     best
+}
+
+/// Whether guard value `g` is below its `floor` (see [`first_crossing`]).
+#[inline]
+pub(super) fn violated(g: f64, floor: f64) -> bool {
+    g < if floor.is_finite() { -floor } else { 0.0 }
 }
 
 /// Illinois root finder on a bracket with `g(a) ≥ 0 > g(b)`; returns the end with `g < 0`.

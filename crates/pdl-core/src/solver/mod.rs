@@ -216,6 +216,8 @@ struct Loop<'a, S: HybridSystem<N>, const N: usize> {
     stats: Stats,
     /// Set when a terminal event fired.
     terminal: Option<usize>,
+    /// Each guard's floor: it fires below `−floor` ([`events::first_crossing`]).
+    floor: Guards,
     /// Start (s) of the current event-rate window, and the events in it.
     window_t0: f64,
     window_events: u64,
@@ -254,7 +256,7 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
             if self.terminal.is_some() {
                 return Ok(g);
             }
-            match (0..MAX_GUARDS).find(|&i| g[i] < 0.0) {
+            match (0..MAX_GUARDS).find(|&i| events::violated(g[i], self.floor[i])) {
                 None => return Ok(g),
                 Some(i) => self.fire(i, recorder)?,
             }
@@ -376,6 +378,7 @@ where
         mode,
         stats: Stats::default(),
         terminal: None,
+        floor: sys.guard_scales().map(|s| s * opts.atol),
         window_t0: t0,
         window_events: 0,
     };
@@ -389,7 +392,6 @@ where
         lp.initial_step(stepper.error_exponent(), t_end - t0)
     };
     let mut last_rejected = false;
-    let dip_floor = sys.guard_scales().map(|s| s * opts.atol);
 
     while lp.t < t_end && lp.terminal.is_none() {
         if lp.stats.accepted + lp.stats.rejected >= opts.max_steps {
@@ -460,7 +462,7 @@ where
 
         let t1 = if hits_stop { t_stop } else { lp.t + h_try };
         let g1 = sys.guards(t1, &y1, &lp.mode);
-        match events::first_crossing(sys, &lp.mode, &stepper, &g0, &g1, &dip_floor, opts.event_tol_s) {
+        match events::first_crossing(sys, &lp.mode, &stepper, &g0, &g1, &lp.floor, opts.event_tol_s) {
             Some((t_event, guard)) => {
                 stepper.truncate(t_event);
                 recorder.on_step(&lp.mode, &stepper);
