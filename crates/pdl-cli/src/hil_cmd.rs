@@ -108,10 +108,15 @@ fn run_one(
         Some(r) => hil_run::simulate(&p, pedal.pedal_s, r),
         None => hil_run::simulate(&p, pedal.pedal_s, &mut ()),
     };
-    result.map_err(|e| match e {
+    result.map_err(|e| run_error(pedal, e, ""))
+}
+
+/// A failed run as the CLI reports it; `kept` says where its partial trajectory went.
+fn run_error(pedal: &Pedal, e: PdlError, kept: &str) -> CliError {
+    match e {
         PdlError::Param(p) => param_err(p),
-        PdlError::Solver(s) => CliError::Simulation(format!("{}: {s}", pedal.label)),
-    })
+        PdlError::Solver(s) => CliError::Simulation(format!("{}: {s}{kept}", pedal.label)),
+    }
 }
 
 fn param_err(e: ParamError) -> CliError {
@@ -249,14 +254,32 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
     let traced = out.is_some() || args.plot.is_some();
     let mut rec = HilTrace::default();
-    let run = run_one(&base, &pedal, controller, traced.then_some(&mut rec))?;
     let mut p = scenario::with_pedal(&base, pedal.profile.clone());
     p.control.controller = controller;
+    p.validate().map_err(param_err)?;
+    let result = if traced {
+        hil_run::simulate(&p, pedal.pedal_s, &mut rec)
+    } else {
+        hil_run::simulate(&p, pedal.pedal_s, &mut ())
+    };
     let sys = BrakeSystem::new(&p);
     let columns = rec.columns(&sys);
     if let Some(f) = out.as_mut() {
         write_trace(&columns, f.writer()).map_err(|e| crate::atomic_file::write_failed(f.target(), e))?;
     }
+    // A solver fault keeps what was computed: `--out` holds the trajectory up to the last
+    // accepted step, and the error says so.
+    let run = match result {
+        Ok(run) => run,
+        Err(PdlError::Solver(s)) if out.is_some() => {
+            let f = out.take().expect("checked");
+            let target = f.target().display().to_string();
+            f.commit()?;
+            let kept = format!("; the trajectory up to t = {} s is in {target}", s.t_s());
+            return Err(run_error(&pedal, PdlError::Solver(s), &kept));
+        }
+        Err(e) => return Err(run_error(&pedal, e, "")),
+    };
     if let Some(path) = &args.plot {
         let name = if controller == ControllerKind::Pdl {
             "PDL"

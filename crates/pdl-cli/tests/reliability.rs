@@ -617,13 +617,19 @@ fn docs_table_lists_every_case_and_only_those() {
 /// computed, up to the last accepted step, in `--out`.
 #[test]
 fn solver_fault_keeps_the_partial_trajectory() {
+    for (command, steps, header) in [("valve", 60, "t_s,x_mm"), ("hil", 500, "t_s,v_kmh")] {
+        solver_fault_keeps_the_partial_trajectory_of(command, steps, header);
+    }
+}
+
+fn solver_fault_keeps_the_partial_trajectory_of(command: &str, steps: u64, header: &str) {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    std::fs::write(d.join("p.toml"), "[solver]\nmax_steps = 60\n").unwrap();
-    let o = pdl_in(d, &split("valve --params p.toml --out o.csv"));
+    std::fs::write(d.join("p.toml"), format!("[solver]\nmax_steps = {steps}\n")).unwrap();
+    let o = pdl_in(d, &split(&format!("{command} --params p.toml --out o.csv")));
     assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
     let err = text(&o.stderr);
-    assert!(err.contains("more than 60 steps before t = "), "{err}");
+    assert!(err.contains(&format!("more than {steps} steps before t = ")), "{err}");
     assert!(
         err.contains("the trajectory up to t = ") && err.contains("is in o.csv"),
         "{err}"
@@ -639,7 +645,7 @@ fn solver_fault_keeps_the_partial_trajectory() {
         .parse()
         .unwrap();
     let csv = std::fs::read_to_string(d.join("o.csv")).unwrap();
-    assert!(csv.starts_with("t_s,x_mm"));
+    assert!(csv.starts_with(header), "{command}: {}", &csv[..40]);
     let last_t: f64 = csv.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
     assert!(
         last_t > 0.1 && last_t <= t_fail + 1e-12,

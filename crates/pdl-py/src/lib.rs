@@ -37,11 +37,39 @@ create_exception!(
     "A run the solver could not finish (`kind` and `t_s` say why and when)."
 );
 
+create_exception!(
+    _pdl,
+    InternalError,
+    PdlError,
+    "A bug in pdl (a Rust panic, caught before it could cross into Python); please report it."
+);
+
+/// Run engine code so that a panic in it comes back as an `InternalError` with its message,
+/// not as pyo3's `PanicException` (a `BaseException` that `except Exception` would not catch).
+fn shielded<T>(f: impl FnOnce() -> T) -> PyResult<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|payload| {
+        let why = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        InternalError::new_err(format!("internal error (a bug in pdl, please report it): {why}"))
+    })
+}
+
+/// Panics inside [`shielded`], so the tests can check that no panic reaches Python as such.
+#[pyfunction]
+fn _panic_for_tests() -> PyResult<()> {
+    shielded(|| panic!("deliberate panic for the tests"))
+}
+
 fn param_err(e: CoreParamError) -> PyErr {
     ParamError::new_err(e.to_string())
 }
 
-fn pdl_err(py: Python<'_>, e: CorePdlError) -> PyErr {
+/// The engine's error as a typed exception; a `SolverError` carries `kind`, `t_s` and `partial`,
+/// the run up to the failure (the result dict of the call, without its summary).
+fn pdl_err_with(py: Python<'_>, e: CorePdlError, partial: Option<Bound<'_, PyDict>>) -> PyErr {
     match e {
         CorePdlError::Param(p) => param_err(p),
         CorePdlError::Solver(s) => {
@@ -49,6 +77,7 @@ fn pdl_err(py: Python<'_>, e: CorePdlError) -> PyErr {
             let value = err.value(py);
             let _ = value.setattr("kind", s.kind());
             let _ = value.setattr("t_s", s.t_s());
+            let _ = value.setattr("partial", partial);
             err
         }
     }
@@ -160,14 +189,14 @@ fn simulate_valve<'py>(py: Python<'py>, params: &PyParams, dt_out_s: f64) -> PyR
     }
     let p = params.inner.clone();
     p.validate().map_err(param_err)?;
-    let (run, columns, events) = py
-        .detach(|| {
+    let (run, columns, events) = py.detach(|| {
+        shielded(|| {
             let sys = ValveSystem::new(&p);
             let mut trace = ValveTrace::new(dt_out_s, p.inputs.t_end_s);
-            let run = pdl_core::valve_run::simulate_system(&sys, &p, &mut trace)?;
-            Ok::<_, CorePdlError>((run, trace.columns(&sys), trace.events().to_vec()))
+            let run = pdl_core::valve_run::simulate_system(&sys, &p, &mut trace);
+            (run, trace.columns(&sys), trace.events().to_vec())
         })
-        .map_err(|e| pdl_err(py, e))?;
+    })?;
     let out = PyDict::new(py);
     let arrays = PyDict::new(py);
     for (name, col) in [
@@ -190,6 +219,8 @@ fn simulate_valve<'py>(py: Python<'py>, params: &PyParams, dt_out_s: f64) -> PyR
         events.iter().map(|e| e.0).collect::<Vec<_>>().into_pyarray(py),
     )?;
     out.set_item("events_kind", PyList::new(py, events.iter().map(|e| kinds[e.1]))?)?;
+    // A failed run still returns what it computed, as `SolverError.partial`.
+    let run = run.map_err(|e| pdl_err_with(py, e, Some(out.clone())))?;
     let summary = PyDict::new(py);
     for m in &VALVE_METRICS {
         summary.set_item(m.name, (m.value)(&run))?;
@@ -216,8 +247,9 @@ fn stats_dict<'py>(py: Python<'py>, s: &pdl_core::solver::Stats, kinds: &[&str])
     Ok(d)
 }
 
-/// Simulate a braking event: `scenario` mild, medium or dynamic, `controller` pdl or pwm; the
-/// state at every ECU sample (the columns of `pdl hil --out`).
+/// Simulate a braking event: `scenario` mild, medium, dynamic or a pedal file `NAME.csv`
+/// (`t_s,pm_mpa` rows), `controller` pdl or pwm; the state at every ECU sample (the columns of
+/// `pdl hil --out`).
 #[pyfunction]
 #[pyo3(signature = (params, scenario = "mild", controller = "pdl"))]
 fn simulate_hil<'py>(
@@ -226,8 +258,19 @@ fn simulate_hil<'py>(
     scenario: &str,
     controller: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sc = BrakeScenario::from_name(scenario)
-        .ok_or_else(|| ParamError::new_err(format!("scenario = {scenario:?}: must be one of mild, medium, dynamic")))?;
+    let pedal = match BrakeScenario::from_name(scenario) {
+        Some(sc) => sc.pedal(),
+        None if scenario.ends_with(".csv") => {
+            let source = format!("scenario {scenario}");
+            let text = std::fs::read_to_string(scenario).map_err(|e| ParamError::new_err(format!("{source}: {e}")))?;
+            pdl_core::scenario::pedal_from_csv(&text, &source).map_err(param_err)?
+        }
+        None => {
+            return Err(ParamError::new_err(format!(
+                "scenario = {scenario:?}: must be one of mild, medium, dynamic, or a pedal file `NAME.csv`"
+            )));
+        }
+    };
     let kind = match controller {
         "pdl" => ControllerKind::Pdl,
         "pwm" => ControllerKind::Pwm,
@@ -237,21 +280,22 @@ fn simulate_hil<'py>(
             )));
         }
     };
-    let mut p = sc.params(&params.inner);
+    let mut p = pdl_core::scenario::with_pedal(&params.inner, pedal);
     p.control.controller = kind;
-    let (run, columns) = py
-        .detach(|| {
+    let (run, columns) = py.detach(|| {
+        shielded(|| {
             let mut trace = HilTrace::default();
-            let run = pdl_core::hil_run::simulate(&p, pedal_time_s(&p.inputs.pm_pa), &mut trace)?;
-            Ok::<_, CorePdlError>((run, trace.columns(&BrakeSystem::new(&p))))
+            let run = pdl_core::hil_run::simulate(&p, pedal_time_s(&p.inputs.pm_pa), &mut trace);
+            (run, trace.columns(&BrakeSystem::new(&p)))
         })
-        .map_err(|e| pdl_err(py, e))?;
+    })?;
     let out = PyDict::new(py);
     let arrays = PyDict::new(py);
     for (name, col) in columns.named() {
         arrays.set_item(name, col.to_vec().into_pyarray(py))?;
     }
     out.set_item("arrays", arrays)?;
+    let run = run.map_err(|e| pdl_err_with(py, e, Some(out.clone())))?;
     let summary = PyDict::new(py);
     for m in &HIL_METRICS {
         summary.set_item(m.name, (m.value)(&run))?;
@@ -334,42 +378,44 @@ fn run_columns(py: Python<'_>, study: &Study, n_jobs: Option<usize>, range: Opti
     let mut status: Vec<String> = Vec::with_capacity(n);
     let mut errors: Vec<Option<String>> = Vec::with_capacity(n);
     let done = py.detach(|| {
-        execute::<rayon::ThreadPoolBuildError>(
-            study,
-            runs.clone(),
-            jobs,
-            &cancel,
-            &mut |records: &[RunRecord]| {
-                for r in records {
-                    run.push(r.index);
-                    for (col, v) in inputs.iter_mut().zip(&r.inputs) {
-                        col.push(*v);
-                    }
-                    match &r.outcome {
-                        Ok(kpis) => {
-                            for (col, v) in values.iter_mut().zip(kpis) {
-                                col.push(*v);
+        shielded(|| {
+            execute::<rayon::ThreadPoolBuildError>(
+                study,
+                runs.clone(),
+                jobs,
+                &cancel,
+                &mut |records: &[RunRecord]| {
+                    for r in records {
+                        run.push(r.index);
+                        for (col, v) in inputs.iter_mut().zip(&r.inputs) {
+                            col.push(*v);
+                        }
+                        match &r.outcome {
+                            Ok(kpis) => {
+                                for (col, v) in values.iter_mut().zip(kpis) {
+                                    col.push(*v);
+                                }
+                                status.push("ok".into());
+                                errors.push(None);
                             }
-                            status.push("ok".into());
-                            errors.push(None);
-                        }
-                        Err(f) => {
-                            values.iter_mut().for_each(|col| col.push(f64::NAN));
-                            status.push(f.kind.clone());
-                            errors.push(Some(f.message.clone()));
+                            Err(f) => {
+                                values.iter_mut().for_each(|col| col.push(f64::NAN));
+                                status.push(f.kind.clone());
+                                errors.push(Some(f.message.clone()));
+                            }
                         }
                     }
-                }
-                Ok(())
-            },
-            &mut |_| {
-                if let Err(e) = Python::attach(|py| py.check_signals()) {
-                    interrupt = Some(e);
-                    cancel.store(true, Ordering::SeqCst);
-                }
-            },
-        )
-    });
+                    Ok(())
+                },
+                &mut |_| {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        interrupt = Some(e);
+                        cancel.store(true, Ordering::SeqCst);
+                    }
+                },
+            )
+        })
+    })?;
     let done = done.map_err(|e| PdlError::new_err(format!("cannot start the worker threads: {e}")))?;
     if let (Completion::Cancelled { .. }, Some(e)) = (done, interrupt) {
         return Err(e);
@@ -522,6 +568,8 @@ fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PdlError", py.get_type::<PdlError>())?;
     m.add("ParamError", py.get_type::<ParamError>())?;
     m.add("SolverError", py.get_type::<SolverError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

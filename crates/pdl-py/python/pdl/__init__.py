@@ -16,7 +16,7 @@ from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from . import _pdl
-from ._pdl import ParamError, PdlError, SolverError
+from ._pdl import InternalError, ParamError, PdlError, SolverError
 
 __version__: str = _pdl.__version__
 
@@ -32,6 +32,7 @@ __all__ = [
     "PdlError",
     "ParamError",
     "SolverError",
+    "InternalError",
 ]
 
 
@@ -164,14 +165,15 @@ class _Result:
     _COUNTS = ("openings", "steps", "rhs_evals")
 
     def __init__(self, raw: Dict[str, Any]) -> None:
-        summary = dict(raw["summary"])
+        # A failed run's partial result (``SolverError.partial``) has no summary or stats.
+        summary = dict(raw.get("summary", {}))
         for key in self._COUNTS:
             if key in summary:
                 summary[key] = int(summary[key])
         if "stopped" in summary:
             summary["stopped"] = bool(summary["stopped"])
         self.summary: Dict[str, Any] = summary
-        self.stats: Dict[str, Any] = dict(raw["stats"])
+        self.stats: Dict[str, Any] = dict(raw.get("stats", {}))
 
     def __repr__(self) -> str:
         keys = ", ".join(f"{k}={v:.6g}" for k, v in list(self.summary.items())[:3])
@@ -262,20 +264,39 @@ class HilResult(_Trace):
 
 def simulate_valve(params: Optional[Params] = None, *, dt_out_s: float = 1e-4) -> ValveResult:
     """Simulate the inlet valve and wheel cylinder of ``params`` (default: the paper's fig7
-    case, 140 mA and an inlet ramp to 3.5 MPa), sampled every ``dt_out_s`` plus every event."""
+    case, 140 mA and an inlet ramp to 3.5 MPa), sampled every ``dt_out_s`` plus every event.
+    A run the solver cannot finish raises :class:`SolverError` with ``kind``, ``t_s`` and
+    ``partial``, the trajectory up to ``t_s``."""
     p = params if params is not None else Params()
     if not isinstance(p, Params):
         raise ParamError(f"params must be a pdl.Params, not {type(p).__name__}")
-    return ValveResult(_pdl.simulate_valve(p._inner, float(dt_out_s)))
+    try:
+        return ValveResult(_pdl.simulate_valve(p._inner, float(dt_out_s)))
+    except SolverError as e:
+        _wrap_partial(e, ValveResult)
+        raise
 
 
 def simulate_hil(scenario: str = "mild", controller: str = "pdl", params: Optional[Params] = None) -> HilResult:
     """Simulate a braking event of the regenerative system from 80 km/h: ``scenario`` mild,
-    medium or dynamic, ``controller`` pdl or pwm."""
+    medium, dynamic or a pedal file ``NAME.csv`` (a header ``t_s,pm_mpa``, then rows),
+    ``controller`` pdl or pwm. A run the solver cannot finish raises :class:`SolverError`
+    with ``kind``, ``t_s`` and ``partial``, the trajectory up to ``t_s``."""
     p = params if params is not None else Params()
     if not isinstance(p, Params):
         raise ParamError(f"params must be a pdl.Params, not {type(p).__name__}")
-    return HilResult(_pdl.simulate_hil(p._inner, scenario, controller))
+    try:
+        return HilResult(_pdl.simulate_hil(p._inner, scenario, controller))
+    except SolverError as e:
+        _wrap_partial(e, HilResult)
+        raise
+
+
+def _wrap_partial(e: SolverError, result: Any) -> None:
+    """Give a failed run's ``partial`` (the trajectory up to ``e.t_s``) the result's shape."""
+    raw = getattr(e, "partial", None)
+    if isinstance(raw, dict):
+        setattr(e, "partial", result(raw))
 
 
 def _table(columns: Dict[str, Any]) -> Any:

@@ -4,10 +4,12 @@ from typing import Any, Dict, List, Optional, Tuple, final
 
 __version__: str
 __all__ = [
+    "InternalError",
     "ParamError",
     "PdlError",
     "SolverError",
     "_Params",
+    "_panic_for_tests",
     "__version__",
     "evaluate",
     "monte_carlo",
@@ -19,6 +21,9 @@ __all__ = [
 class PdlError(Exception): ...
 class ParamError(PdlError): ...
 class SolverError(PdlError): ...
+class InternalError(PdlError): ...
+
+def _panic_for_tests() -> None: ...
 
 @final
 class _Params:
