@@ -187,9 +187,30 @@ fn interrupt_and_resume(signal: &str, kill_points: &[usize]) {
     }
 }
 
+/// `kill -9` just after the header, at two fixed points and at three random ones (the row counts
+/// from `PDL_KILL_SEED`, else the clock; the seed is printed, so a failure can be replayed); the
+/// moment within a write is random anyway, so torn last lines are exercised too.
 #[test]
 fn kill_9_part_way_then_resume_gives_the_uninterrupted_file() {
-    interrupt_and_resume("-9", &[10, 1500, 4000]);
+    let seed: u64 = std::env::var("PDL_KILL_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(1, |d| d.as_nanos() as u64)
+        });
+    println!("PDL_KILL_SEED={seed}");
+    let mut x = seed | 1;
+    let mut random_rows = || {
+        // xorshift64: enough to spread kill points over the 6 000 rows.
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x % 5_900) as usize + 50
+    };
+    let points = [10, 1500, 4000, random_rows(), random_rows(), random_rows()];
+    interrupt_and_resume("-9", &points);
 }
 
 #[test]
