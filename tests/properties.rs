@@ -186,6 +186,9 @@ proptest! {
         let method = Method::ALL[method];
         let pedal = Profile::Table { points: vec![[1.0, 0.0], [1.0 + ramp_s, plateau_mpa * 1e6]] };
         let mut p = with_pedal(&Params::default(), pedal);
+        // A 0.5 MPa pedal stops a 2.2 t car from 120 km/h in about a minute, longer than the
+        // scenarios' run limit (found by a long run of this test): give every case the time.
+        p.inputs.t_end_s = 150.0;
         p.vehicle.mass = mass_kg;
         p.vehicle.v0_kmh = v0_kmh;
         p.control.controller = if pwm { ControllerKind::Pwm } else { ControllerKind::Pdl };
