@@ -101,6 +101,18 @@ fn run_one(
     controller: ControllerKind,
     rec: Option<&mut HilTrace>,
 ) -> Result<HilRun, CliError> {
+    let (_, result) = simulate(base, pedal, controller, rec)?;
+    result.map_err(|e| run_error(pedal, e, ""))
+}
+
+/// The run's parameters (validated, or an input error) and the run, whose solver fault the
+/// caller decides how to report.
+fn simulate(
+    base: &Params,
+    pedal: &Pedal,
+    controller: ControllerKind,
+    rec: Option<&mut HilTrace>,
+) -> Result<(Params, Result<HilRun, PdlError>), CliError> {
     let mut p = scenario::with_pedal(base, pedal.profile.clone());
     p.control.controller = controller;
     p.validate().map_err(param_err)?;
@@ -108,7 +120,7 @@ fn run_one(
         Some(r) => hil_run::simulate(&p, pedal.pedal_s, r),
         None => hil_run::simulate(&p, pedal.pedal_s, &mut ()),
     };
-    result.map_err(|e| run_error(pedal, e, ""))
+    Ok((p, result))
 }
 
 /// A failed run as the CLI reports it; `kept` says where its partial trajectory went.
@@ -254,14 +266,7 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
     let traced = out.is_some() || args.plot.is_some();
     let mut rec = HilTrace::default();
-    let mut p = scenario::with_pedal(&base, pedal.profile.clone());
-    p.control.controller = controller;
-    p.validate().map_err(param_err)?;
-    let result = if traced {
-        hil_run::simulate(&p, pedal.pedal_s, &mut rec)
-    } else {
-        hil_run::simulate(&p, pedal.pedal_s, &mut ())
-    };
+    let (p, result) = simulate(&base, &pedal, controller, traced.then_some(&mut rec))?;
     let sys = BrakeSystem::new(&p);
     let columns = rec.columns(&sys);
     if let Some(f) = out.as_mut() {
