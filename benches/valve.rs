@@ -60,7 +60,7 @@ fn fig7(c: &mut Criterion) {
 fn peers(c: &mut Criterion) {
     let mut group = c.benchmark_group("peers_fig7");
     for rtol in [1e-6, 1e-8] {
-        for method in [Method::Bs3, Method::Dp5, Method::Tsit5, Method::Rodas4] {
+        for method in [Method::Bs3, Method::Dp5, Method::Tsit5, Method::Dop853, Method::Rodas4] {
             let p = fig7_35(method, rtol);
             let sys = ValveSystem::new(&p);
             let steps = integrate(&sys, 0.0, sys.initial_state(), 1.5, &p.solver, &mut ())

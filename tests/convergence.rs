@@ -52,6 +52,7 @@ fn fig7_trajectory_converges_monotonically_as_rtol_tightens() {
         Method::Dp5,
         Method::Tsit5,
         Method::Bs3,
+        Method::Dop853,
     ] {
         let errors: Vec<f64> = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]
             .iter()
@@ -104,14 +105,30 @@ impl HybridSystem<1> for ProtheroRobinson {
 }
 
 fn fixed_step_error(method: Method, h: f64) -> f64 {
+    fixed_step_errors(method, h).0
+}
+
+/// The end-point error and the largest dense-output error at the midpoints of the steps.
+fn fixed_step_errors(method: Method, h: f64) -> (f64, f64) {
     let sys = ProtheroRobinson { lambda: -2.0 };
     let opts = SolverParams {
         method,
         fixed_step_s: h,
         ..SolverParams::default()
     };
-    let sol = integrate(&sys, 0.0, Vector::<1>::new(0.0), 2.0, &opts, &mut ()).unwrap();
-    (sol.y[0] - 2.0f64.sin()).abs()
+    let mut midpoints = MidpointError(0.0);
+    let sol = integrate(&sys, 0.0, Vector::<1>::new(0.0), 2.0, &opts, &mut midpoints).unwrap();
+    ((sol.y[0] - 2.0f64.sin()).abs(), midpoints.0)
+}
+
+/// Largest `|y(t) − sin t|` of the dense output at each step's midpoint.
+struct MidpointError(f64);
+
+impl Recorder<1, ()> for MidpointError {
+    fn on_step(&mut self, _: &(), dense: &dyn DenseOutput<1>) {
+        let t = 0.5 * (dense.t0() + dense.t1());
+        self.0 = self.0.max((dense.eval(t)[0] - t.sin()).abs());
+    }
 }
 
 #[test]
@@ -122,8 +139,11 @@ fn each_method_shows_its_order_on_a_smooth_problem() {
         (Method::Dp5, 5.0),
         (Method::Tsit5, 5.0),
         (Method::Bs3, 3.0),
+        (Method::Dop853, 8.0),
     ] {
-        let (e1, e2) = (fixed_step_error(method, 0.1), fixed_step_error(method, 0.05));
+        // Coarser steps for the eighth-order method, whose error at h = 0.05 is at rounding.
+        let h = if method == Method::Dop853 { 0.4 } else { 0.1 };
+        let (e1, e2) = (fixed_step_error(method, h), fixed_step_error(method, h / 2.0));
         let observed = (e1 / e2).log2();
         println!(
             "{}: errors {e1:.3e} {e2:.3e}, observed order {observed:.2}",
@@ -184,4 +204,32 @@ fn rosenbrock_methods_are_stable_on_a_very_stiff_problem() {
         adaptive.stats.accepted,
         implicit.stats.accepted
     );
+}
+
+/// The dense output has the order each method documents: the midpoint error of a fixed-step
+/// run falls as `h^min(q+1, p)` for an interpolant of order `q` on a method of order `p` (its
+/// local error `h^(q+1)`, or the global error of the steps where that is larger).
+#[test]
+fn each_dense_output_shows_its_order() {
+    // (method, p, q, h)
+    for (method, order, dense_order, h) in [
+        (Method::Dp5, 5.0, 4.0, 0.1),
+        (Method::Tsit5, 5.0, 4.0, 0.1),
+        (Method::Bs3, 3.0, 3.0, 0.1),
+        (Method::Dop853, 8.0, 7.0, 0.4),
+        (Method::Rodas4, 4.0, 3.0, 0.1),
+    ] {
+        let expect = f64::min(dense_order + 1.0, order);
+        let (m1, m2) = (fixed_step_errors(method, h).1, fixed_step_errors(method, h / 2.0).1);
+        let observed = (m1 / m2).log2();
+        println!(
+            "{}: midpoint errors {m1:.3e} {m2:.3e}, observed order {observed:.2}",
+            method.name()
+        );
+        assert!(
+            (observed - expect).abs() < 0.35,
+            "{}: dense output of observed order {observed}, expected {expect}",
+            method.name()
+        );
+    }
 }

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Work-precision of pdl against its peers, every solver on the same model, in one run.
 
-- pdl (every method: rodas4, rosenbrock23, dp5, tsit5, bs3, auto) and the diffsol crate (BDF, ESDIRK34, TR-BDF2, Tsit45)
+- pdl (every method: rodas4, rosenbrock23, dp5, tsit5, bs3, dop853, auto) and the diffsol crate (BDF, ESDIRK34, TR-BDF2, Tsit45)
   come from `pdl-peers` (benches/peers/work_precision.rs): diffsol is driven on pdl's own
   right-hand side, analytic Jacobian and guard functions, with its own root finding.
 - scipy `solve_ivp` (Radau, BDF, LSODA) and, when scikit-sundae is installed, SUNDIALS CVODE

@@ -170,7 +170,7 @@ const CASES: &[Case] = &[
         id: "flag-unknown-method",
         files: &[],
         args: "valve --method euler --out o.csv",
-        needle: "rodas4, rosenbrock23, dp5, tsit5, bs3, auto",
+        needle: "rodas4, rosenbrock23, dp5, tsit5, bs3, dop853, auto",
     },
     Case {
         id: "flag-output-step-zero",

@@ -297,18 +297,23 @@ pub enum Method {
     /// fifth-order methods take six; for loose tolerances and for runs whose steps a sample
     /// period bounds (the braking run); dense output of order 3.
     Bs3,
+    /// Dormand-Prince 8(5,3) (Hairer's DOP853): explicit, order 8, twelve stages a step and
+    /// three more for its order-7 dense output; for tight tolerances, where it takes a fraction
+    /// of a fifth-order method's steps.
+    Dop853,
     /// DP5 while the run is non-stiff, Rodas4 while it is stiff, switched on a stiffness estimate.
     Auto,
 }
 
 impl Method {
     /// All methods, for help texts and benches.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
         Method::Rodas4,
         Method::Rosenbrock23,
         Method::Dp5,
         Method::Tsit5,
         Method::Bs3,
+        Method::Dop853,
         Method::Auto,
     ];
 
@@ -320,6 +325,7 @@ impl Method {
             Method::Dp5 => "dp5",
             Method::Tsit5 => "tsit5",
             Method::Bs3 => "bs3",
+            Method::Dop853 => "dop853",
             Method::Auto => "auto",
         }
     }
@@ -332,7 +338,7 @@ impl std::str::FromStr for Method {
             ParamError::invalid(
                 "solver.method",
                 s,
-                "must be one of rodas4, rosenbrock23, dp5, tsit5, bs3, auto",
+                "must be one of rodas4, rosenbrock23, dp5, tsit5, bs3, dop853, auto",
             )
         })
     }

@@ -9,6 +9,7 @@
 
 mod auto;
 mod bs3;
+mod dop853;
 mod events;
 mod explicit;
 pub mod lu;
@@ -21,6 +22,7 @@ use crate::system::{Guards, HybridSystem, MAX_EVENT_KINDS, MAX_GUARDS, Vector};
 
 pub use auto::Auto;
 pub use bs3::Bs3;
+pub use dop853::Dop853;
 pub use explicit::Dp5;
 pub use rosenbrock::{Rodas4, Rosenbrock23};
 pub use tsit5::Tsit5;
@@ -145,6 +147,16 @@ pub(crate) trait Stepper<const N: usize>: DenseOutput<N> + Sized {
     fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
         None
     }
+    /// The error norm of the last attempt from the weighted RMS norm `rms` of its estimate
+    /// `err`; a method with a second estimate (DOP853) combines the two.
+    #[inline(always)]
+    fn error_norm(&self, err: &Vector<N>, rms: impl Fn(&Vector<N>) -> f64) -> f64 {
+        rms(err)
+    }
+    /// The last attempt was accepted and its dense output will be read: build what it needs
+    /// beyond the step's own stages (DOP853's three extra stages), so rejected steps never pay.
+    #[inline(always)]
+    fn prepare_dense<S: HybridSystem<N>>(&mut self, _sys: &S, _mode: &S::Mode, _stats: &mut Stats) {}
 }
 
 /// `err^(-1/k)` without `powf` for the exponents the methods use.
@@ -154,6 +166,7 @@ fn inverse_root(err: f64, k: u32) -> f64 {
         3 => 1.0 / err.cbrt(),
         4 => 1.0 / err.sqrt().sqrt(),
         5 => inverse_fifth_root(err),
+        8 => 1.0 / err.sqrt().sqrt().sqrt(),
         _ => err.powf(-1.0 / k as f64),
     }
 }
@@ -195,6 +208,7 @@ where
         Method::Dp5 => drive::<S, R, Dp5<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Tsit5 => drive::<S, R, Tsit5<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Bs3 => drive::<S, R, Bs3<N>, N>(sys, t0, y0, t_end, opts, recorder),
+        Method::Dop853 => drive::<S, R, Dop853<N>, N>(sys, t0, y0, t_end, opts, recorder),
         Method::Auto => drive::<S, R, Auto<N>, N>(sys, t0, y0, t_end, opts, recorder),
     }
 }
@@ -417,7 +431,7 @@ where
         let attempt = stepper.attempt(sys, &lp.mode, lp.t, &lp.y, h_try, &mut lp.stats);
         let (y1, err_norm) = match attempt {
             Ok(a) => {
-                let e = lp.error_norm(&a.err, &a.y1);
+                let e = stepper.error_norm(&a.err, |v| lp.error_norm(v, &a.y1));
                 (
                     a.y1,
                     if e.is_finite() && a.y1.iter().all(|v| v.is_finite()) {
@@ -461,6 +475,7 @@ where
         h = h_try * factor;
 
         let t1 = if hits_stop { t_stop } else { lp.t + h_try };
+        stepper.prepare_dense(sys, &lp.mode, &mut lp.stats);
         let g1 = sys.guards(t1, &y1, &lp.mode);
         match events::first_crossing(sys, &lp.mode, &stepper, &g0, &g1, &lp.floor, opts.event_tol_s) {
             Some((t_event, guard)) => {
@@ -514,7 +529,7 @@ mod tests {
     /// cube roots, within 1 % for the approximate fifth root.
     #[test]
     fn inverse_root_matches_powf() {
-        for k in [3, 4, 5, 6] {
+        for k in [3, 4, 5, 6, 8] {
             let mut worst: f64 = 0.0;
             for i in 0..=4000 {
                 let err = 10f64.powf(-10.0 + 20.0 * i as f64 / 4000.0);
