@@ -237,7 +237,7 @@ pub struct Dop853<const N: usize> {
     y0: Vector<N>,
     /// The sixteen stages of the last attempt (`k[13..16]` once its dense output is built).
     k: [Vector<N>; 16],
-    /// The third-order error estimate of the last attempt, for [`Stepper::error_norm`].
+    /// The third-order error estimate of the last attempt ([`Stepper::second_error`]).
     err3: Vector<N>,
     /// The interpolant `F_0 … F_6`: `y(t₀ + θh) = y₀ + θ(F₀ + θ'(F₁ + θ(F₂ + θ'(F₃ + θ(F₄ +
     /// θ'(F₅ + θ F₆))))))`, `θ' = 1 − θ`.
@@ -330,13 +330,15 @@ impl<const N: usize> Stepper<N> for Dop853<N> {
         Ok(Attempt { y1, err })
     }
 
+    fn second_error(&self) -> Option<&Vector<N>> {
+        Some(&self.err3)
+    }
+
     /// Hairer's combination of the two estimates, `‖e₅‖² / √(‖e₅‖² + 0.01 ‖e₃‖²)`: of order 8
     /// as `h → 0` (the third-order estimate dominates the denominator), and never more
     /// pessimistic than the fifth-order one alone.
     #[inline(always)]
-    fn error_norm(&self, err: &Vector<N>, rms: impl Fn(&Vector<N>) -> f64) -> f64 {
-        let e5 = rms(err);
-        let e3 = rms(&self.err3);
+    fn combine_error_norms(&self, e5: f64, e3: f64) -> f64 {
         let denominator = (e5 * e5 + 0.01 * e3 * e3).sqrt();
         if denominator > 0.0 { e5 * e5 / denominator } else { 0.0 }
     }

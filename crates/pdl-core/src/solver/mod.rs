@@ -147,11 +147,17 @@ pub(crate) trait Stepper<const N: usize>: DenseOutput<N> + Sized {
     fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
         None
     }
-    /// The error norm of the last attempt from the weighted RMS norm `rms` of its estimate
-    /// `err`; a method with a second estimate (DOP853) combines the two.
+    /// A second, lower-order error estimate of the last attempt (DOP853's third-order one), whose
+    /// weighted norm [`Stepper::combine_error_norms`] folds into the first's.
     #[inline(always)]
-    fn error_norm(&self, err: &Vector<N>, rms: impl Fn(&Vector<N>) -> f64) -> f64 {
-        rms(err)
+    fn second_error(&self) -> Option<&Vector<N>> {
+        None
+    }
+    /// The error norm from the weighted norms of the two estimates (called only with a
+    /// [`Stepper::second_error`]).
+    #[inline(always)]
+    fn combine_error_norms(&self, first: f64, _second: f64) -> f64 {
+        first
     }
     /// The last attempt was accepted and its dense output will be read: build what it needs
     /// beyond the step's own stages (DOP853's three extra stages), so rejected steps never pay.
@@ -431,7 +437,10 @@ where
         let attempt = stepper.attempt(sys, &lp.mode, lp.t, &lp.y, h_try, &mut lp.stats);
         let (y1, err_norm) = match attempt {
             Ok(a) => {
-                let e = stepper.error_norm(&a.err, |v| lp.error_norm(v, &a.y1));
+                let mut e = lp.error_norm(&a.err, &a.y1);
+                if let Some(second) = stepper.second_error() {
+                    e = stepper.combine_error_norms(e, lp.error_norm(second, &a.y1));
+                }
                 (
                     a.y1,
                     if e.is_finite() && a.y1.iter().all(|v| v.is_finite()) {
