@@ -230,3 +230,63 @@ fn the_patched_right_hand_side_after_a_breakpoint_is_the_full_one() {
         sys.initial_mode(0.0, &mut y)
     }
 }
+
+/// The braking system's Jacobian (forward differences that reuse the tyres' friction where a
+/// column cannot move it) agrees with central differences of the full right-hand side along a
+/// run, column by column, to 1e-3 of each column (the largest seen is 2.8e-4, where the
+/// regularised orifice law bends at Δp ≈ 0): a column that wrongly kept the tyres fixed loses the
+/// Magic Formula's slope and differs by 100 % (tried: the rear wheel's column).
+#[test]
+fn the_braking_jacobian_matches_central_differences_of_the_full_rhs() {
+    use pdl_core::solver::{DenseOutput, integrate};
+    use pdl_core::system::brake::BrakeSystem;
+    use pdl_core::system::{HybridSystem, Matrix};
+
+    struct Check<'a> {
+        sys: &'a BrakeSystem,
+        steps: usize,
+        worst: f64,
+    }
+    impl Recorder<N, BrakeMode> for Check<'_> {
+        fn on_step(&mut self, mode: &BrakeMode, dense: &dyn DenseOutput<N>) {
+            self.steps += 1;
+            if !self.steps.is_multiple_of(97) {
+                return;
+            }
+            let t = 0.5 * (dense.t0() + dense.t1());
+            let y = dense.eval(t);
+            let (mut jac, mut dfdt) = (Matrix::<N>::zeros(), Vector::<N>::zeros());
+            self.sys.rhs_jac(t, &y, mode, &mut jac, &mut dfdt);
+            let scales = self.sys.scales();
+            for j in 0..N {
+                let h = 1e-7 * y[j].abs().max(scales[j]);
+                let (mut yp, mut ym) = (y, y);
+                yp[j] += h;
+                ym[j] -= h;
+                let central = (self.sys.rhs(t, &yp, mode) - self.sys.rhs(t, &ym, mode)) / (2.0 * h);
+                // Both columns in the units of the states: `∂f_i/∂y_j · scale_j / scale_i`.
+                let norm = (0..N)
+                    .map(|i| (central[i] * scales[j] / scales[i]).abs())
+                    .fold(0.0, f64::max);
+                let diff = (0..N)
+                    .map(|i| ((jac[(i, j)] - central[i]) * scales[j] / scales[i]).abs())
+                    .fold(0.0, f64::max);
+                if norm > 1e-9 {
+                    self.worst = self.worst.max(diff / norm);
+                }
+            }
+        }
+    }
+
+    let p = BrakeScenario::Mild.params(&Params::default());
+    let sys = BrakeSystem::new(&p);
+    let mut check = Check {
+        sys: &sys,
+        steps: 0,
+        worst: 0.0,
+    };
+    integrate(&sys, 0.0, sys.initial_state(), p.inputs.t_end_s, &p.solver, &mut check).expect("run");
+    assert!(check.steps > 5000, "{} steps", check.steps);
+    println!("worst relative column difference {:.3e}", check.worst);
+    assert!(check.worst < 1e-3, "worst relative column difference {:e}", check.worst);
+}

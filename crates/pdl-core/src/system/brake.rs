@@ -129,6 +129,13 @@ pub struct Snapshot {
     pub i_battery_a: f64,
 }
 
+/// The front and rear tyres' friction coefficients (Magic Formula).
+#[derive(Debug, Clone, Copy)]
+struct TyreMu {
+    front: f64,
+    rear: f64,
+}
+
 /// The hydraulic part of one right-hand-side evaluation.
 struct Hydraulics {
     /// Master-cylinder pressure (Pa).
@@ -267,6 +274,18 @@ impl BrakeSystem {
         t.mu * (t.c * (bk - t.e * (bk - bk.atan())).atan()).sin()
     }
 
+    /// Front and rear Magic Formula friction coefficients: functions of the vehicle and wheel
+    /// speeds only.
+    #[inline]
+    fn tyre_mu(&self, y: &Vector<N>) -> TyreMu {
+        let (speed, r, v_floor) = (y[SPEED], self.params.tyre.radius, self.params.tyre.v_floor);
+        let den = (speed * speed + v_floor * v_floor).sqrt();
+        TyreMu {
+            front: self.mu((y[OMEGA_F] * r - speed) / den),
+            rear: self.mu((y[OMEGA_R] * r - speed) / den),
+        }
+    }
+
     /// The hydraulic circuit at `(t, y, mode)`: pressures, outlet flow and the inlet core.
     #[inline(always)]
     fn hydraulics(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Hydraulics {
@@ -322,6 +341,20 @@ impl BrakeSystem {
     }
 
     fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> (Vector<N>, Snapshot) {
+        self.evaluate_with(t, y, mode, None)
+    }
+
+    /// [`Self::evaluate`] with the tyres' friction coefficients given when the caller knows them
+    /// (`y` differs from where they were computed only in states they do not depend on): the
+    /// Magic Formula's four `atan` and two `sin` are a third of a right-hand side.
+    #[inline(always)]
+    fn evaluate_with(
+        &self,
+        t: f64,
+        y: &Vector<N>,
+        mode: &BrakeMode,
+        known_mu: Option<TyreMu>,
+    ) -> (Vector<N>, Snapshot) {
         let p = &self.params;
         let Hydraulics {
             pm,
@@ -350,9 +383,10 @@ impl BrakeSystem {
         let t_motor_axle = y[TORQUE] * ratio * sign_f;
         let (fx_f, fx_r, accel, omega_f_dot, omega_r_dot) = match p.tyre.model {
             TyreModel::MagicFormula => {
-                let den = (speed * speed + p.tyre.v_floor * p.tyre.v_floor).sqrt();
-                let mu_f = self.mu((y[OMEGA_F] * r - speed) / den);
-                let mu_r = self.mu((y[OMEGA_R] * r - speed) / den);
+                let TyreMu {
+                    front: mu_f,
+                    rear: mu_r,
+                } = known_mu.unwrap_or_else(|| self.tyre_mu(y));
                 // Quasi-static load transfer, solved exactly with the forces it causes.
                 let h_l = veh.cg_height / veh.wheelbase;
                 let l_r = veh.wheelbase - veh.cg_to_front;
@@ -477,7 +511,8 @@ impl HybridSystem<N> for BrakeSystem {
     }
 
     fn rhs_jac(&self, t: f64, y: &Vector<N>, mode: &BrakeMode, jac: &mut Matrix<N>, dfdt: &mut Vector<N>) -> Vector<N> {
-        let f0 = self.rhs(t, y, mode);
+        let mu = matches!(self.params.tyre.model, TyreModel::MagicFormula).then(|| self.tyre_mu(y));
+        let f0 = self.evaluate_with(t, y, mode, mu).0;
         jac.fill(0.0);
         // Columns of states that feed back into the dynamics; the energy integrals, the distance
         // and the delivered volume feed nothing.
@@ -486,13 +521,16 @@ impl HybridSystem<N> for BrakeSystem {
             let h = 1e-7 * y[j].abs().max(self.scales[j]);
             let mut yp = *y;
             yp[j] += h;
-            let fp = self.rhs(t, &yp, mode);
+            // Only the speeds move the tyres; every other column reuses their friction
+            // coefficients (the same numbers the full evaluation would compute).
+            let moves_tyres = matches!(j, SPEED | OMEGA_F | OMEGA_R);
+            let fp = self.evaluate_with(t, &yp, mode, if moves_tyres { None } else { mu }).0;
             for i in 0..N {
                 jac[(i, j)] = (fp[i] - f0[i]) / h;
             }
         }
         let ht = 1e-7 * t.abs().max(1e-3);
-        *dfdt = (self.rhs(t + ht, y, mode) - f0) / ht;
+        *dfdt = (self.evaluate_with(t + ht, y, mode, mu).0 - f0) / ht;
         f0
     }
 
