@@ -2,7 +2,10 @@
 //! the fig7 valve and of the mild braking run, with 1 and 2 worker threads, through the same
 //! `execute` that `pdl mc` uses (KPIs only, nothing written). The throughput is in runs, so
 //! criterion's elements/s are trajectories/s; parallel efficiency = (2-thread rate) / (2 ×
-//! 1-thread rate).
+//! 1-thread rate). Group `batch_ceiling_fig7` is the machine's own ceiling in the same run: the
+//! same number of nominal fig7 runs split over 1 or 2 plain threads that share nothing (no
+//! rayon, no study, no results), so a VM whose two vCPUs do not give twice the work shows it
+//! there and not as the batch engine's loss.
 
 // criterion_group! generates undocumented functions.
 #![allow(missing_docs)]
@@ -15,6 +18,8 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use pdl_core::batch::design::{MonteCarlo, Tolerance};
 use pdl_core::batch::{Design, RunRecord, Sampling, Study, StudyScenario, execute};
 use pdl_core::params::Params;
+use pdl_core::system::valve::ValveSystem;
+use pdl_core::valve_run::simulate_system;
 
 fn study(scenario: &str, samples: u64) -> Study {
     let scenario = StudyScenario::from_name(scenario).unwrap();
@@ -69,9 +74,41 @@ fn bench(c: &mut Criterion, group_name: &str, scenario: &str, samples: u64, secs
     group.finish();
 }
 
+/// `runs` nominal fig7 trajectories split over `threads` independent threads.
+fn independent(runs: u64, threads: u64) -> f64 {
+    let p = StudyScenario::from_name("fig7").unwrap().prepare(&Params::default());
+    std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                let p = &p;
+                scope.spawn(move || {
+                    let sys = ValveSystem::new(p);
+                    (0..runs / threads)
+                        .map(|_| simulate_system(&sys, p, &mut ()).unwrap().kpis.dp_final_pa)
+                        .sum::<f64>()
+                })
+            })
+            .collect();
+        workers.into_iter().map(|w| w.join().unwrap()).sum()
+    })
+}
+
+fn ceiling(c: &mut Criterion) {
+    let mut group = c.benchmark_group("batch_ceiling_fig7");
+    group.sample_size(10).measurement_time(Duration::from_secs(8));
+    group.throughput(Throughput::Elements(2000));
+    for threads in [1, 2] {
+        group.bench_with_input(BenchmarkId::new("independent_threads", threads), &threads, |b, &t| {
+            b.iter(|| black_box(independent(2000, t)))
+        });
+    }
+    group.finish();
+}
+
 fn batch(c: &mut Criterion) {
     bench(c, "batch_fig7", "fig7", 2000, 8);
     bench(c, "batch_mild", "mild", 8, 10);
+    ceiling(c);
 }
 
 criterion_group!(benches, batch);
