@@ -228,7 +228,7 @@ const D: [&[(usize, f64)]; 4] = [
 ];
 
 /// DOP853 with first-same-as-last reuse of `f(t₁, y₁)` and a dense output built only for
-/// accepted steps ([`Stepper::prepare_dense`]).
+/// accepted steps (in `Stepper::prepare_dense`).
 pub struct Dop853<const N: usize> {
     f0_valid: bool,
     t0: f64,
@@ -237,7 +237,7 @@ pub struct Dop853<const N: usize> {
     y0: Vector<N>,
     /// The sixteen stages of the last attempt (`k[13..16]` once its dense output is built).
     k: [Vector<N>; 16],
-    /// The third-order error estimate of the last attempt ([`Stepper::second_error`]).
+    /// The third-order error estimate of the last attempt (`Stepper::second_error`).
     err3: Vector<N>,
     /// The interpolant `F_0 … F_6`: `y(t₀ + θh) = y₀ + θ(F₀ + θ'(F₁ + θ(F₂ + θ'(F₃ + θ(F₄ +
     /// θ'(F₅ + θ F₆))))))`, `θ' = 1 − θ`.
