@@ -309,7 +309,7 @@ impl<const N: usize> Stepper<N> for Dop853<N> {
             self.f0_valid = true;
         }
         // Spelled out per stage so each row is a constant and its loop unrolls (a runtime
-        // loop over the stages cost 2.5× the bare step).
+        // loop over the stages made the bare step 425 ns instead of 262).
         macro_rules! stages {
             ($($i:literal)*) => {$(
                 let yi = y + self.combine(A[$i]) * h;
