@@ -335,11 +335,8 @@ impl std::str::FromStr for Method {
     type Err = ParamError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
-            ParamError::invalid(
-                "solver.method",
-                s,
-                "must be one of rodas4, rosenbrock23, dp5, tsit5, bs3, dop853, auto",
-            )
+            let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+            ParamError::invalid("solver.method", s, format!("must be one of {}", names.join(", ")))
         })
     }
 }
