@@ -62,20 +62,14 @@ impl<const N: usize> Lu<N> {
     }
 
     fn factor_reduced(w: Matrix<N>) -> Option<Self> {
+        let active: [bool; N] = std::array::from_fn(|j| (0..N).any(|i| i != j && w[(i, j)] != 0.0));
         let mut index = [0usize; N];
-        let mut n_active = 0;
-        for j in 0..N {
-            if (0..N).any(|i| i != j && w[(i, j)] != 0.0) {
-                index[n_active] = j;
-                n_active += 1;
-            }
-        }
-        let mut k = n_active;
-        for j in 0..N {
-            if !(0..N).any(|i| i != j && w[(i, j)] != 0.0) {
-                index[k] = j;
-                k += 1;
-            }
+        let n_active = active.iter().filter(|&&a| a).count();
+        let (mut next_active, mut next_passive) = (0, n_active);
+        for (j, &is_active) in active.iter().enumerate() {
+            let slot = if is_active { &mut next_active } else { &mut next_passive };
+            index[*slot] = j;
+            *slot += 1;
         }
         let mut a = [[0.0; N]; N];
         for (ci, row) in a.iter_mut().enumerate() {
