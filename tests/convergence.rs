@@ -131,18 +131,20 @@ impl Recorder<1, ()> for MidpointError {
     }
 }
 
+/// Every method's order `p`, its dense output's order `q`, and the step that shows them on
+/// Prothero-Robinson (coarser for the eighth-order method, whose error at h = 0.05 is at rounding).
+const ORDERS: [(Method, f64, f64, f64); 6] = [
+    (Method::Rodas4, 4.0, 3.0, 0.1),
+    (Method::Rosenbrock23, 2.0, 2.0, 0.1),
+    (Method::Dp5, 5.0, 4.0, 0.1),
+    (Method::Tsit5, 5.0, 4.0, 0.1),
+    (Method::Bs3, 3.0, 3.0, 0.1),
+    (Method::Dop853, 8.0, 7.0, 0.4),
+];
+
 #[test]
 fn each_method_shows_its_order_on_a_smooth_problem() {
-    for (method, order) in [
-        (Method::Rodas4, 4.0),
-        (Method::Rosenbrock23, 2.0),
-        (Method::Dp5, 5.0),
-        (Method::Tsit5, 5.0),
-        (Method::Bs3, 3.0),
-        (Method::Dop853, 8.0),
-    ] {
-        // Coarser steps for the eighth-order method, whose error at h = 0.05 is at rounding.
-        let h = if method == Method::Dop853 { 0.4 } else { 0.1 };
+    for (method, order, _, h) in ORDERS {
         let (e1, e2) = (fixed_step_error(method, h), fixed_step_error(method, h / 2.0));
         let observed = (e1 / e2).log2();
         println!(
@@ -211,14 +213,7 @@ fn rosenbrock_methods_are_stable_on_a_very_stiff_problem() {
 /// local error `h^(q+1)`, or the global error of the steps where that is larger).
 #[test]
 fn each_dense_output_shows_its_order() {
-    // (method, p, q, h)
-    for (method, order, dense_order, h) in [
-        (Method::Dp5, 5.0, 4.0, 0.1),
-        (Method::Tsit5, 5.0, 4.0, 0.1),
-        (Method::Bs3, 3.0, 3.0, 0.1),
-        (Method::Dop853, 8.0, 7.0, 0.4),
-        (Method::Rodas4, 4.0, 3.0, 0.1),
-    ] {
+    for (method, order, dense_order, h) in ORDERS {
         let expect = f64::min(dense_order + 1.0, order);
         let (m1, m2) = (fixed_step_errors(method, h).1, fixed_step_errors(method, h / 2.0).1);
         let observed = (m1 / m2).log2();
