@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use pdl_core::hil_run::{self, HilRun};
 use pdl_core::params::{ControllerKind, Params, Profile};
 use pdl_core::scenario::{self, BrakeScenario};
+use pdl_core::solver::StopOnFlag;
 use pdl_core::system::brake::BrakeSystem;
 use pdl_core::trace::{HilColumns, HilTrace};
 use pdl_core::{ParamError, PdlError};
@@ -46,6 +47,10 @@ pub struct HilArgs {
     /// Draw speed, pressures and coil current against time as a PNG.
     #[arg(long, value_name = "FILE.png")]
     plot: Option<PathBuf>,
+    /// Largest trace held in memory for --out/--plot (bytes); a longer run is refused before
+    /// it starts [default: 2 GiB].
+    #[arg(long, value_name = "BYTES", default_value_t = pdl_core::limits::MAX_TRACE_BYTES)]
+    max_trace_bytes: u64,
 }
 
 /// Flags of `pdl compare`.
@@ -91,7 +96,7 @@ fn pedal(scenario: &str) -> Result<Pedal, CliError> {
 /// Read a pedal file of `t_s,pm_mpa` rows ([`scenario::pedal_from_csv`]).
 pub(crate) fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
     let source = format!("--scenario {}", path.display());
-    let text = std::fs::read_to_string(path).map_err(|e| CliError::Input(format!("{source}: {e}")))?;
+    let text = pdl_core::limits::read_input(path, &source).map_err(|e| CliError::Input(e.to_string()))?;
     scenario::pedal_from_csv(&text, &source).map_err(|e| CliError::Input(e.to_string()))
 }
 
@@ -116,10 +121,14 @@ fn simulate(
     let mut p = scenario::with_pedal(base, pedal.profile.clone());
     p.control.controller = controller;
     p.validate().map_err(param_err)?;
+    let flag = crate::signals::stop_flag();
     let result = match rec {
-        Some(r) => hil_run::simulate(&p, pedal.pedal_s, r),
-        None => hil_run::simulate(&p, pedal.pedal_s, &mut ()),
+        Some(r) => hil_run::simulate(&p, pedal.pedal_s, &mut StopOnFlag { inner: r, flag }),
+        None => hil_run::simulate(&p, pedal.pedal_s, &mut StopOnFlag { inner: &mut (), flag }),
     };
+    if let Some(sig) = crate::signals::received() {
+        return Err(crate::valve_cmd::interrupted(sig, &pedal.label, false));
+    }
     Ok((p, result))
 }
 
@@ -263,8 +272,19 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     {
         return Err(CliError::Input(format!("--plot {}: must end in .png", p.display())));
     }
+    let traced = args.out.is_some() || args.plot.is_some();
+    if traced {
+        let mut p = scenario::with_pedal(&base, pedal.profile.clone());
+        p.control.controller = controller;
+        p.validate().map_err(param_err)?;
+        HilTrace::check_size(
+            &p,
+            args.max_trace_bytes,
+            "a lower control.sample_hz, or --max-trace-bytes",
+        )
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    }
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
-    let traced = out.is_some() || args.plot.is_some();
     let mut rec = HilTrace::default();
     let (p, result) = simulate(&base, &pedal, controller, traced.then_some(&mut rec))?;
     let sys = BrakeSystem::new(&p);
@@ -297,12 +317,15 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
         );
         crate::plot::draw(path, &title, &panels(&columns))?;
     }
+    if let Some(sig) = crate::signals::received() {
+        return Err(crate::valve_cmd::interrupted(sig, &pedal.label, args.out.is_some()));
+    }
     if let Some(f) = out {
         f.commit()?;
     }
     let summary = summary_json(&pedal.label, controller, &run);
     match args.summary {
-        SummaryFormat::Json => println!("{summary}"),
+        SummaryFormat::Json => outln!("{summary}"),
         SummaryFormat::Table => crate::valve_cmd::print_key_values(&summary),
     }
     Ok(())
@@ -334,14 +357,14 @@ pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
                 })
             })
             .collect();
-        println!("{}", Value::Array(v));
+        outln!("{}", Value::Array(v));
         return Ok(());
     }
-    println!("| scenario | controller | mean decel (m/s²) | paper | RMSE (MPa) | paper | improvement | paper |");
-    println!("|---|---|---|---|---|---|---|---|");
+    outln!("| scenario | controller | mean decel (m/s²) | paper | RMSE (MPa) | paper | improvement | paper |");
+    outln!("|---|---|---|---|---|---|---|---|");
     for (sc, pwm, pdl) in &rows {
         let ((pwm_decel, pwm_rmse), (pdl_decel, pdl_rmse)) = sc.paper_table3();
-        println!(
+        outln!(
             "| {} | PWM | {:.3} | {:.3} | {:.3e} | {:.3e} | | |",
             sc.name(),
             pwm.kpis.mean_decel_mps2,
@@ -349,7 +372,7 @@ pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
             pwm.kpis.rmse_mpa,
             pwm_rmse
         );
-        println!(
+        outln!(
             "| {} | PDL | {:.3} | {:.3} | {:.3e} | {:.3e} | {:.2} % | {:.2} % |",
             sc.name(),
             pdl.kpis.mean_decel_mps2,

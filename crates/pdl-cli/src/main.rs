@@ -1,13 +1,17 @@
 //! `pdl`: simulate pressure-difference-limiting brake valves from the shell.
 //!
 //! Exit status: 0 success, 1 a simulation (or some runs of a study) failed, 2 bad input (nothing
-//! is written then), 130 a study interrupted by Ctrl-C (what was done is kept).
+//! is written then), 130 / 143 / 129 stopped by SIGINT / SIGTERM / SIGHUP (a study keeps what
+//! was done; a single run leaves no file).
 
+#[macro_use]
+mod console;
 mod atomic_file;
 mod csv_out;
 mod hil_cmd;
 mod parquet_out;
 mod plot;
+mod signals;
 mod study_cmd;
 mod tune_cmd;
 mod valve_cmd;
@@ -53,7 +57,8 @@ pub enum CliError {
     Input(String),
     /// A run that could not finish, or runs of a study that failed. Exit 1.
     Simulation(String),
-    /// Stopped by Ctrl-C; what was done is kept. Exit 130.
+    /// Stopped by SIGINT, SIGTERM or SIGHUP; what was done is kept, temporary files are
+    /// removed. Exit 128 + the signal: 130, 143, 129.
     Interrupted(String),
 }
 
@@ -62,7 +67,7 @@ impl CliError {
         match self {
             CliError::Input(_) => 2,
             CliError::Simulation(_) => 1,
-            CliError::Interrupted(_) => 130,
+            CliError::Interrupted(_) => signals::received().map_or(130, signals::exit_code),
         }
     }
 }
@@ -80,8 +85,8 @@ pub fn load_params(path: Option<&std::path::Path>) -> Result<pdl_core::Params, C
     match path {
         None => Ok(pdl_core::Params::default()),
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| CliError::Input(format!("--params {}: {e}", path.display())))?;
+            let text = pdl_core::limits::read_input(path, &format!("--params {}", path.display()))
+                .map_err(|e| CliError::Input(e.to_string()))?;
             pdl_core::Params::from_toml_str(&text, &path.display().to_string())
                 .map_err(|e| CliError::Input(format!("--params {e}")))
         }
@@ -98,7 +103,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Mc(args) => study_cmd::monte_carlo(&args),
         Command::Params { params } => {
             let p = load_params(params.as_deref())?;
-            print!("{}", p.to_toml_string());
+            out!("{}", p.to_toml_string());
             Ok(())
         }
     }
@@ -126,14 +131,14 @@ fn main() -> ExitCode {
         Err(e) => {
             // One line, like every other error of pdl: clap's message up to its usage block,
             // with a list of conflicting flags joined onto it.
-            eprintln!("{} (see --help)", one_line(&e.render().to_string()));
+            errln!("{} (see --help)", one_line(&e.render().to_string()));
             return ExitCode::from(2);
         }
     };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
     }

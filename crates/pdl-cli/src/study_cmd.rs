@@ -9,7 +9,6 @@
 use std::fs::{File, OpenOptions};
 use std::io::{BufReader, IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Args, ValueEnum};
 use pdl_core::batch::design::{
@@ -68,9 +67,9 @@ pub struct CommonArgs {
     /// Overwrite an existing `--out` and start over.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
-    /// Worker threads (default: all cores). Results are identical for any value.
+    /// Worker threads (default: all cores; at most 4 per core). Results are identical for any value.
     #[arg(long, allow_hyphen_values = true)]
-    jobs: Option<usize>,
+    jobs: Option<u64>,
     /// Progress on stderr.
     #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
     progress: ProgressMode,
@@ -137,6 +136,20 @@ fn input(e: impl std::fmt::Display) -> CliError {
     CliError::Input(e.to_string())
 }
 
+/// A core error about user text given to `flag`: the core names the parameter (or says
+/// `parameter` / `tolerance` when the name itself is wrong); the message names the flag.
+fn flag_error(e: pdl_core::ParamError, flag: &str) -> CliError {
+    match e {
+        pdl_core::ParamError::Invalid { path, value, allowed } if path == "parameter" || path == "tolerance" => {
+            CliError::Input(format!("{flag} = {value}: {allowed}"))
+        }
+        pdl_core::ParamError::Invalid { path, value, allowed } => {
+            CliError::Input(format!("{flag} {path} = {value}: {allowed}"))
+        }
+        other => CliError::Input(other.to_string()),
+    }
+}
+
 fn scenario_of(name: &str) -> Result<StudyScenario, CliError> {
     if Path::new(name).extension().is_some_and(|e| e == "csv") {
         let pedal = crate::hil_cmd::read_pedal_csv(Path::new(name))?;
@@ -152,9 +165,20 @@ fn scenario_of(name: &str) -> Result<StudyScenario, CliError> {
 /// / `--log` when it is the only axis ([`Axis::parse`] otherwise).
 fn axis(spec: &str, single: Option<&SweepArgs>, nominal: &pdl_core::Params) -> Result<Axis, CliError> {
     let Some(a) = single.filter(|_| !spec.contains('=')) else {
-        return Axis::parse(spec, nominal).map_err(input);
+        if let Some(a) = single
+            && (!a.values.is_empty() || a.from.is_some() || a.steps.is_some() || a.log)
+        {
+            return Err(CliError::Input(format!(
+                "--param {}: gives its values after `=`, so --values/--from/--to/--steps/--log would be ignored; use one or the other",
+                pdl_core::limits::echo(spec)
+            )));
+        }
+        return Axis::parse(spec, nominal).map_err(|e| match e {
+            pdl_core::ParamError::Invalid { ref path, .. } if path == "parameter" => flag_error(e, "--param"),
+            other => input(other),
+        });
     };
-    let param = paths::resolve(spec.trim()).map_err(input)?;
+    let param = paths::resolve(spec.trim()).map_err(|e| flag_error(e, "--param"))?;
     let field = format!("--param {}", param.path);
     let value = |t: &str| parse_value(t, param, &field).map_err(input);
     let values = if !a.values.is_empty() {
@@ -205,11 +229,11 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
     let mut tolerances = Vec::new();
     if let Some(path) = &args.tolerances {
         let source = format!("--tolerances {}", path.display());
-        let text = std::fs::read_to_string(path).map_err(|e| CliError::Input(format!("{source}: {e}")))?;
+        let text = pdl_core::limits::read_input(path, &source).map_err(input)?;
         tolerances = Tolerance::parse_file(&text, &source, &nominal).map_err(input)?;
     }
     for t in &args.tol {
-        tolerances.push(Tolerance::parse(t, &nominal).map_err(input)?);
+        tolerances.push(Tolerance::parse(t, &nominal).map_err(|e| flag_error(e, "--tol"))?);
     }
     if tolerances.is_empty() {
         return Err(CliError::Input(
@@ -232,8 +256,6 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
         .map_err(input)?;
     run_study(&study, c, spec)
 }
-
-static CANCEL: AtomicBool = AtomicBool::new(false);
 
 /// The results file of a study: its sidecar, and the writer positioned after the done runs.
 struct Output {
@@ -312,9 +334,9 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
             .open(&path)
             .map_err(|e| bad(e.to_string()))?;
         if existing.torn {
-            eprintln!("note: dropped a torn last line of {}", path.display());
+            errln!("note: dropped a torn last line of {}", path.display());
         }
-        eprintln!("resuming at run {} of {}", existing.rows, study.len());
+        errln!("resuming at run {} of {}", existing.rows, study.len());
         return Ok(Some(Output {
             file,
             path,
@@ -378,7 +400,7 @@ impl Reporter {
                     bar.set_message(format!("{} failed", p.failed));
                 }
             }
-            Reporter::Json => eprintln!(
+            Reporter::Json => errln!(
                 "{}",
                 json!({"done": p.done, "total": p.total, "failed": p.failed, "elapsed_s": p.elapsed_s})
             ),
@@ -397,16 +419,11 @@ impl Reporter {
 const SWEEP_TABLE_ROWS: u64 = 1000;
 
 fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), CliError> {
-    let jobs = c
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if jobs == 0 {
-        return Err(CliError::Input("--jobs 0: need at least 1".into()));
-    }
+    let jobs = pdl_core::limits::check_jobs("--jobs", c.jobs).map_err(input)?;
     let mut collector = Collector::new(&study.metrics, spec);
     let mut output = open_output(study, c, &mut collector)?;
     let start = output.as_ref().map_or(0, |o| o.start);
-    let _ = ctrlc::set_handler(|| CANCEL.store(true, Ordering::SeqCst));
+    let stop = crate::signals::stop_flag();
     let reporter = Reporter::new(c.progress, study.len(), start);
     let keep = matches!(study.design, Design::Sweep(_)) && study.len() <= SWEEP_TABLE_ROWS;
     let mut kept: Vec<RunRecord> = Vec::new();
@@ -432,7 +449,7 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
         }
         Ok(())
     };
-    let completion = execute(study, start..study.len(), jobs, &CANCEL, &mut sink, &mut |p| {
+    let completion = execute(study, start..study.len(), jobs, stop, &mut sink, &mut |p| {
         reporter.update(p)
     })?;
     reporter.finish();
@@ -440,7 +457,8 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
     print_summary(study, &summary, &kept, c.summary);
     if let Completion::Cancelled { next } = completion {
         return Err(CliError::Interrupted(format!(
-            "interrupted after {next} of {} runs{}",
+            "stopped by {} after {next} of {} runs{}",
+            crate::signals::received().map_or("a signal", crate::signals::name),
             study.len(),
             c.out.as_ref().map_or(String::new(), |p| format!(
                 "; {} keeps them, continue with --resume",
@@ -450,7 +468,15 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
     }
     if let (Some(out), Some(o)) = (&c.out, &output) {
         if is_parquet(out) {
-            crate::parquet_out::convert(study, &o.path, out)?;
+            // The journal stays until the Parquet file is whole: a failure here (a full disk)
+            // loses nothing, and --resume finds every run done and only converts.
+            crate::parquet_out::convert(study, &o.path, out).map_err(|e| {
+                CliError::Input(format!(
+                    "{e}; every run is kept in {}: free space and run the same command with --resume to write {}",
+                    o.path.display(),
+                    out.display()
+                ))
+            })?;
             std::fs::remove_file(&o.path).map_err(|e| {
                 CliError::Simulation(format!("--out {}: cannot remove the journal ({e})", o.path.display()))
             })?;
@@ -528,9 +554,9 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
         Vec::new()
     };
     match format {
-        StudyFormat::Json => println!("{}", summary_json(study, s, kept, &sweep_slopes)),
+        StudyFormat::Json => outln!("{}", summary_json(study, s, kept, &sweep_slopes)),
         StudyFormat::Table => {
-            println!(
+            outln!(
                 "scenario {}, {} runs: {} ok, {} failed",
                 study.scenario.name(),
                 s.runs,
@@ -538,7 +564,7 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                 s.runs - s.ok
             );
             for (kind, n) in &s.failures {
-                println!("  failed: {n} {kind}");
+                outln!("  failed: {n} {kind}");
             }
             if !kept.is_empty() {
                 let head: Vec<String> = params
@@ -546,18 +572,18 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                     .map(|p| format!("{} ({})", p.path, p.unit))
                     .chain(study.metrics.iter().cloned())
                     .collect();
-                println!("\n| {} |", head.join(" | "));
-                println!("|{}", "---|".repeat(head.len()));
+                outln!("\n| {} |", head.join(" | "));
+                outln!("|{}", "---|".repeat(head.len()));
                 for r in kept {
                     let mut cells: Vec<String> = r.inputs.iter().map(|&v| fmt(v)).collect();
                     match &r.outcome {
                         Ok(v) => cells.extend(v.iter().map(|&x| fmt(x))),
                         Err(f) => cells.extend(std::iter::repeat_n(format!("failed: {}", f.kind), study.metrics.len())),
                     }
-                    println!("| {} |", cells.join(" | "));
+                    outln!("| {} |", cells.join(" | "));
                 }
                 for (m, b) in &sweep_slopes {
-                    println!(
+                    outln!(
                         "slope d({m})/d({}) = {} per {}",
                         params[0].path,
                         fmt(*b),
@@ -566,12 +592,12 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                 }
             }
             if let Design::MonteCarlo(mc) = &study.design {
-                println!(
+                outln!(
                     "\nsampling {}, seed {} (run i draws from ChaCha8 stream i)",
                     mc.sampling.name(),
                     mc.seed
                 );
-                println!(
+                outln!(
                     "tolerances: {}",
                     mc.tolerances
                         .iter()
@@ -579,14 +605,14 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                         .collect::<Vec<_>>()
                         .join(", ")
                 );
-                println!("convention: {TOLERANCE_CONVENTION}");
+                outln!("convention: {TOLERANCE_CONVENTION}");
             }
             if !matches!(study.design, Design::Sweep(_)) || kept.is_empty() {
-                println!("\n| metric | n | mean | sd | P1 | P5 | P50 | P95 | P99 | min | max |");
-                println!("|---|---|---|---|---|---|---|---|---|---|---|");
+                outln!("\n| metric | n | mean | sd | P1 | P5 | P50 | P95 | P99 | min | max |");
+                outln!("|---|---|---|---|---|---|---|---|---|---|---|");
                 for m in &s.metrics {
                     let p: Vec<String> = m.percentiles.iter().map(|p| fmt(p.value)).collect();
-                    println!(
+                    outln!(
                         "| {} | {} | {} | {} | {} | {} | {} |",
                         m.name,
                         m.n,
@@ -597,29 +623,29 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                         fmt(m.max)
                     );
                 }
-                println!("\n95 % confidence of the percentiles (order statistics):");
+                outln!("\n95 % confidence of the percentiles (order statistics):");
                 for m in &s.metrics {
                     let p: Vec<String> = m
                         .percentiles
                         .iter()
                         .map(|p| format!("P{}: [{}, {}]", (p.q * 100.0).round(), fmt(p.lo), fmt(p.hi)))
                         .collect();
-                    println!("  {}: {}", m.name, p.join("  "));
+                    outln!("  {}: {}", m.name, p.join("  "));
                 }
                 if s.convergence.len() > 1 {
-                    println!("\nconvergence with N (P5 / P50 / P95):");
+                    outln!("\nconvergence with N (P5 / P50 / P95):");
                     for row in &s.convergence {
                         let cells: Vec<String> = row
                             .metrics
                             .iter()
                             .map(|(n, a, b, c)| format!("{n} {} / {} / {}", fmt(*a), fmt(*b), fmt(*c)))
                             .collect();
-                        println!("  N = {:>8}: {}", row.n, cells.join("; "));
+                        outln!("  N = {:>8}: {}", row.n, cells.join("; "));
                     }
                 }
             }
             if let Some(y) = &s.yield_ {
-                println!(
+                outln!(
                     "\nyield {} in [{}, {}]: {} of {} = {:.2} % (95 %: {:.2}-{:.2} %)",
                     y.spec.metric,
                     fmt(y.spec.lo),

@@ -95,12 +95,12 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
         results.push((r.iter().sum::<f64>() / 3.0, *s, r));
     }
     results.sort_by(|a, b| a.0.total_cmp(&b.0));
-    println!(
+    outln!(
         "| rank | pwm_hz | kp_per_mpa | ki_per_mpa_s | deadband_kpa | hold_band_kpa | mild | medium | dynamic | mean RMSE (MPa) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    outln!("|---|---|---|---|---|---|---|---|---|---|");
     for (k, (mean, s, r)) in results.iter().take(args.top).enumerate() {
-        println!(
+        outln!(
             "| {} | {} | {} | {} | {} | {} | {:.4e} | {:.4e} | {:.4e} | {mean:.4e} |",
             k + 1,
             s[0],

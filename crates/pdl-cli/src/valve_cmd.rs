@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use pdl_core::params::{Method, Params, Profile};
 use pdl_core::scenario::{ValveCase, ValveScenario};
+use pdl_core::solver::StopOnFlag;
 use pdl_core::system::valve::ValveSystem;
 use pdl_core::valve_run::{self, ValveRun};
 use pdl_core::{ParamError, PdlError};
@@ -73,6 +74,10 @@ pub struct ValveArgs {
     /// Summary format.
     #[arg(long, value_enum, default_value_t = SummaryFormat::Table)]
     summary: SummaryFormat,
+    /// Largest trajectory held in memory for --out (bytes); a finer --dt-out-s is refused
+    /// before the run [default: 2 GiB].
+    #[arg(long, value_name = "BYTES", default_value_t = pdl_core::limits::MAX_TRACE_BYTES)]
+    max_trace_bytes: u64,
 }
 
 fn parse_method(s: &str) -> Result<Method, String> {
@@ -188,6 +193,19 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         Some(ScenarioName::Fig9) => ValveScenario::Fig9.cases(&params),
     };
     let multi = args.scenario.is_some();
+    if args.out.is_some() {
+        for case in &cases {
+            ValveTrace::check_size(
+                args.dt_out_s,
+                case.params.inputs.t_end_s,
+                args.max_trace_bytes,
+                "--dt-out-s",
+                "a coarser --dt-out-s, or --max-trace-bytes",
+            )
+            .map_err(|e| CliError::Input(e.to_string()))?;
+        }
+    }
+    let stop = crate::signals::stop_flag();
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
     let target = args.out.clone().unwrap_or_default();
     let io_err = |e: std::io::Error| crate::atomic_file::write_failed(&target, e);
@@ -206,12 +224,29 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         let result = match out.as_mut() {
             Some(f) => {
                 let mut rec = ValveTrace::new(args.dt_out_s, case.params.inputs.t_end_s);
-                let r = valve_run::simulate_system(&sys, &case.params, &mut rec);
-                write_rows(&rec.columns(&sys), f.writer(), multi.then_some(case.label.as_str())).map_err(io_err)?;
+                let mut watched = StopOnFlag {
+                    inner: &mut rec,
+                    flag: stop,
+                };
+                let r = valve_run::simulate_system(&sys, &case.params, &mut watched);
+                if crate::signals::received().is_none() {
+                    write_rows(&rec.columns(&sys), f.writer(), multi.then_some(case.label.as_str())).map_err(io_err)?;
+                }
                 r
             }
-            None => valve_run::simulate_system(&sys, &case.params, &mut ()),
+            None => valve_run::simulate_system(
+                &sys,
+                &case.params,
+                &mut StopOnFlag {
+                    inner: &mut (),
+                    flag: stop,
+                },
+            ),
         };
+        if let Some(sig) = crate::signals::received() {
+            // The temporary file goes with `out` when this returns: nothing is left behind.
+            return Err(interrupted(sig, &case.label, args.out.is_some()));
+        }
         let run = match result {
             Ok(run) => run,
             Err(PdlError::Param(p)) => return Err(param_error(p, &origins)),
@@ -230,18 +265,31 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         };
         runs.push(run);
     }
+    if let Some(sig) = crate::signals::received() {
+        return Err(interrupted(sig, "", args.out.is_some()));
+    }
     if let Some(f) = out {
         f.commit()?;
     }
 
     let summaries: Vec<Value> = cases.iter().zip(&runs).map(|(c, r)| summary_json(c, r)).collect();
     match (args.summary, multi) {
-        (SummaryFormat::Json, false) => println!("{}", summaries[0]),
-        (SummaryFormat::Json, true) => println!("{}", Value::Array(summaries)),
+        (SummaryFormat::Json, false) => outln!("{}", summaries[0]),
+        (SummaryFormat::Json, true) => outln!("{}", Value::Array(summaries)),
         (SummaryFormat::Table, false) => print_key_values(&summaries[0]),
         (SummaryFormat::Table, true) => print_scenario_table(&cases, &runs),
     }
     Ok(())
+}
+
+/// A run stopped by a signal: what was kept (nothing: a half trajectory is not a result).
+pub(crate) fn interrupted(sig: i32, label: &str, had_out: bool) -> CliError {
+    CliError::Interrupted(format!(
+        "{}stopped by {}{}",
+        prefix(label),
+        crate::signals::name(sig),
+        if had_out { "; no output file was written" } else { "" }
+    ))
 }
 
 fn prefix(label: &str) -> String {
@@ -318,12 +366,12 @@ pub fn print_key_values(summary: &Value) {
             Value::String(s) => s.clone(),
             other => other.to_string(),
         };
-        println!("{k:<20} {text}");
+        outln!("{k:<20} {text}");
     }
 }
 
 fn print_scenario_table(cases: &[ValveCase], runs: &[ValveRun]) {
-    println!(
+    outln!(
         "{:<12} {:>8} {:>6} {:>12} {:>12} {:>17} {:>13} {:>8} {:>6} {:>8}",
         "case",
         "pm_mpa",
@@ -338,7 +386,7 @@ fn print_scenario_table(cases: &[ValveCase], runs: &[ValveRun]) {
     );
     for (c, r) in cases.iter().zip(runs) {
         let k = &r.kpis;
-        println!(
+        outln!(
             "{:<12} {:>8.2} {:>6.0} {:>12.4} {:>12.4} {:>17.4} {:>13.4} {:>8} {:>6} {:>8.3}",
             c.label,
             c.pm_plateau_pa * 1e-6,

@@ -158,13 +158,13 @@ const CASES: &[Case] = &[
         id: "flag-rtol-negative-exponent",
         files: &[],
         args: "valve --rtol -1e-6 --out o.csv",
-        needle: "solver.rtol = -0.000001: must be in (0, 1)",
+        needle: "solver.rtol = -0.000001: must be in [1e-13, 1e-2]",
     },
     Case {
         id: "flag-rtol-one",
         files: &[],
         args: "valve --rtol 1 --out o.csv",
-        needle: "must be in (0, 1)",
+        needle: "must be in [1e-13, 1e-2]",
     },
     Case {
         id: "flag-unknown-method",
@@ -200,7 +200,7 @@ const CASES: &[Case] = &[
         id: "flag-jobs-zero",
         files: &[],
         args: "mc --tol ks=norm:5% --jobs 0 --out r.csv",
-        needle: "--jobs 0",
+        needle: "--jobs = 0: need at least 1",
     },
     Case {
         id: "flag-resume-with-force",
@@ -378,6 +378,92 @@ const CASES: &[Case] = &[
         files: &[],
         args: "hil --scenario nofile.csv",
         needle: "no such pedal file",
+    },
+    // Issue 14: resources, checked before any work starts.
+    Case {
+        id: "trace-too-large",
+        files: &[],
+        args: "valve --dt-out-s 1e-12 --out o.csv",
+        needle: "--dt-out-s = 1e-12: the trajectory would hold 1.500e12 rows, 185.5 TiB in memory",
+    },
+    Case {
+        id: "hil-trace-too-large",
+        files: &[("p.toml", "[control]\nsample_hz = 900000.0\n")],
+        args: "hil --params p.toml --out o.csv",
+        needle: "control.sample_hz = 900000: the trajectory would hold 5.400e7 rows",
+    },
+    Case {
+        id: "sweep-steps-too-many",
+        files: &[],
+        args: "sweep --param ks --from 300 --to 380 --steps 1000000000000",
+        needle: "an axis has at most 10000000 points",
+    },
+    Case {
+        id: "grid-overflows",
+        files: &[],
+        args: "sweep --param ks=300:380:4194304 --param x0=3mm:3.2mm:4194304 --param ki=12:13:4194304",
+        needle: "grid = 4194304 × 4194304 × 4194304: a study has at most 2^40",
+    },
+    Case {
+        id: "mc-samples-too-many",
+        files: &[],
+        args: "mc --tol ks=norm:5% --samples 18446744073709551615",
+        needle: "samples = 18446744073709551615: a study has at most 2^40",
+    },
+    Case {
+        id: "jobs-too-many",
+        files: &[],
+        args: "mc --samples 100 --tol ks=norm:5% --jobs 10000",
+        needle: "--jobs = 10000: at most",
+    },
+    Case {
+        id: "params-device",
+        files: &[],
+        args: "params --params /dev/zero",
+        needle: "--params /dev/zero: is not a regular file",
+    },
+    Case {
+        id: "pedal-device",
+        files: &[],
+        args: "hil --scenario /dev/urandom",
+        needle: "is not a regular file",
+    },
+    Case {
+        id: "tolerances-device",
+        files: &[],
+        args: "mc --tolerances /dev/zero",
+        needle: "--tolerances /dev/zero: is not a regular file",
+    },
+    // Issue 14: plausibility.
+    Case {
+        id: "flag-rtol-loose",
+        files: &[],
+        args: "valve --rtol 0.9",
+        needle: "solver.rtol = 0.9: must be in [1e-13, 1e-2]",
+    },
+    Case {
+        id: "params-ks-absurd",
+        files: &[("k.toml", "[valve]\nks = 1e300\n")],
+        args: "valve --params k.toml",
+        needle: "valve.ks = 1e300: must be < 100000 N/m",
+    },
+    Case {
+        id: "sweep-values-beside-inline",
+        files: &[],
+        args: "sweep --param ks=1,2 --values 3,4",
+        needle: "--param ks=1,2: gives its values after `=`",
+    },
+    Case {
+        id: "sobol-too-many",
+        files: &[],
+        args: "mc --tol ks=norm:5% --sampling sobol --samples 4294967297",
+        needle: "samples = 4294967297: sobol supports at most 2^32 runs",
+    },
+    Case {
+        id: "tolerance-file-names-no-flag",
+        files: &[("t.toml", "[tolerances]\n\"valve.ks\" = \"norm:0%\"\n")],
+        args: "mc --tolerances t.toml",
+        needle: "--tolerances t.toml: valve.ks = norm:0%: the tolerance must be > 0",
     },
 ];
 
@@ -602,6 +688,23 @@ fn docs_table_lists_every_case_and_only_those() {
         "resume-other-study",
         "resume-definition-missing",
         "params-empty-file",
+        // Issue 14, tried by tests/issue_14_hardening.rs, the core's limits tests and Python.
+        "params-not-utf8",
+        "input-fifo",
+        "stdout-closed",
+        "signal-single-run",
+        "signal-study",
+        "pedal-header-huge",
+        "spec-infinite",
+        "resume-extra-field",
+        "resume-unterminated-quote",
+        "resume-nan-input",
+        "resume-tampered-input",
+        "resume-tampered-stream",
+        "resume-unknown-status",
+        "resume-crlf",
+        "parquet-disk-full-at-finalisation",
+        "invariant-broken",
     ];
     let tested: BTreeSet<&str> = CASES.iter().map(|c| c.id).chain(special).collect();
     let missing: Vec<_> = tested.difference(&in_doc).collect();

@@ -267,7 +267,7 @@ fn bad_study_input_is_a_one_line_error_with_exit_2_and_no_files() {
         ),
         (
             vec!["mc", "--tol", "ks=norm:5%", "--jobs", "0", "--out", o_],
-            "--jobs 0",
+            "--jobs = 0: need at least 1",
         ),
     ] {
         let o = pdl(&args);

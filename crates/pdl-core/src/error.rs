@@ -30,9 +30,21 @@ impl ParamError {
     pub fn invalid(path: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
         ParamError::Invalid {
             path: path.to_string(),
-            value: value.to_string(),
+            value: shown_value(&value.to_string()),
             allowed: allowed.into(),
         }
+    }
+}
+
+/// A value as a message quotes it: a number whose plain decimal form runs long (`1e300` has
+/// 301 digits) in scientific notation; other text cut to a readable length.
+fn shown_value(text: &str) -> String {
+    // A whole number of up to 20 digits (any u64) is shown as written.
+    let whole = text.trim_start_matches('-').bytes().all(|b| b.is_ascii_digit()) && text.len() <= 21;
+    match text.parse::<f64>() {
+        Ok(x) if !whole && x.is_finite() && x != 0.0 && (x.abs() < 1e-9 || x.abs() >= 1e16) => format!("{x:e}"),
+        Ok(x) if whole && text.len() > 21 => format!("{x:e}"),
+        _ => crate::limits::echo(text),
     }
 }
 
@@ -87,6 +99,22 @@ pub enum SolverError {
         /// Time of the failure (s).
         t_s: f64,
     },
+    /// The caller asked the run to stop (Ctrl-C, SIGTERM, SIGHUP), checked after every step.
+    #[error("interrupted at t = {t_s} s")]
+    Interrupted {
+        /// Time reached (s).
+        t_s: f64,
+    },
+    /// The run finished but its result breaks a law the physics cannot break (the wheel
+    /// pressure above the inlet's, the core outside its stroke): the tolerances were too loose
+    /// for the result to mean anything (docs/reliability.md, "Plausibility").
+    #[error("the result breaks a physical invariant at t = {t_s} s: {what}")]
+    Invariant {
+        /// Time at which it was found (s).
+        t_s: f64,
+        /// What was broken, with the numbers.
+        what: String,
+    },
 }
 
 impl SolverError {
@@ -98,9 +126,23 @@ impl SolverError {
             | SolverError::EventStorm { t_s, .. }
             | SolverError::EventRate { t_s, .. }
             | SolverError::NonFinite { t_s }
-            | SolverError::SingularMatrix { t_s } => t_s,
+            | SolverError::SingularMatrix { t_s }
+            | SolverError::Interrupted { t_s }
+            | SolverError::Invariant { t_s, .. } => t_s,
         }
     }
+
+    /// Every value [`SolverError::kind`] can return.
+    pub const KINDS: [&'static str; 8] = [
+        "step_size_too_small",
+        "max_steps_exceeded",
+        "event_storm",
+        "event_rate",
+        "non_finite",
+        "singular_matrix",
+        "interrupted",
+        "invariant_violated",
+    ];
 
     /// A short machine-readable name of the kind, for tables and JSON.
     pub fn kind(&self) -> &'static str {
@@ -111,6 +153,8 @@ impl SolverError {
             SolverError::EventRate { .. } => "event_rate",
             SolverError::NonFinite { .. } => "non_finite",
             SolverError::SingularMatrix { .. } => "singular_matrix",
+            SolverError::Interrupted { .. } => "interrupted",
+            SolverError::Invariant { .. } => "invariant_violated",
         }
     }
 }

@@ -42,6 +42,9 @@ impl<R: Recorder<N, BrakeMode>> Recorder<N, BrakeMode> for Tee<'_, '_, R> {
         self.kpis.on_event(t, kind, before, after, mode);
         self.user.on_event(t, kind, before, after, mode);
     }
+    fn stop_requested(&mut self) -> bool {
+        self.user.stop_requested()
+    }
 }
 
 /// Simulate the braking event of `params` (its `inputs.pm_pa` is the pedal); `pedal_time_s`

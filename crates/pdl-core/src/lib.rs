@@ -16,6 +16,7 @@ pub mod control;
 pub mod error;
 pub mod hil_run;
 pub mod input;
+pub mod limits;
 pub mod metrics;
 pub mod params;
 pub mod physics;

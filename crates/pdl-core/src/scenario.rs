@@ -186,14 +186,15 @@ pub fn pedal_from_csv(text: &str, source_name: &str) -> Result<Profile, ParamErr
         message,
     };
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, header)) = lines.next() else {
+    let Some((k0, header)) = lines.next() else {
         return Err(bad("empty file; expected a header `t_s,pm_mpa` and rows".into()));
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
     if cols != ["t_s", "pm_mpa"] {
         return Err(bad(format!(
-            "line 1: header must be `t_s,pm_mpa`, found `{}`",
-            header.trim()
+            "line {}: header must be `t_s,pm_mpa`, found `{}`",
+            k0 + 1,
+            crate::limits::echo(header.trim())
         )));
     }
     let mut points: Vec<[f64; 2]> = Vec::new();
@@ -207,10 +208,12 @@ pub fn pedal_from_csv(text: &str, source_name: &str) -> Result<Profile, ParamErr
             )));
         }
         let parse = |s: &str, what: &str| {
-            s.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| bad(format!("line {lineno}: {what} `{s}` is not a finite number")))
+            s.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+                bad(format!(
+                    "line {lineno}: {what} `{}` is not a finite number",
+                    crate::limits::echo(s)
+                ))
+            })
         };
         let t = parse(fields[0], "t_s")?;
         let p = parse(fields[1], "pm_mpa")?;

@@ -3,6 +3,8 @@
 //! run, so recording costs the run almost nothing. The CLI writes them as CSV; Python gets them
 //! as NumPy arrays.
 
+use crate::error::ParamError;
+use crate::limits;
 use crate::solver::{DenseOutput, Recorder};
 use crate::system::Vector;
 use crate::system::brake::{BrakeMode, BrakeSystem, N as BRAKE_N, event as brake_event, ix};
@@ -51,6 +53,18 @@ impl ValveTrace {
             rows: Vec::with_capacity(expected),
             events: Vec::new(),
         }
+    }
+
+    /// Memory one row costs (bytes): the recorded state and its nine output columns.
+    pub const ROW_BYTES: usize = std::mem::size_of::<(f64, Vector<4>, ValveMode)>()
+        + 8 * std::mem::size_of::<f64>()
+        + std::mem::size_of::<&str>();
+
+    /// Refuse, before the run, a grid whose trajectory would exceed `limit_bytes` in memory
+    /// (rows `t_end_s / dt_s + 1`; event rows come on top, bounded by `solver.max_events`).
+    /// The error names `field` (how the caller spells `dt_out_s`) and says how to `raise` it.
+    pub fn check_size(dt_s: f64, t_end_s: f64, limit_bytes: u64, field: &str, raise: &str) -> Result<(), ParamError> {
+        limits::check_trace(field, dt_s, t_end_s / dt_s + 1.0, Self::ROW_BYTES, limit_bytes, raise)
     }
 
     /// Every event: its time (s) and kind (an index into the system's `EVENT_KINDS`).
@@ -162,6 +176,24 @@ impl HilColumns {
 }
 
 impl HilTrace {
+    /// Memory one row costs (bytes): the recorded state and its thirteen output columns.
+    pub const ROW_BYTES: usize =
+        std::mem::size_of::<(f64, Vector<BRAKE_N>, BrakeMode)>() + 13 * std::mem::size_of::<f64>();
+
+    /// Refuse, before the run, a braking run whose trace (one row per ECU sample up to
+    /// `inputs.t_end_s`) would exceed `limit_bytes` in memory; `raise` says how to raise it.
+    pub fn check_size(params: &crate::params::Params, limit_bytes: u64, raise: &str) -> Result<(), ParamError> {
+        let rows = params.inputs.t_end_s * params.control.sample_hz + 2.0;
+        limits::check_trace(
+            "control.sample_hz",
+            params.control.sample_hz,
+            rows,
+            Self::ROW_BYTES,
+            limit_bytes,
+            &format!("one row per sample over {} s; {raise}", params.inputs.t_end_s),
+        )
+    }
+
     /// The columns of the recorded samples.
     pub fn columns(&self, sys: &BrakeSystem) -> HilColumns {
         let mut c = HilColumns::default();

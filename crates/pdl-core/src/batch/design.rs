@@ -65,9 +65,17 @@ pub struct Grid {
 }
 
 impl Grid {
-    /// Number of grid points.
+    /// Number of grid points, `None` if it overflows a `u64` ([`Design::check`] refuses that
+    /// and anything past [`crate::limits::MAX_STUDY_RUNS`]).
+    pub fn checked_len(&self) -> Option<u64> {
+        self.axes
+            .iter()
+            .try_fold(1u64, |n, a| n.checked_mul(a.values.len() as u64))
+    }
+
+    /// Number of grid points (saturating; a checked study never saturates).
     pub fn len(&self) -> u64 {
-        self.axes.iter().map(|a| a.values.len() as u64).product()
+        self.checked_len().unwrap_or(u64::MAX)
     }
 
     /// Whether the grid has no points.
@@ -91,8 +99,9 @@ impl Grid {
 /// `steps` values from `from` to `to`, evenly spaced (`log`: evenly in logarithm).
 pub fn spaced(name: &str, from: f64, to: f64, steps: usize, log: bool) -> Result<Vec<f64>, ParamError> {
     if steps < 1 {
-        return Err(ParamError::invalid(name, steps, "--steps must be at least 1"));
+        return Err(ParamError::invalid(name, steps, "steps must be at least 1"));
     }
+    crate::limits::check_axis_points(name, steps as u64)?;
     if !from.is_finite() || !to.is_finite() {
         return Err(ParamError::invalid(
             name,
@@ -355,8 +364,8 @@ impl Tolerance {
     pub fn parse(text: &str, nominal: &Params) -> Result<Tolerance, ParamError> {
         let (name, spec) = text
             .split_once('=')
-            .ok_or_else(|| ParamError::invalid("--tol", text, "expected PATH=DIST:TOL, e.g. valve.ks=norm:5%"))?;
-        let param = paths::resolve(name.trim()).map_err(|e| rename(e, "--tol"))?;
+            .ok_or_else(|| ParamError::invalid("tolerance", text, "expected PATH=DIST:TOL, e.g. valve.ks=norm:5%"))?;
+        let param = paths::resolve(name.trim())?;
         Self::from_spec(param, spec.trim(), nominal)
     }
 
@@ -390,8 +399,8 @@ impl Tolerance {
 
     /// The tolerance `spec` (`norm:5%`) of `param` about its value in `nominal`.
     pub fn from_spec(param: &'static ParamPath, spec: &str, nominal: &Params) -> Result<Tolerance, ParamError> {
-        let field = format!("--tol {}", param.path);
-        let bad = |why: String| ParamError::invalid(&field, spec, why);
+        let field = param.path;
+        let bad = |why: String| ParamError::invalid(field, spec, why);
         let (dist, amount) = spec
             .split_once(':')
             .ok_or_else(|| bad("expected DIST:TOL with DIST one of unif, norm, truncnorm, lognorm, triang".into()))?;
@@ -404,7 +413,7 @@ impl Tolerance {
                 .map_err(|_| bad(format!("`{pct}` is not a number")))?;
             r / 100.0 * n.abs()
         } else {
-            parse_value(amount, param, &field).map_err(|e| match e {
+            parse_value(amount, param, field).map_err(|e| match e {
                 ParamError::Invalid { allowed, .. } => bad(allowed),
                 other => other,
             })?
@@ -449,17 +458,6 @@ impl Tolerance {
             dist,
             spec: spec.to_string(),
         })
-    }
-}
-
-fn rename(e: ParamError, field: &str) -> ParamError {
-    match e {
-        ParamError::Invalid { value, allowed, .. } => ParamError::Invalid {
-            path: field.to_string(),
-            value,
-            allowed,
-        },
-        other => other,
     }
 }
 
@@ -537,7 +535,10 @@ impl Design {
         }
         match self {
             Design::Sweep(g) => {
+                let sizes: Vec<String> = g.axes.iter().map(|a| a.values.len().to_string()).collect();
+                crate::limits::check_runs("grid", g.checked_len(), &sizes.join(" × "))?;
                 for a in &g.axes {
+                    crate::limits::check_axis_points(a.param.path, a.values.len() as u64)?;
                     if a.values.is_empty() || a.values.iter().any(|v| !v.is_finite()) {
                         return Err(ParamError::invalid(
                             a.param.path,
@@ -551,6 +552,7 @@ impl Design {
                 if m.samples == 0 {
                     return Err(ParamError::invalid("samples", 0, "need at least 1 run"));
                 }
+                crate::limits::check_runs("samples", Some(m.samples), &m.samples.to_string())?;
                 m.sampling.check(m.samples, m.tolerances.len())?;
             }
             Design::Points { params, rows } => {

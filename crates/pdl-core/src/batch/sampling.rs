@@ -42,14 +42,15 @@ impl Sampling {
         if self == Sampling::Sobol {
             if dims > sobol_burley::NUM_DIMENSIONS as usize {
                 return Err(ParamError::invalid(
-                    "--tol",
+                    "tolerances",
                     dims,
                     "sobol supports at most 256 toleranced parameters",
                 ));
             }
-            if samples > u64::from(u32::MAX) {
+            // Sobol' indices are 32-bit: runs 0 ..= 2^32 − 1.
+            if samples > 1u64 << 32 {
                 return Err(ParamError::invalid(
-                    "--samples",
+                    "samples",
                     samples,
                     "sobol supports at most 2^32 runs",
                 ));

@@ -27,7 +27,7 @@ pub struct Spec {
 impl Spec {
     /// Parse `dp_final_mpa in [1.1,1.3]` (either bound may be `-inf`/`inf`).
     pub fn parse(text: &str, metrics: &[String]) -> Result<Spec, ParamError> {
-        let bad = |why: &str| ParamError::invalid("--spec", text, why.to_string());
+        let bad = |why: &str| ParamError::invalid("--spec", crate::limits::echo(text), why.to_string());
         let (name, range) = text
             .split_once(" in ")
             .ok_or_else(|| bad("expected `METRIC in [LO,HI]`"))?;
@@ -52,7 +52,13 @@ impl Spec {
                 .map_err(|_| bad(&format!("`{}` is not a number", s.trim())))
         };
         let (lo, hi) = (num(lo)?, num(hi)?);
-        if lo.is_nan() || hi.is_nan() || lo > hi {
+        if !lo.is_finite() || !hi.is_finite() {
+            // An open side is a bound far past any value, written as a number: JSON has no ∞.
+            return Err(bad(
+                "LO and HI must be finite numbers (for a one-sided spec use a bound far past the values)",
+            ));
+        }
+        if lo > hi {
             return Err(bad("need LO ≤ HI"));
         }
         Ok(Spec {

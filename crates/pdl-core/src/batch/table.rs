@@ -165,15 +165,23 @@ pub fn scan<R: BufRead>(
     let mut line = Vec::new();
     let io = |e: std::io::Error| ResumeError::Io(e.to_string());
     let n = reader.read_until(b'\n', &mut line).map_err(io)?;
+    if line.ends_with(b"\r\n") {
+        return Err(ResumeError::Corrupt {
+            line: 1,
+            why: "lines end in CR LF (the file was converted to Windows line endings; convert it back, e.g. with dos2unix)"
+                .into(),
+        });
+    }
     let head = String::from_utf8_lossy(&line);
     if n == 0 || !line.ends_with(b"\n") || head.trim_end_matches('\n') != expected {
         return Err(ResumeError::Header {
-            found: head.trim_end().to_string(),
-            expected,
+            found: crate::limits::echo(head.trim_end()),
+            expected: crate::limits::echo(&expected),
         });
     }
     let mc = matches!(study.design, Design::MonteCarlo(_));
-    let n_inputs = study.design.params().len();
+    let params = study.design.params();
+    let n_inputs = params.len();
     let n_metrics = study.metrics.len();
     let lead = if mc { 3 } else { 2 };
     let n_cols = lead + n_inputs + n_metrics + 1;
@@ -199,33 +207,97 @@ pub fn scan<R: BufRead>(
         }
         let lineno = rows + 2;
         let corrupt = |why: String| ResumeError::Corrupt { line: lineno, why };
+        if rows >= study.len() {
+            return Err(corrupt(format!("more rows than the study's {} runs", study.len())));
+        }
         let text = std::str::from_utf8(&line[..line.len() - 1]).map_err(|_| corrupt("not UTF-8".into()))?;
+        if text.ends_with('\r') {
+            return Err(corrupt("ends in CR LF (Windows line endings)".into()));
+        }
+        // The error column is last and may hold commas inside its quotes: split the others off.
         let fields: Vec<&str> = text.splitn(n_cols, ',').collect();
         if fields.len() != n_cols {
             return Err(corrupt(format!("{} fields, expected {n_cols}", fields.len())));
         }
-        if fields[0] != rows.to_string() || (mc && fields[1] != rows.to_string()) {
-            return Err(corrupt(format!("run `{}` where run {rows} belongs", fields[0])));
+        let shown = |f: &str| crate::limits::echo(f);
+        if fields[0] != rows.to_string() {
+            return Err(corrupt(format!("run `{}` where run {rows} belongs", shown(fields[0]))));
+        }
+        if mc && fields[1] != rows.to_string() {
+            return Err(corrupt(format!(
+                "stream `{}` in run {rows}, whose stream is {rows}",
+                shown(fields[1])
+            )));
         }
         let status = fields[lead - 1];
         let metric_fields = &fields[lead + n_inputs..lead + n_inputs + n_metrics];
-        for f in &fields[lead..lead + n_inputs] {
-            f.parse::<f64>()
-                .map_err(|_| corrupt(format!("input `{f}` is not a number")))?;
+        let error_field = fields[n_cols - 1];
+        // Every input must be the one this study gives that run, to the bit: a tampered value,
+        // or NaN, is not a result of this study.
+        let point = study.design.point(rows);
+        for ((f, want), p) in fields[lead..lead + n_inputs].iter().zip(&point).zip(&params) {
+            let v: f64 = f
+                .parse()
+                .map_err(|_| corrupt(format!("input `{}` is not a number", shown(f))))?;
+            if v.to_bits() != want.to_bits() {
+                return Err(corrupt(format!(
+                    "{} = {} in run {rows}, whose value in this study is {want}",
+                    p.path,
+                    shown(f)
+                )));
+            }
         }
         if status == "ok" {
             for (v, f) in values.iter_mut().zip(metric_fields) {
-                *v = f.parse().map_err(|_| corrupt(format!("value `{f}` is not a number")))?;
+                *v = f
+                    .parse()
+                    .map_err(|_| corrupt(format!("value `{}` is not a number", shown(f))))?;
+            }
+            if !error_field.is_empty() {
+                return Err(corrupt(format!(
+                    "an ok run with an error message or extra fields (`{}`)",
+                    shown(error_field)
+                )));
             }
             row(Ok(&values));
-        } else if status.is_empty() || metric_fields.iter().any(|f| !f.is_empty()) {
+        } else if !is_failure_kind(status) {
+            return Err(corrupt(format!(
+                "status `{}` is not ok, invalid_parameters or a solver error kind",
+                shown(status)
+            )));
+        } else if metric_fields.iter().any(|f| !f.is_empty()) {
             return Err(corrupt(format!("status `{status}` with values")));
+        } else if !is_quoted_field(error_field) {
+            return Err(corrupt(format!(
+                "the error message is not one quoted field (`{}`)",
+                shown(error_field)
+            )));
         } else {
             row(Err(status));
         }
         rows += 1;
         good_len += n as u64;
     }
+}
+
+/// Whether `status` names a failure [`Study::run`] can record.
+fn is_failure_kind(status: &str) -> bool {
+    status == "invalid_parameters" || crate::error::SolverError::KINDS.contains(&status)
+}
+
+/// Whether `field` is one CSV field in double quotes, inner quotes doubled, as
+/// [`format_rows`] writes an error message.
+fn is_quoted_field(field: &str) -> bool {
+    let Some(inner) = field.strip_prefix('"').and_then(|f| f.strip_suffix('"')) else {
+        return false;
+    };
+    let mut chars = inner.chars();
+    while let Some(c) = chars.next() {
+        if c == '"' && chars.next() != Some('"') {
+            return false;
+        }
+    }
+    true
 }
 
 /// Write `text` to `out` and flush it to the operating system (it survives `kill -9`).

@@ -495,13 +495,18 @@ impl ControlParams {
         non_negative("control.prefill_pa", self.prefill_pa, "Pa")?;
         non_negative("control.inlet_engage_lead_s", self.inlet_engage_lead_s, "s")?;
         below("control.inlet_engage_lead_s", self.inlet_engage_lead_s, 1.0, "s")?;
-        in_open_range(
-            "control.pwm_hz",
-            self.pwm_hz,
-            0.0,
-            self.sample_hz * 0.5 + 1e-9,
-            "Hz (at most half the sample rate)",
-        )?;
+        // A PWM period spans at least two ECU samples (one edge each): at most half the rate.
+        let half = 0.5 * self.sample_hz;
+        if !(self.pwm_hz.is_finite() && self.pwm_hz > 0.0 && self.pwm_hz <= half * (1.0 + 1e-12)) {
+            return Err(ParamError::invalid(
+                "control.pwm_hz",
+                self.pwm_hz,
+                format!(
+                    "must be in (0, {half}] Hz, at most half the sample rate control.sample_hz = {} Hz",
+                    self.sample_hz
+                ),
+            ));
+        }
         non_negative("control.pwm_kp_per_mpa", self.pwm_kp_per_mpa, "1/MPa")?;
         non_negative("control.pwm_ki_per_mpa_s", self.pwm_ki_per_mpa_s, "1/(MPa·s)")?;
         non_negative("control.pwm_deadband_pa", self.pwm_deadband_pa, "Pa")?;

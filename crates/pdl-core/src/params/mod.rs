@@ -396,10 +396,42 @@ impl Params {
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Params, ParamError> {
         let params: Params = toml::from_str(text).map_err(|e| ParamError::Parse {
             source_name: source_name.to_string(),
-            message: one_line(&e.to_string()),
+            // The parser quotes the offending line: cut, so a one-line 200 MB file is not echoed.
+            message: crate::limits::cut(&one_line(&e.to_string()), 4 * crate::limits::MAX_ECHO_CHARS),
         })?;
         params.validate()?;
         Ok(params)
+    }
+
+    /// The text value of a choice field (`valve.magnet`, `solver.method`, `control.controller`,
+    /// …): the fields that are named options rather than numbers ([`paths`] holds the numbers).
+    pub fn choice(&self, path: &str) -> Option<String> {
+        let tree = toml::Value::try_from(self).ok()?;
+        let leaf = path.split('.').try_fold(&tree, |node, key| node.get(key))?;
+        leaf.as_str().map(str::to_string)
+    }
+
+    /// Set a choice field to `value`, validated (the parameters are unchanged on error).
+    pub fn set_choice(&mut self, path: &str, value: &str) -> Result<(), ParamError> {
+        if self.choice(path).is_none() {
+            return Err(ParamError::invalid("parameter", path, "no such choice field"));
+        }
+        let mut tree = toml::Value::try_from(&*self).expect("parameters always serialise");
+        let keys: Vec<&str> = path.split('.').collect();
+        let (last, parents) = keys.split_last().expect("a path has a key");
+        let mut node = &mut tree;
+        for key in parents {
+            node = node.get_mut(*key).expect("the path exists");
+        }
+        node.as_table_mut()
+            .expect("a choice lives in a table")
+            .insert((*last).to_string(), toml::Value::String(value.to_string()));
+        let next: Params = tree.try_into().map_err(|e: toml::de::Error| {
+            ParamError::invalid(path, crate::limits::echo(value), one_line(e.message()))
+        })?;
+        next.validate()?;
+        *self = next;
+        Ok(())
     }
 
     /// The full parameter set as TOML.
@@ -452,6 +484,10 @@ impl Params {
         positive("valve.p_cr_floor", v.p_cr_floor, "Pa")?;
         positive("valve.penalty_k", v.penalty_k, "N/m")?;
         non_negative("valve.penalty_c", v.penalty_c, "N·s/m")?;
+        // A spring of 100 N/mm or a coil of 1 kN/A is a typo, not a brake valve (ks = 1e300
+        // gave a static Δp of −6e297 MPa).
+        below("valve.ks", v.ks, 1e5, "N/m")?;
+        below("valve.ki", v.ki, 1e3, "N/A")?;
         // A stroke of a kilometre is a typo, not a valve.
         below("valve.xm", v.xm, 0.1, "m")?;
         below("valve.x0", v.x0, 1.0, "m")?;
@@ -473,8 +509,16 @@ impl Params {
         positive("inputs.t_end_s", i.t_end_s, "s")?;
 
         let s = &self.solver;
-        in_open_range("solver.rtol", s.rtol, 0.0, 1.0, "")?;
-        in_open_range("solver.atol", s.atol, 0.0, 1.0, "")?;
+        // Beyond these the error control no longer bounds anything physical (at rtol 0.9 the
+        // valve's Δp came out −4 MPa); below them the steps fall under f64 rounding.
+        in_closed_range("solver.rtol", s.rtol, RTOL_MIN, RTOL_MAX, "")?;
+        in_closed_range(
+            "solver.atol",
+            s.atol,
+            RTOL_MIN,
+            RTOL_MAX,
+            "(in units of each state's scale)",
+        )?;
         positive("solver.h_max_s", s.h_max_s, "s")?;
         positive("solver.h_min_s", s.h_min_s, "s")?;
         if s.h_min_s >= s.h_max_s {
@@ -500,6 +544,24 @@ impl Params {
         self.battery.validate()?;
         self.control.validate()?;
         Ok(())
+    }
+}
+
+/// Smallest relative (and scaled absolute) tolerance accepted: about 500 ulp of 1.0.
+pub const RTOL_MIN: f64 = 1e-13;
+/// Largest: a 1 % local error per step; looser results stop meaning anything.
+pub const RTOL_MAX: f64 = 1e-2;
+
+pub(crate) fn in_closed_range(path: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
+    finite(path, x)?;
+    if (lo..=hi).contains(&x) {
+        Ok(())
+    } else {
+        Err(ParamError::invalid(
+            path,
+            x,
+            format!("must be in [{lo:e}, {hi:e}]{}", unit_suffix(unit)),
+        ))
     }
 }
 

@@ -297,7 +297,7 @@ pub fn resolve(name: &str) -> Result<&'static ParamPath, ParamError> {
             scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(b.1)));
             let close: Vec<&str> = scored.iter().take(3).map(|s| s.1).collect();
             Err(ParamError::invalid(
-                "--param",
+                "parameter",
                 name,
                 format!(
                     "no such parameter; closest: {} (`pdl params` lists them all)",

@@ -72,9 +72,38 @@ pub trait Recorder<const N: usize, M> {
     fn on_step(&mut self, _mode: &M, _dense: &dyn DenseOutput<N>) {}
     /// An event of `kind` at `t`: the state before the reset and after it, in the new mode.
     fn on_event(&mut self, _t: f64, _kind: usize, _before: &Vector<N>, _after: &Vector<N>, _mode: &M) {}
+    /// Asked after every accepted step: `true` ends the run with [`SolverError::Interrupted`]
+    /// (how Ctrl-C reaches a single long run; a study checks between runs instead).
+    fn stop_requested(&mut self) -> bool {
+        false
+    }
 }
 
 impl<const N: usize, M> Recorder<N, M> for () {}
+
+/// A recorder that also stops the run once `flag` is raised (a signal handler's flag),
+/// forwarding everything else to `inner`.
+pub struct StopOnFlag<'a, R> {
+    /// The recorder the callbacks go to.
+    pub inner: &'a mut R,
+    /// Raised to stop; read once per accepted step (one relaxed load).
+    pub flag: &'a std::sync::atomic::AtomicBool,
+}
+
+impl<const N: usize, M, R: Recorder<N, M>> Recorder<N, M> for StopOnFlag<'_, R> {
+    fn on_start(&mut self, t: f64, y: &Vector<N>, mode: &M) {
+        self.inner.on_start(t, y, mode);
+    }
+    fn on_step(&mut self, mode: &M, dense: &dyn DenseOutput<N>) {
+        self.inner.on_step(mode, dense);
+    }
+    fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &M) {
+        self.inner.on_event(t, kind, before, after, mode);
+    }
+    fn stop_requested(&mut self) -> bool {
+        self.flag.load(std::sync::atomic::Ordering::Relaxed) || self.inner.stop_requested()
+    }
+}
 
 /// Why a run that did not fail stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -414,6 +443,9 @@ where
     let mut last_rejected = false;
 
     while lp.t < t_end && lp.terminal.is_none() {
+        if recorder.stop_requested() {
+            return Err(lp.fail(SolverError::Interrupted { t_s: lp.t }));
+        }
         if lp.stats.accepted + lp.stats.rejected >= opts.max_steps {
             return Err(lp.fail(SolverError::MaxStepsExceeded {
                 t_s: lp.t,
