@@ -23,22 +23,22 @@ use pdl_core::system::valve::ValveSystem;
 use pdl_core::trace::{HilTrace, ValveTrace};
 use pdl_core::{ParamError as CoreParamError, PdlError as CorePdlError};
 
-create_exception!(_pdl, PdlError, PyException, "Base class of every error pdl raises.");
+create_exception!(pdl, PdlError, PyException, "Base class of every error pdl raises.");
 create_exception!(
-    _pdl,
+    pdl,
     ParamError,
     PdlError,
     "A parameter, input file or argument that cannot be used."
 );
 create_exception!(
-    _pdl,
+    pdl,
     SolverError,
     PdlError,
     "A run the solver could not finish (`kind` and `t_s` say why and when)."
 );
 
 create_exception!(
-    _pdl,
+    pdl,
     InternalError,
     PdlError,
     "A bug in pdl (a Rust panic, caught before it could cross into Python); please report it."
@@ -90,17 +90,146 @@ pub struct PyParams {
     inner: Params,
 }
 
-/// A number from Python, or a ParamError naming the field (never a bare TypeError or a panic).
+/// `repr(value)`, cut to a readable length.
+fn shown(value: &Bound<'_, PyAny>) -> String {
+    let r = value.repr().map_or_else(|_| "?".to_string(), |r| r.to_string());
+    pdl_core::limits::echo(&r)
+}
+
+/// Whether `value` is an instance of the abstract number class `numbers.<abc>` (`Real`,
+/// `Integral`): Python's ints and floats and NumPy's scalars are; bools are excluded apart.
+fn is_number(value: &Bound<'_, PyAny>, abc: &str) -> bool {
+    let py = value.py();
+    py.import("numbers")
+        .and_then(|m| m.getattr(abc))
+        .and_then(|cls| value.is_instance(&cls))
+        .unwrap_or(false)
+}
+
+/// Whether `value` is a bool, Python's or NumPy's.
+fn is_bool(value: &Bound<'_, PyAny>) -> bool {
+    value.is_instance_of::<pyo3::types::PyBool>() || value.get_type().name().is_ok_and(|n| n == "bool" || n == "bool_")
+}
+
+/// A real number from Python (int, float, or a NumPy scalar of either), or a ParamError naming
+/// the field: never a bool, a string or a complex number, never a bare TypeError or a panic.
 fn number(path: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
-    if value.is_instance_of::<pyo3::types::PyBool>() {
+    if is_bool(value) {
         return Err(ParamError::new_err(format!(
-            "{path} = {value}: must be a number, not a bool"
+            "{path} = {}: must be a number, not a bool",
+            shown(value)
         )));
     }
-    value.extract::<f64>().map_err(|_| {
-        let shown = value.repr().map_or_else(|_| "?".to_string(), |r| r.to_string());
-        ParamError::new_err(format!("{path} = {shown}: must be a number"))
-    })
+    if !is_number(value, "Real") {
+        let kind = value
+            .get_type()
+            .name()
+            .map_or_else(|_| "?".to_string(), |n| n.to_string());
+        return Err(ParamError::new_err(format!(
+            "{path} = {}: must be a number (an int or a float), not {kind}",
+            shown(value)
+        )));
+    }
+    value
+        .extract::<f64>()
+        .map_err(|_| ParamError::new_err(format!("{path} = {}: must be a number", shown(value))))
+}
+
+/// A whole number ≥ 0 from Python (int or NumPy integer; not a bool or a float), or a
+/// ParamError naming the argument; too large for 64 bits is a ParamError too.
+fn whole(name: &str, value: &Bound<'_, PyAny>) -> PyResult<u64> {
+    let bad = |why: &str| ParamError::new_err(format!("{name} = {}: {why}", shown(value)));
+    if is_bool(value) {
+        return Err(bad("must be a whole number, not a bool"));
+    }
+    if !is_number(value, "Integral") {
+        return Err(bad("must be a whole number"));
+    }
+    let n: i128 = value
+        .call_method0("__index__")
+        .and_then(|i| i.extract())
+        .map_err(|_| bad("must be a whole number below 2^64"))?;
+    u64::try_from(n).map_err(|_| bad(if n < 0 { "must be ≥ 0" } else { "must be below 2^64" }))
+}
+
+/// Worker threads from Python: `None` for all cores, else a whole number in 1 ..= 4 per core.
+fn jobs_of(n_jobs: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    let n = n_jobs
+        .filter(|v| !v.is_none())
+        .map(|v| whole("n_jobs", v))
+        .transpose()?;
+    pdl_core::limits::check_jobs("n_jobs", n).map_err(param_err)
+}
+
+/// Checks for Ctrl-C (a pending Python signal) at most every 20 ms of a run, taking the GIL
+/// only then: a long single run stops within a step of the check (docs/python.md).
+struct PythonSignals {
+    last: std::time::Instant,
+    steps: u32,
+    raised: Option<PyErr>,
+}
+
+impl PythonSignals {
+    fn new() -> Self {
+        PythonSignals {
+            last: std::time::Instant::now(),
+            steps: 0,
+            raised: None,
+        }
+    }
+
+    fn pending(&mut self) -> bool {
+        if self.raised.is_some() {
+            return true;
+        }
+        self.steps += 1;
+        // The clock is read every 64 steps only (a step is ~0.1-1 µs).
+        if self.steps % 64 != 0 || self.last.elapsed() < std::time::Duration::from_millis(20) {
+            return false;
+        }
+        self.last = std::time::Instant::now();
+        if let Err(e) = Python::attach(|py| py.check_signals()) {
+            self.raised = Some(e);
+            return true;
+        }
+        false
+    }
+}
+
+/// A recorder that forwards to `inner` and stops the run on a pending Python signal.
+struct WithSignals<'a, R> {
+    inner: &'a mut R,
+    signals: PythonSignals,
+}
+
+impl<const N: usize, M, R: pdl_core::solver::Recorder<N, M>> pdl_core::solver::Recorder<N, M> for WithSignals<'_, R> {
+    fn on_start(&mut self, t: f64, y: &pdl_core::system::Vector<N>, mode: &M) {
+        self.inner.on_start(t, y, mode);
+    }
+    fn on_step(&mut self, mode: &M, dense: &dyn pdl_core::solver::DenseOutput<N>) {
+        self.inner.on_step(mode, dense);
+    }
+    fn on_event(
+        &mut self,
+        t: f64,
+        kind: usize,
+        before: &pdl_core::system::Vector<N>,
+        after: &pdl_core::system::Vector<N>,
+        mode: &M,
+    ) {
+        self.inner.on_event(t, kind, before, after, mode);
+    }
+    fn stop_requested(&mut self) -> bool {
+        self.signals.pending() || self.inner.stop_requested()
+    }
+}
+
+/// The trajectory limit of a call: `max_trace_bytes` if given (bytes), else the default.
+fn trace_limit(max_trace_bytes: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
+    match max_trace_bytes.filter(|v| !v.is_none()) {
+        Some(v) => whole("max_trace_bytes", v),
+        None => Ok(pdl_core::limits::MAX_TRACE_BYTES),
+    }
 }
 
 #[pymethods]
@@ -126,35 +255,69 @@ impl PyParams {
         self.inner.to_toml_string()
     }
 
-    /// The value at a dotted path or unique suffix (`"valve.ks"`, `"ks"`), SI.
-    fn get(&self, path: &str) -> PyResult<f64> {
-        let p = paths::resolve(path).map_err(param_err)?;
-        p.get(&self.inner).map_err(param_err)
+    /// Read a (possibly partial) TOML parameter file over the defaults: a regular file of at
+    /// most the input limit (no pipes or devices), as the CLI reads `--params`.
+    #[staticmethod]
+    fn from_toml_file(path: std::path::PathBuf) -> PyResult<Self> {
+        let source = path.display().to_string();
+        let text = pdl_core::limits::read_input(&path, &source).map_err(param_err)?;
+        Self::from_toml_str(&text, &source)
     }
 
-    /// Set one value; it is validated at once and left unchanged if invalid.
-    fn set(&mut self, path: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    /// The value at a dotted path or unique suffix (`"valve.ks"`, `"ks"`), SI; a choice field
+    /// (`"valve.magnet"`, `"solver.method"`) gives its text.
+    fn get<'py>(&self, py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyAny>> {
+        if let Some(text) = self.inner.choice(path) {
+            return Ok(text.into_pyobject(py)?.into_any());
+        }
+        let p = paths::resolve(path).map_err(param_err)?;
+        Ok(p.get(&self.inner).map_err(param_err)?.into_pyobject(py)?.into_any())
+    }
+
+    /// Set one value; it is validated at once and left unchanged if invalid. A choice field
+    /// takes its option's name (`p["valve.magnet"] = "reluctance"`).
+    ///
+    /// Every Python call (reading `value`, which may run an ABC's `__instancecheck__` and so
+    /// let another thread in) happens before the object is borrowed; the borrow itself covers
+    /// Rust code only, so a run on another thread never meets it ("Already borrowed").
+    fn set(slf: &Bound<'_, Self>, path: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let is_choice = slf.borrow().inner.choice(path).is_some();
+        if is_choice {
+            let text: String = value.extract().map_err(|_| {
+                ParamError::new_err(format!(
+                    "{path} = {}: a choice field takes the option's name, a string",
+                    shown(value)
+                ))
+            })?;
+            return slf.borrow_mut().inner.set_choice(path, &text).map_err(param_err);
+        }
         let p = paths::resolve(path).map_err(param_err)?;
         let v = number(p.path, value)?;
-        let mut next = self.inner.clone();
+        let mut this = slf.borrow_mut();
+        let mut next = this.inner.clone();
         p.set(&mut next, v).map_err(param_err)?;
         next.validate().map_err(param_err)?;
-        self.inner = next;
+        this.inner = next;
         Ok(())
     }
 
     /// Set several values at once (all or none), validated together.
-    fn update(&mut self, values: &Bound<'_, PyDict>) -> PyResult<()> {
-        let mut next = self.inner.clone();
+    fn update(slf: &Bound<'_, Self>, values: &Bound<'_, PyDict>) -> PyResult<()> {
+        let mut typed = Vec::with_capacity(values.len());
         for (k, v) in values.iter() {
             let key: String = k
                 .extract()
-                .map_err(|_| ParamError::new_err(format!("{k}: parameter names are strings")))?;
+                .map_err(|_| ParamError::new_err(format!("{}: parameter names are strings", shown(&k))))?;
             let p = paths::resolve(&key).map_err(param_err)?;
-            p.set(&mut next, number(p.path, &v)?).map_err(param_err)?;
+            typed.push((p, number(p.path, &v)?));
+        }
+        let mut this = slf.borrow_mut();
+        let mut next = this.inner.clone();
+        for (p, v) in typed {
+            p.set(&mut next, v).map_err(param_err)?;
         }
         next.validate().map_err(param_err)?;
-        self.inner = next;
+        this.inner = next;
         Ok(())
     }
 
@@ -180,23 +343,50 @@ impl PyParams {
     }
 }
 
-/// Simulate the valve; the trajectory every `dt_out_s` plus a row per event.
+/// Simulate the valve; the trajectory every `dt_out_s` plus a row per event. `params` is taken
+/// by value: the run works on a snapshot, so another thread may change the caller's object.
 #[pyfunction]
-#[pyo3(signature = (params, dt_out_s = 1e-4))]
-fn simulate_valve<'py>(py: Python<'py>, params: &PyParams, dt_out_s: f64) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (params, dt_out_s = None, max_trace_bytes = None))]
+fn simulate_valve<'py>(
+    py: Python<'py>,
+    params: PyParams,
+    dt_out_s: Option<&Bound<'py, PyAny>>,
+    max_trace_bytes: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let dt_out_s = match dt_out_s.filter(|v| !v.is_none()) {
+        Some(v) => number("dt_out_s", v)?,
+        None => 1e-4,
+    };
     if !(dt_out_s.is_finite() && dt_out_s > 0.0) {
         return Err(ParamError::new_err(format!("dt_out_s = {dt_out_s}: must be > 0 s")));
     }
-    let p = params.inner.clone();
+    let p = params.inner;
     p.validate().map_err(param_err)?;
-    let (run, columns, events) = py.detach(|| {
+    ValveTrace::check_size(
+        dt_out_s,
+        p.inputs.t_end_s,
+        trace_limit(max_trace_bytes)?,
+        "dt_out_s",
+        "a coarser dt_out_s, or max_trace_bytes=",
+    )
+    .map_err(param_err)?;
+    let (run, columns, events, raised) = py.detach(|| {
         shielded(|| {
             let sys = ValveSystem::new(&p);
             let mut trace = ValveTrace::new(dt_out_s, p.inputs.t_end_s);
-            let run = pdl_core::valve_run::simulate_system(&sys, &p, &mut trace);
-            (run, trace.columns(&sys), trace.events().to_vec())
+            let mut rec = WithSignals {
+                inner: &mut trace,
+                signals: PythonSignals::new(),
+            };
+            let run = pdl_core::valve_run::simulate_system(&sys, &p, &mut rec);
+            let raised = rec.signals.raised.take();
+            (run, trace.columns(&sys), trace.events().to_vec(), raised)
         })
     })?;
+    // Ctrl-C: the KeyboardInterrupt itself, before anything else touches Python.
+    if let Some(e) = raised {
+        return Err(e);
+    }
     let out = PyDict::new(py);
     let arrays = PyDict::new(py);
     for (name, col) in [
@@ -251,18 +441,19 @@ fn stats_dict<'py>(py: Python<'py>, s: &pdl_core::solver::Stats, kinds: &[&str])
 /// (`t_s,pm_mpa` rows), `controller` pdl or pwm; the state at every ECU sample (the columns of
 /// `pdl hil --out`).
 #[pyfunction]
-#[pyo3(signature = (params, scenario = "mild", controller = "pdl"))]
+#[pyo3(signature = (params, scenario = "mild", controller = "pdl", max_trace_bytes = None))]
 fn simulate_hil<'py>(
     py: Python<'py>,
-    params: &PyParams,
+    params: PyParams,
     scenario: &str,
     controller: &str,
+    max_trace_bytes: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let pedal = match BrakeScenario::from_name(scenario) {
         Some(sc) => sc.pedal(),
         None if scenario.ends_with(".csv") => {
             let source = format!("scenario {scenario}");
-            let text = std::fs::read_to_string(scenario).map_err(|e| ParamError::new_err(format!("{source}: {e}")))?;
+            let text = pdl_core::limits::read_input(std::path::Path::new(scenario), &source).map_err(param_err)?;
             pdl_core::scenario::pedal_from_csv(&text, &source).map_err(param_err)?
         }
         None => {
@@ -282,13 +473,28 @@ fn simulate_hil<'py>(
     };
     let mut p = pdl_core::scenario::with_pedal(&params.inner, pedal);
     p.control.controller = kind;
-    let (run, columns) = py.detach(|| {
+    p.validate().map_err(param_err)?;
+    HilTrace::check_size(
+        &p,
+        trace_limit(max_trace_bytes)?,
+        "a lower control.sample_hz, or max_trace_bytes=",
+    )
+    .map_err(param_err)?;
+    let (run, columns, raised) = py.detach(|| {
         shielded(|| {
             let mut trace = HilTrace::default();
-            let run = pdl_core::hil_run::simulate(&p, pedal_time_s(&p.inputs.pm_pa), &mut trace);
-            (run, trace.columns(&BrakeSystem::new(&p)))
+            let mut rec = WithSignals {
+                inner: &mut trace,
+                signals: PythonSignals::new(),
+            };
+            let run = pdl_core::hil_run::simulate(&p, pedal_time_s(&p.inputs.pm_pa), &mut rec);
+            let raised = rec.signals.raised.take();
+            (run, trace.columns(&BrakeSystem::new(&p)), raised)
         })
     })?;
+    if let Some(e) = raised {
+        return Err(e);
+    }
     let out = PyDict::new(py);
     let arrays = PyDict::new(py);
     for (name, col) in columns.named() {
@@ -351,7 +557,7 @@ impl Columns {
 
 /// Run `study` on `n_jobs` threads with the GIL released, checking for Ctrl-C between chunks.
 /// The runs are those the CLI would make for the same study.
-fn run_columns(py: Python<'_>, study: &Study, n_jobs: Option<usize>, range: Option<(u64, u64)>) -> PyResult<Columns> {
+fn run_columns(py: Python<'_>, study: &Study, jobs: usize, range: Option<(u64, u64)>) -> PyResult<Columns> {
     let runs = match range {
         None => 0..study.len(),
         Some((a, b)) if a <= b && b <= study.len() => a..b,
@@ -362,11 +568,17 @@ fn run_columns(py: Python<'_>, study: &Study, n_jobs: Option<usize>, range: Opti
             )));
         }
     };
-    let jobs = match n_jobs {
-        Some(0) => return Err(ParamError::new_err("n_jobs = 0: need at least 1")),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    // The columns are held in memory: refuse, before any run, a study they cannot fit in.
+    let n_cols = 1 + study.design.params().len() + study.metrics.len();
+    let bytes = (runs.end - runs.start) as f64 * (8 * n_cols + 48) as f64;
+    if bytes > pdl_core::limits::MAX_TRACE_BYTES as f64 {
+        return Err(ParamError::new_err(format!(
+            "runs = {}: the table would take {} in memory, over the limit of {}; run it in slices with runs=(a, b), or from the CLI, which streams to a file",
+            runs.end - runs.start,
+            pdl_core::limits::human_bytes(bytes),
+            pdl_core::limits::human_bytes(pdl_core::limits::MAX_TRACE_BYTES as f64)
+        )));
+    }
     let cancel = AtomicBool::new(false);
     let mut interrupt: Option<PyErr> = None;
     // Columns filled chunk by chunk: the records themselves are dropped as they come.
@@ -435,11 +647,11 @@ fn run_columns(py: Python<'_>, study: &Study, n_jobs: Option<usize>, range: Opti
 #[pyo3(signature = (params, axes, scenario = "valve", metrics = Vec::new(), n_jobs = None, runs = None))]
 fn sweep<'py>(
     py: Python<'py>,
-    params: &PyParams,
+    params: PyParams,
     axes: Vec<(String, Option<Vec<f64>>)>,
     scenario: &str,
     metrics: Vec<String>,
-    n_jobs: Option<usize>,
+    n_jobs: Option<&Bound<'py, PyAny>>,
     runs: Option<(u64, u64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario = scenario_of(scenario)?;
@@ -454,24 +666,24 @@ fn sweep<'py>(
         grid.push(Axis { param, values });
     }
     let study = Study::new(&params.inner, scenario, Design::Sweep(Grid { axes: grid }), metrics).map_err(param_err)?;
-    run_columns(py, &study, n_jobs, runs)?.into_dict(py, &study)
+    run_columns(py, &study, jobs_of(n_jobs)?, runs)?.into_dict(py, &study)
 }
 
 /// A Monte Carlo study: `tolerances` as the CLI writes them (`"valve.ks=norm:5%"`); `runs`
 /// `(a, b)` runs only those indices (one task of a cluster), with the same results.
 #[pyfunction]
-#[pyo3(signature = (params, tolerances, samples = 1000, seed = 1, sampling = "random", scenario = "valve", metrics = Vec::new(), n_jobs = None, runs = None))]
+#[pyo3(signature = (params, tolerances, samples = None, seed = None, sampling = "random", scenario = "valve", metrics = Vec::new(), n_jobs = None, runs = None))]
 #[allow(clippy::too_many_arguments)]
 fn monte_carlo<'py>(
     py: Python<'py>,
-    params: &PyParams,
+    params: PyParams,
     tolerances: Vec<String>,
-    samples: u64,
-    seed: u64,
+    samples: Option<&Bound<'py, PyAny>>,
+    seed: Option<&Bound<'py, PyAny>>,
     sampling: &str,
     scenario: &str,
     metrics: Vec<String>,
-    n_jobs: Option<usize>,
+    n_jobs: Option<&Bound<'py, PyAny>>,
     runs: Option<(u64, u64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario = scenario_of(scenario)?;
@@ -484,12 +696,12 @@ fn monte_carlo<'py>(
     let sampling = Sampling::from_name(sampling).map_err(param_err)?;
     let design = Design::MonteCarlo(MonteCarlo {
         tolerances,
-        samples,
-        seed,
+        samples: samples.map_or(Ok(1000), |v| whole("samples", v))?,
+        seed: seed.map_or(Ok(1), |v| whole("seed", v))?,
         sampling,
     });
     let study = Study::new(&params.inner, scenario, design, metrics).map_err(param_err)?;
-    let out = run_columns(py, &study, n_jobs, runs)?.into_dict(py, &study)?;
+    let out = run_columns(py, &study, jobs_of(n_jobs)?, runs)?.into_dict(py, &study)?;
     out.set_item("stream", out.get_item("run")?)?;
     Ok(out)
 }
@@ -503,12 +715,12 @@ type Evaluated<'py> = (Bound<'py, PyArray2<f64>>, Vec<Option<String>>);
 #[pyo3(signature = (params, x, names, scenario = "valve", metrics = Vec::new(), n_jobs = None))]
 fn evaluate<'py>(
     py: Python<'py>,
-    params: &PyParams,
+    params: PyParams,
     x: &Bound<'py, PyAny>,
     names: Vec<String>,
     scenario: &str,
     metrics: Vec<String>,
-    n_jobs: Option<usize>,
+    n_jobs: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Evaluated<'py>> {
     let x: PyReadonlyArray2<'py, f64> = x
         .extract()
@@ -548,7 +760,7 @@ fn evaluate<'py>(
         metrics,
     )
     .map_err(param_err)?;
-    let cols = run_columns(py, &study, n_jobs, None)?;
+    let cols = run_columns(py, &study, jobs_of(n_jobs)?, None)?;
     let k = study.metrics.len();
     let flat: Vec<f64> = (0..n).flat_map(|i| cols.values.iter().map(move |c| c[i])).collect();
     let arr = numpy::ndarray::Array2::from_shape_vec((n, k), flat).map_err(|e| PdlError::new_err(e.to_string()))?;
@@ -559,6 +771,10 @@ fn evaluate<'py>(
 #[pymodule]
 fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
+    // Load NumPy's C API now: loaded lazily, on the first array after a run, it imports Python
+    // code, and a Ctrl-C pending then made the numpy crate panic ("Failed to access NumPy array
+    // API capsule: KeyboardInterrupt").
+    let _ = Vec::<f64>::new().into_pyarray(py);
     m.add_class::<PyParams>()?;
     m.add_function(wrap_pyfunction!(simulate_valve, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_hil, m)?)?;

@@ -222,16 +222,21 @@ def test_failed_runs_of_a_study_are_rows_not_exceptions():
             pdl.monte_carlo(**args)
 
 
-def test_ctrl_c_interrupts_a_long_study_promptly():
+def test_ctrl_c_interrupts_a_long_study_promptly(sigint_raises):
     import signal
     import threading
     import time
 
+    # 200 000 runs take 10-30 s on two cores: a missed interrupt fails in seconds, not minutes
+    # (the first version ran 10^7 and, with SIGINT ignored by the caller, took 23 minutes).
     timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
     t0 = time.monotonic()
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        pdl.monte_carlo({"valve.ks": "norm:10%"}, samples=10_000_000, n_jobs=2)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pdl.monte_carlo({"valve.ks": "norm:10%"}, samples=200_000, n_jobs=2)
+    finally:
+        timer.cancel()
     assert time.monotonic() - t0 < 5.0
 
 

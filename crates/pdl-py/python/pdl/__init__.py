@@ -11,6 +11,7 @@ carries its unit (``dp_final_mpa``, ``t_s``).
 
 from __future__ import annotations
 
+import numbers
 from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -83,13 +84,9 @@ class Params:
 
     @classmethod
     def from_toml(cls, path: str) -> "Params":
-        """Read a (possibly partial) TOML parameter file over the defaults."""
-        try:
-            with open(path, encoding="utf-8") as f:
-                text = f.read()
-        except OSError as e:
-            raise ParamError(f"{path}: {e.strerror}") from None
-        return cls._wrap(_pdl._Params.from_toml_str(text, str(path)))
+        """Read a (possibly partial) TOML parameter file over the defaults: a regular file of
+        at most 64 MiB (not a pipe or a device), read as the CLI reads ``--params``."""
+        return cls._wrap(_pdl._Params.from_toml_file(str(path)))
 
     @classmethod
     def from_toml_str(cls, text: str) -> "Params":
@@ -132,12 +129,17 @@ class Params:
         """The full dotted path a name or unique suffix stands for."""
         return str(_pdl._Params.resolve(name))
 
-    def __getitem__(self, path: str) -> float:
+    def __getitem__(self, path: str) -> Any:
+        """A number (SI) or, for a choice field such as ``"valve.magnet"``, its option's name."""
         if not isinstance(path, str):
             raise ParamError(f"{path!r}: parameter names are strings like 'valve.ks'")
-        return float(self._inner.get(path))
+        return self._inner.get(path)
 
-    def __setitem__(self, path: str, value: float) -> None:
+    def __reduce__(self) -> Tuple[Any, Tuple[str]]:
+        # Pickled as its TOML, which round-trips every value to the bit.
+        return (Params.from_toml_str, (self._inner.to_toml(),))
+
+    def __setitem__(self, path: str, value: Any) -> None:
         if not isinstance(path, str):
             raise ParamError(f"{path!r}: parameter names are strings like 'valve.ks'")
         self._inner.set(path, value)
@@ -262,22 +264,32 @@ class HilResult(_Trace):
         return fig
 
 
-def simulate_valve(params: Optional[Params] = None, *, dt_out_s: float = 1e-4) -> ValveResult:
+def simulate_valve(
+    params: Optional[Params] = None, *, dt_out_s: float = 1e-4, max_trace_bytes: Optional[int] = None
+) -> ValveResult:
     """Simulate the inlet valve and wheel cylinder of ``params`` (default: the paper's fig7
     case, 140 mA and an inlet ramp to 3.5 MPa), sampled every ``dt_out_s`` plus every event.
+    A grid whose trajectory would exceed ``max_trace_bytes`` (default 2 GiB) is refused before
+    the run with :class:`ParamError`. Ctrl-C stops the run within about 20 ms.
     A run the solver cannot finish raises :class:`SolverError` with ``kind``, ``t_s`` and
     ``partial``, the trajectory up to ``t_s``."""
     p = params if params is not None else Params()
     if not isinstance(p, Params):
         raise ParamError(f"params must be a pdl.Params, not {type(p).__name__}")
     try:
-        return ValveResult(_pdl.simulate_valve(p._inner, float(dt_out_s)))
+        return ValveResult(_pdl.simulate_valve(p._inner, dt_out_s, max_trace_bytes))
     except SolverError as e:
         _wrap_partial(e, ValveResult)
         raise
 
 
-def simulate_hil(scenario: str = "mild", controller: str = "pdl", params: Optional[Params] = None) -> HilResult:
+def simulate_hil(
+    scenario: str = "mild",
+    controller: str = "pdl",
+    params: Optional[Params] = None,
+    *,
+    max_trace_bytes: Optional[int] = None,
+) -> HilResult:
     """Simulate a braking event of the regenerative system from 80 km/h: ``scenario`` mild,
     medium, dynamic or a pedal file ``NAME.csv`` (a header ``t_s,pm_mpa``, then rows),
     ``controller`` pdl or pwm. A run the solver cannot finish raises :class:`SolverError`
@@ -286,7 +298,7 @@ def simulate_hil(scenario: str = "mild", controller: str = "pdl", params: Option
     if not isinstance(p, Params):
         raise ParamError(f"params must be a pdl.Params, not {type(p).__name__}")
     try:
-        return HilResult(_pdl.simulate_hil(p._inner, scenario, controller))
+        return HilResult(_pdl.simulate_hil(p._inner, scenario, controller, max_trace_bytes))
     except SolverError as e:
         _wrap_partial(e, HilResult)
         raise
@@ -312,19 +324,27 @@ def _table(columns: Dict[str, Any]) -> Any:
     return pd.DataFrame(cols)
 
 
+def _real(name: str, x: Any) -> float:
+    """``x`` as a float if it is a real number (int, float, NumPy scalar), never a bool, string
+    or complex: the rule the compiled module applies to every number."""
+    if isinstance(x, (bool, np.bool_)):
+        raise ParamError(f"{name} = {x!r}: must be a number, not a bool")
+    if not isinstance(x, numbers.Real):
+        raise ParamError(f"{name} = {x!r}: must be a number (an int or a float), not {type(x).__name__}")
+    return float(x)
+
+
 def _axes_spec(axes: Union[str, Mapping[str, Optional[Sequence[float]]]]) -> List[Tuple[str, Optional[List[float]]]]:
     if isinstance(axes, str):
         axes = {axes: None}
     if not isinstance(axes, Mapping) or not axes:
         raise ParamError("axes must be a parameter name or a non-empty mapping of names to values")
-    return [(str(k), None if v is None else [float(x) for x in v]) for k, v in axes.items()]
+    return [(str(k), None if v is None else [_real(str(k), x) for x in v]) for k, v in axes.items()]
 
 
-def _tolerance_specs(tolerances: Union[Mapping[str, str], Sequence[str]], samples: int, seed: int) -> List[str]:
-    """``"path=dist:tol"`` strings from a mapping or a list; `samples` and `seed` type-checked."""
-    for name, v, least in (("samples", samples, 1), ("seed", seed, 0)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < least:
-            raise ParamError(f"{name} = {v!r}: must be a whole number ≥ {least}")
+def _tolerance_specs(tolerances: Union[Mapping[str, str], Sequence[str]], samples: Any, seed: Any) -> List[str]:
+    """``"path=dist:tol"`` strings from a mapping or a list; `samples` and `seed` are checked
+    by the compiled module (whole numbers, NumPy integers too; no bools; below 2^64)."""
     if isinstance(tolerances, Mapping):
         return [f"{k}={v}" for k, v in tolerances.items()]
     if isinstance(tolerances, str):
@@ -410,10 +430,16 @@ def evaluate(
     """
     if on_error not in ("raise", "nan"):
         raise ParamError(f"on_error = {on_error!r}: must be 'raise' or 'nan'")
+    if isinstance(X, np.ma.MaskedArray) and np.ma.is_masked(X):
+        raise ParamError("X is a masked array with masked values; fill or drop them first (X.filled(...) or X.compressed())")
     try:
-        x = np.ascontiguousarray(X, dtype=np.float64)
+        raw = np.asarray(X)
     except (TypeError, ValueError):
         raise ParamError("X must be a 2-D array of numbers, shape (N, D)") from None
+    if raw.dtype.kind not in "iuf":
+        what = {"c": "complex", "b": "bool", "U": "string", "S": "bytes", "O": "object"}.get(raw.dtype.kind, str(raw.dtype))
+        raise ParamError(f"X must be an array of numbers (ints or floats); it has {what} values (dtype {raw.dtype})")
+    x = np.ascontiguousarray(raw, dtype=np.float64)
     if x.ndim != 2:
         raise ParamError(f"X has shape {x.shape}; it must be 2-D, (N, D) with D = len(names) = {len(names)}")
     if isinstance(names, str):
