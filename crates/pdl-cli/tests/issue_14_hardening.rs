@@ -123,7 +123,11 @@ fn a_resumed_study_into_a_closed_pipe_keeps_its_file_and_exits_quietly() {
 #[test]
 fn signals_stop_a_long_single_run_promptly_and_leave_no_file() {
     for (signal, code, name) in [("INT", 130, "SIGINT"), ("TERM", 143, "SIGTERM"), ("HUP", 129, "SIGHUP")] {
-        for command in ["valve --t-end-s 2.5", "valve --t-end-s 2.5 --out o.csv"] {
+        for command in [
+            "valve --t-end-s 2.5",
+            "valve --t-end-s 2.5 --out o.csv",
+            "hil --out o.csv --plot o.png",
+        ] {
             let dir = tempfile::tempdir().unwrap();
             let d = dir.path();
             std::fs::write(d.join("slow.toml"), SLOW).unwrap();
@@ -327,4 +331,50 @@ fn the_loosest_accepted_tolerance_still_gives_a_physical_valve_result() {
     let (pw, pm) = (v["pw_final_mpa"].as_f64().unwrap(), v["pm_final_mpa"].as_f64().unwrap());
     assert!(pw <= pm * 1.1, "pw {pw} pm {pm}");
     assert!(v["dp_final_mpa"].as_f64().unwrap() > 0.0);
+}
+
+/// Item 10: a full disk while the Parquet file is written keeps the journal and says that
+/// `--resume` finishes it; it then does, equal to an uninterrupted Parquet study.
+#[test]
+fn a_full_disk_at_parquet_finalisation_keeps_the_journal_and_resume_finishes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mc = "mc --tol ks=norm:5% --progress off --samples 2000";
+    // The finished table of the same study, as the journal a Parquet study writes: the study's
+    // definition does not depend on the output's name.
+    assert!(pdl_in(d, &format!("{mc} --out r.csv")).status.success());
+    std::fs::rename(d.join("r.csv"), d.join("r.parquet.partial.csv")).unwrap();
+    std::fs::rename(d.join("r.csv.study.toml"), d.join("r.parquet.study.toml")).unwrap();
+    // A file-size limit of 8 KiB stands for a disk that fills while the Parquet file is written
+    // (the journal is only read now).
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 8; exec \"{}\" {mc} --out r.parquet --resume",
+        env!("CARGO_BIN_EXE_pdl")
+    );
+    let o = Command::new("sh")
+        .current_dir(d)
+        .args(["-c", &script])
+        .output()
+        .unwrap();
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("every run is kept in r.parquet.partial.csv") && err.contains("--resume to write r.parquet"),
+        "{err}"
+    );
+    assert!(!d.join("r.parquet").exists(), "no half Parquet file");
+    assert!(
+        names(d).iter().all(|n| !n.starts_with(".pdl-partial")),
+        "{:?}",
+        names(d)
+    );
+    let o = pdl_in(d, &format!("{mc} --out r.parquet --resume"));
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(!d.join("r.parquet.partial.csv").exists());
+    let other = tempfile::tempdir().unwrap();
+    assert!(pdl_in(other.path(), &format!("{mc} --out r.parquet")).status.success());
+    assert_eq!(
+        std::fs::read(d.join("r.parquet")).unwrap(),
+        std::fs::read(other.path().join("r.parquet")).unwrap()
+    );
 }
