@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use pdl_core::hil_run::{self, HilRun};
 use pdl_core::params::{ControllerKind, Params, Profile};
 use pdl_core::scenario::{self, BrakeScenario};
-use pdl_core::solver::StopOnFlag;
+use pdl_core::solver::stop_on_flag;
 use pdl_core::system::brake::BrakeSystem;
 use pdl_core::trace::{HilColumns, HilTrace};
 use pdl_core::{ParamError, PdlError};
@@ -123,8 +123,8 @@ fn simulate(
     p.validate().map_err(param_err)?;
     let flag = crate::signals::stop_flag();
     let result = match rec {
-        Some(r) => hil_run::simulate(&p, pedal.pedal_s, &mut StopOnFlag { inner: r, flag }),
-        None => hil_run::simulate(&p, pedal.pedal_s, &mut StopOnFlag { inner: &mut (), flag }),
+        Some(r) => hil_run::simulate(&p, pedal.pedal_s, &mut stop_on_flag(r, flag)),
+        None => hil_run::simulate(&p, pedal.pedal_s, &mut stop_on_flag(&mut (), flag)),
     };
     if let Some(sig) = crate::signals::received() {
         return Err(crate::valve_cmd::interrupted(sig, &pedal.label, false));

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use pdl_core::params::{Method, Params, Profile};
 use pdl_core::scenario::{ValveCase, ValveScenario};
-use pdl_core::solver::StopOnFlag;
+use pdl_core::solver::stop_on_flag;
 use pdl_core::system::valve::ValveSystem;
 use pdl_core::valve_run::{self, ValveRun};
 use pdl_core::{ParamError, PdlError};
@@ -224,24 +224,13 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         let result = match out.as_mut() {
             Some(f) => {
                 let mut rec = ValveTrace::new(args.dt_out_s, case.params.inputs.t_end_s);
-                let mut watched = StopOnFlag {
-                    inner: &mut rec,
-                    flag: stop,
-                };
-                let r = valve_run::simulate_system(&sys, &case.params, &mut watched);
+                let r = valve_run::simulate_system(&sys, &case.params, &mut stop_on_flag(&mut rec, stop));
                 if crate::signals::received().is_none() {
                     write_rows(&rec.columns(&sys), f.writer(), multi.then_some(case.label.as_str())).map_err(io_err)?;
                 }
                 r
             }
-            None => valve_run::simulate_system(
-                &sys,
-                &case.params,
-                &mut StopOnFlag {
-                    inner: &mut (),
-                    flag: stop,
-                },
-            ),
+            None => valve_run::simulate_system(&sys, &case.params, &mut stop_on_flag(&mut (), stop)),
         };
         if let Some(sig) = crate::signals::received() {
             // The temporary file goes with `out` when this returns: nothing is left behind.

@@ -17,6 +17,7 @@ use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScena
 use pdl_core::params::paths;
 use pdl_core::params::{ControllerKind, Params};
 use pdl_core::scenario::{BrakeScenario, pedal_time_s};
+use pdl_core::solver::StopWhen;
 use pdl_core::system::HybridSystem;
 use pdl_core::system::brake::BrakeSystem;
 use pdl_core::system::valve::ValveSystem;
@@ -196,34 +197,6 @@ impl PythonSignals {
     }
 }
 
-/// A recorder that forwards to `inner` and stops the run on a pending Python signal.
-struct WithSignals<'a, R> {
-    inner: &'a mut R,
-    signals: PythonSignals,
-}
-
-impl<const N: usize, M, R: pdl_core::solver::Recorder<N, M>> pdl_core::solver::Recorder<N, M> for WithSignals<'_, R> {
-    fn on_start(&mut self, t: f64, y: &pdl_core::system::Vector<N>, mode: &M) {
-        self.inner.on_start(t, y, mode);
-    }
-    fn on_step(&mut self, mode: &M, dense: &dyn pdl_core::solver::DenseOutput<N>) {
-        self.inner.on_step(mode, dense);
-    }
-    fn on_event(
-        &mut self,
-        t: f64,
-        kind: usize,
-        before: &pdl_core::system::Vector<N>,
-        after: &pdl_core::system::Vector<N>,
-        mode: &M,
-    ) {
-        self.inner.on_event(t, kind, before, after, mode);
-    }
-    fn stop_requested(&mut self) -> bool {
-        self.signals.pending() || self.inner.stop_requested()
-    }
-}
-
 /// The trajectory limit of a call: `max_trace_bytes` if given (bytes), else the default.
 fn trace_limit(max_trace_bytes: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
     match max_trace_bytes.filter(|v| !v.is_none()) {
@@ -374,12 +347,16 @@ fn simulate_valve<'py>(
         shielded(|| {
             let sys = ValveSystem::new(&p);
             let mut trace = ValveTrace::new(dt_out_s, p.inputs.t_end_s);
-            let mut rec = WithSignals {
-                inner: &mut trace,
-                signals: PythonSignals::new(),
-            };
-            let run = pdl_core::valve_run::simulate_system(&sys, &p, &mut rec);
-            let raised = rec.signals.raised.take();
+            let mut signals = PythonSignals::new();
+            let run = pdl_core::valve_run::simulate_system(
+                &sys,
+                &p,
+                &mut StopWhen {
+                    inner: &mut trace,
+                    stop: || signals.pending(),
+                },
+            );
+            let raised = signals.raised.take();
             (run, trace.columns(&sys), trace.events().to_vec(), raised)
         })
     })?;
@@ -483,12 +460,16 @@ fn simulate_hil<'py>(
     let (run, columns, raised) = py.detach(|| {
         shielded(|| {
             let mut trace = HilTrace::default();
-            let mut rec = WithSignals {
-                inner: &mut trace,
-                signals: PythonSignals::new(),
-            };
-            let run = pdl_core::hil_run::simulate(&p, pedal_time_s(&p.inputs.pm_pa), &mut rec);
-            let raised = rec.signals.raised.take();
+            let mut signals = PythonSignals::new();
+            let run = pdl_core::hil_run::simulate(
+                &p,
+                pedal_time_s(&p.inputs.pm_pa),
+                &mut StopWhen {
+                    inner: &mut trace,
+                    stop: || signals.pending(),
+                },
+            );
+            let raised = signals.raised.take();
             (run, trace.columns(&BrakeSystem::new(&p)), raised)
         })
     })?;

@@ -137,6 +137,14 @@ mod tests {
     use super::*;
 
     #[test]
+    fn sobol_takes_exactly_two_to_the_32_runs_and_no_more() {
+        assert!(Sampling::Sobol.check(1 << 32, 3).is_ok());
+        let e = Sampling::Sobol.check((1 << 32) + 1, 3).unwrap_err().to_string();
+        assert_eq!(e, "samples = 4294967297: sobol supports at most 2^32 runs");
+        assert!(Sampling::Random.check((1 << 32) + 1, 3).is_ok());
+    }
+
+    #[test]
     fn permutation_is_a_bijection_for_awkward_sizes() {
         for n in [1u64, 2, 3, 7, 100, 1000, 1025] {
             let mut seen = vec![false; n as usize];

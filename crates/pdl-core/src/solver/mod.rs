@@ -81,16 +81,27 @@ pub trait Recorder<const N: usize, M> {
 
 impl<const N: usize, M> Recorder<N, M> for () {}
 
-/// A recorder that also stops the run once `flag` is raised (a signal handler's flag),
-/// forwarding everything else to `inner`.
-pub struct StopOnFlag<'a, R> {
+/// A recorder that also stops the run when `stop` says so (a signal handler's flag, a pending
+/// Python signal), forwarding every callback to `inner`.
+pub struct StopWhen<'a, R, F> {
     /// The recorder the callbacks go to.
     pub inner: &'a mut R,
-    /// Raised to stop; read once per accepted step (one relaxed load).
-    pub flag: &'a std::sync::atomic::AtomicBool,
+    /// Asked after every accepted step; `true` stops the run.
+    pub stop: F,
 }
 
-impl<const N: usize, M, R: Recorder<N, M>> Recorder<N, M> for StopOnFlag<'_, R> {
+/// Stop once `flag` is raised: one relaxed load per step.
+pub fn stop_on_flag<'a, R>(
+    inner: &'a mut R,
+    flag: &'a std::sync::atomic::AtomicBool,
+) -> StopWhen<'a, R, impl FnMut() -> bool + 'a> {
+    StopWhen {
+        inner,
+        stop: move || flag.load(std::sync::atomic::Ordering::Relaxed),
+    }
+}
+
+impl<const N: usize, M, R: Recorder<N, M>, F: FnMut() -> bool> Recorder<N, M> for StopWhen<'_, R, F> {
     fn on_start(&mut self, t: f64, y: &Vector<N>, mode: &M) {
         self.inner.on_start(t, y, mode);
     }
@@ -101,7 +112,7 @@ impl<const N: usize, M, R: Recorder<N, M>> Recorder<N, M> for StopOnFlag<'_, R> 
         self.inner.on_event(t, kind, before, after, mode);
     }
     fn stop_requested(&mut self) -> bool {
-        self.flag.load(std::sync::atomic::Ordering::Relaxed) || self.inner.stop_requested()
+        (self.stop)() || self.inner.stop_requested()
     }
 }
 
