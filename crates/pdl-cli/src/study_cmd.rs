@@ -76,6 +76,10 @@ pub struct CommonArgs {
     /// Summary format on stdout.
     #[arg(long, value_enum, default_value_t = StudyFormat::Table)]
     summary: StudyFormat,
+    /// Largest summary held in memory (bytes; 8 per run and KPI, for exact percentiles); a
+    /// larger study is refused before it starts [default: 8 GiB].
+    #[arg(long, value_name = "BYTES", default_value_t = pdl_core::limits::MAX_SUMMARY_BYTES)]
+    max_summary_bytes: u64,
 }
 
 /// Flags of `pdl sweep`.
@@ -420,6 +424,13 @@ const SWEEP_TABLE_ROWS: u64 = 1000;
 
 fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), CliError> {
     let jobs = pdl_core::limits::check_jobs("--jobs", c.jobs).map_err(input)?;
+    pdl_core::limits::check_summary(
+        study.len(),
+        study.metrics.len(),
+        c.max_summary_bytes,
+        "fewer runs or --metric, or --max-summary-bytes",
+    )
+    .map_err(input)?;
     let mut collector = Collector::new(&study.metrics, spec);
     let mut output = open_output(study, c, &mut collector)?;
     let start = output.as_ref().map_or(0, |o| o.start);

@@ -411,6 +411,12 @@ const CASES: &[Case] = &[
         needle: "samples = 18446744073709551615: a study has at most 2^40",
     },
     Case {
+        id: "mc-summary-too-large",
+        files: &[],
+        args: "mc --tol ks=norm:5% --samples 1000000000000",
+        needle: "runs = 1000000000000: the summary keeps every KPI value for exact percentiles",
+    },
+    Case {
         id: "jobs-too-many",
         files: &[],
         args: "mc --samples 100 --tol ks=norm:5% --jobs 10000",

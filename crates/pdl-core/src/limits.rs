@@ -13,6 +13,28 @@ use crate::error::ParamError;
 /// `max_trace_bytes=` raise it.
 pub const MAX_TRACE_BYTES: u64 = 2 << 30;
 
+/// Default cap on what a study's summary keeps in memory (bytes): 8 GiB, a third of these
+/// machines. Exact percentiles need every KPI value, 8 bytes per run and KPI: 10⁸ runs of ten
+/// KPIs. `--max-summary-bytes` raises it.
+pub const MAX_SUMMARY_BYTES: u64 = 8 << 30;
+
+/// Check that a study summary of `runs` runs and `kpis` KPIs (8 bytes each) fits `limit_bytes`.
+pub fn check_summary(runs: u64, kpis: usize, limit_bytes: u64, raise: &str) -> Result<(), ParamError> {
+    let bytes = runs as f64 * kpis as f64 * 8.0;
+    if bytes <= limit_bytes as f64 {
+        return Ok(());
+    }
+    Err(ParamError::invalid(
+        "runs",
+        runs,
+        format!(
+            "the summary keeps every KPI value for exact percentiles: {runs} runs × {kpis} KPIs = {}, over the limit of {} ({raise})",
+            human_bytes(bytes),
+            human_bytes(limit_bytes as f64)
+        ),
+    ))
+}
+
 /// Most runs one study may have: 2⁴⁰ ≈ 1.1·10¹², more than any study finishes (at 10⁵ runs/s,
 /// four months); a larger count is a typo, and checked arithmetic refuses it rather than wrap.
 pub const MAX_STUDY_RUNS: u64 = 1 << 40;
