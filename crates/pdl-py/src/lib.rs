@@ -99,12 +99,12 @@ fn shown(value: &Bound<'_, PyAny>) -> String {
 
 /// Whether `value` is an instance of the abstract number class `numbers.<abc>` (`Real`,
 /// `Integral`): Python's ints and floats and NumPy's scalars are; bools are excluded apart.
-fn is_number(value: &Bound<'_, PyAny>, abc: &str) -> bool {
-    let py = value.py();
-    py.import("numbers")
-        .and_then(|m| m.getattr(abc))
-        .and_then(|cls| value.is_instance(&cls))
-        .unwrap_or(false)
+///
+/// An error of the check itself (a `KeyboardInterrupt` raised inside the ABC's Python code) is
+/// passed on, never mistaken for "not a number".
+fn is_number(value: &Bound<'_, PyAny>, abc: &str) -> PyResult<bool> {
+    let cls = value.py().import("numbers")?.getattr(abc)?;
+    value.is_instance(&cls)
 }
 
 /// Whether `value` is a bool, Python's or NumPy's.
@@ -121,7 +121,7 @@ fn number(path: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
             shown(value)
         )));
     }
-    if !is_number(value, "Real") {
+    if !is_number(value, "Real")? {
         let kind = value
             .get_type()
             .name()
@@ -143,7 +143,7 @@ fn whole(name: &str, value: &Bound<'_, PyAny>) -> PyResult<u64> {
     if is_bool(value) {
         return Err(bad("must be a whole number, not a bool"));
     }
-    if !is_number(value, "Integral") {
+    if !is_number(value, "Integral")? {
         return Err(bad("must be a whole number"));
     }
     let n: i128 = value
