@@ -38,6 +38,11 @@ pub struct HilArgs {
     /// Parameter file (TOML); names only what it changes. See `pdl params`.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
+    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
+    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
+    /// then --params, then --set, then the dedicated flags.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
     /// Write the run at the ECU rate as CSV.
     #[arg(long, value_name = "FILE.csv")]
     out: Option<PathBuf>,
@@ -59,6 +64,11 @@ pub struct CompareArgs {
     /// Parameter file (TOML) for both controllers.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
+    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
+    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
+    /// then --params, then --set, then the dedicated flags.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
     /// Print JSON instead of the markdown table.
     #[arg(long)]
     json: bool,
@@ -264,7 +274,7 @@ fn controller_kind(c: ControllerName) -> ControllerKind {
 
 /// Run `pdl hil`.
 pub fn run(args: &HilArgs) -> Result<(), CliError> {
-    let base = load_params(args.params.as_deref())?;
+    let base = load_params(args.params.as_deref(), &args.set)?;
     let pedal = pedal(&args.scenario)?;
     let controller = controller_kind(args.controller);
     if let Some(p) = &args.plot
@@ -333,7 +343,7 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
 
 /// Run `pdl compare`: Table 3 of the paper beside ours.
 pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
-    let base = load_params(args.params.as_deref())?;
+    let base = load_params(args.params.as_deref(), &args.set)?;
     let mut rows = Vec::new();
     for sc in BrakeScenario::ALL {
         let pedal = pedal(sc.name())?;

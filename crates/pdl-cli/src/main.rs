@@ -47,6 +47,9 @@ enum Command {
         /// A (partial) parameter file to merge over the defaults.
         #[arg(long, value_name = "FILE.toml")]
         params: Option<std::path::PathBuf>,
+        /// Set one parameter, `PATH=VALUE`, over the file (repeatable; as `pdl valve --set`).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        set: Vec<String>,
     },
 }
 
@@ -80,17 +83,25 @@ impl std::fmt::Display for CliError {
     }
 }
 
-/// Load defaults, then a parameter file over them.
-pub fn load_params(path: Option<&std::path::Path>) -> Result<pdl_core::Params, CliError> {
-    match path {
-        None => Ok(pdl_core::Params::default()),
+/// Load defaults, then a parameter file over them, then each `--set PATH=VALUE` in order.
+pub fn load_params(path: Option<&std::path::Path>, sets: &[String]) -> Result<pdl_core::Params, CliError> {
+    let mut p = match path {
+        None => pdl_core::Params::default(),
         Some(path) => {
             let text = pdl_core::limits::read_input(path, &format!("--params {}", path.display()))
                 .map_err(|e| CliError::Input(e.to_string()))?;
             pdl_core::Params::from_toml_str(&text, &path.display().to_string())
-                .map_err(|e| CliError::Input(format!("--params {e}")))
+                .map_err(|e| CliError::Input(format!("--params {e}")))?
         }
+    };
+    for spec in sets {
+        pdl_core::params::paths::assign(&mut p, spec)
+            .map_err(|e| CliError::Input(format!("--set {}: {e}", pdl_core::limits::echo(spec))))?;
     }
+    if !sets.is_empty() {
+        p.validate().map_err(|e| CliError::Input(format!("--set ({e})")))?;
+    }
+    Ok(p)
 }
 
 fn run(cli: Cli) -> Result<(), CliError> {
@@ -101,8 +112,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::TunePwm(args) => tune_cmd::run(&args),
         Command::Sweep(args) => study_cmd::sweep(&args),
         Command::Mc(args) => study_cmd::monte_carlo(&args),
-        Command::Params { params } => {
-            let p = load_params(params.as_deref())?;
+        Command::Params { params, set } => {
+            let p = load_params(params.as_deref(), &set)?;
             out!("{}", p.to_toml_string());
             Ok(())
         }

@@ -30,6 +30,11 @@ pub struct TuneArgs {
     /// Parameter file (TOML) for the plant.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
+    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
+    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
+    /// then --params, then --set, then the dedicated flags.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
     /// How many of the best settings to print.
     #[arg(long, default_value_t = 10)]
     top: usize,
@@ -40,7 +45,7 @@ type Setting = [f64; 5];
 
 /// Run `pdl tune-pwm`: every combination on mild, medium and dynamic; ranked by mean RMSE.
 pub fn run(args: &TuneArgs) -> Result<(), CliError> {
-    let base = load_params(args.params.as_deref())?;
+    let base = load_params(args.params.as_deref(), &args.set)?;
     let mut grid: Vec<Setting> = Vec::new();
     for &hz in &args.hz {
         for &kp in &args.kp {

@@ -56,6 +56,11 @@ pub struct ValveArgs {
     /// Parameter file (TOML); names only what it changes. See `pdl params`.
     #[arg(long, value_name = "FILE.toml")]
     params: Option<PathBuf>,
+    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
+    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
+    /// then --params, then --set, then the dedicated flags.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
     /// Relative tolerance (also sets the absolute one, in units of each state's scale) [default: 1e-6].
     #[arg(long, allow_hyphen_values = true)]
     rtol: Option<f64>,
@@ -111,7 +116,7 @@ fn build_params(args: &ValveArgs) -> Result<(Params, Vec<FlagOrigin>), CliError>
     check_flag("--ramp-end-s", args.ramp_end_s, "s", false)?;
     check_flag("--t-end-s", args.t_end_s, "s", true)?;
     check_flag("--dt-out-s", Some(args.dt_out_s), "s", true)?;
-    let mut p = load_params(args.params.as_deref())?;
+    let mut p = load_params(args.params.as_deref(), &args.set)?;
     let mut origins = Vec::new();
     let ramp_flags = args.pm_mpa.is_some() || args.ramp_start_s.is_some() || args.ramp_end_s.is_some();
     if ramp_flags {

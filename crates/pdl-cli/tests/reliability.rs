@@ -440,6 +440,37 @@ const CASES: &[Case] = &[
         args: "mc --tolerances /dev/zero",
         needle: "--tolerances /dev/zero: is not a regular file",
     },
+    // Issue 15: --set.
+    Case {
+        id: "set-unknown-name",
+        files: &[],
+        args: "valve --set kss=3 --out o.csv",
+        needle: "--set kss=3: parameter = kss: no such parameter; closest: valve.ks",
+    },
+    Case {
+        id: "set-wrong-unit",
+        files: &[],
+        args: "valve --set x0=3kg --out o.csv",
+        needle: "--set x0=3kg: valve.x0 = 3kg: unit `kg` does not fit valve.x0 [m]",
+    },
+    Case {
+        id: "set-no-value",
+        files: &[],
+        args: "valve --set ks --out o.csv",
+        needle: "--set ks: assignment = ks: expected PATH=VALUE",
+    },
+    Case {
+        id: "set-out-of-range",
+        files: &[],
+        args: "hil --set valve.ks=-1 --out o.csv",
+        needle: "--set (valve.ks = -1: must be > 0 N/m)",
+    },
+    Case {
+        id: "set-unknown-option",
+        files: &[],
+        args: "valve --set valve.magnet=electret",
+        needle: "unknown variant `electret`, expected `linear` or `reluctance`",
+    },
     // Issue 14: plausibility.
     Case {
         id: "flag-rtol-loose",

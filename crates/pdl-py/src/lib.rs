@@ -157,7 +157,15 @@ fn whole(name: &str, value: &Bound<'_, PyAny>) -> PyResult<u64> {
 fn jobs_of(n_jobs: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
     let n = n_jobs
         .filter(|v| !v.is_none())
-        .map(|v| whole("n_jobs", v))
+        .map(|v| {
+            whole("n_jobs", v).map_err(|e| {
+                if v.lt(0).unwrap_or(false) {
+                    ParamError::new_err(format!("n_jobs = {}: must be ≥ 1, or None for all cores", shown(v)))
+                } else {
+                    e
+                }
+            })
+        })
         .transpose()?;
     pdl_core::limits::check_jobs("n_jobs", n).map_err(param_err)
 }

@@ -192,7 +192,7 @@ def test_numpy_scalars_are_accepted_as_numbers():
         (lambda: pdl.simulate_valve(dt_out_s="1e-4"), "dt_out_s = '1e-4': must be a number (an int or a float), not str"),
         (lambda: pdl.simulate_valve(dt_out_s=1e-4 + 0j), "must be a number (an int or a float), not complex"),
         (lambda: pdl.simulate_valve(dt_out_s=np.bool_(True)), "not a bool"),
-        (lambda: pdl.monte_carlo({"valve.ks": "norm:5%"}, samples=10, n_jobs=-1), "n_jobs = -1: must be ≥ 0"),
+        (lambda: pdl.monte_carlo({"valve.ks": "norm:5%"}, samples=10, n_jobs=-1), "n_jobs = -1: must be ≥ 1, or None for all cores"),
         (lambda: pdl.monte_carlo({"valve.ks": "norm:5%"}, samples=10, n_jobs=0), "n_jobs = 0: need at least 1"),
         (lambda: pdl.monte_carlo({"valve.ks": "norm:5%"}, samples=10, n_jobs=10**6), "n_jobs = 1000000: at most"),
         (lambda: pdl.monte_carlo({"valve.ks": "norm:5%"}, samples=2**64), "samples = 18446744073709551616: must be below 2^64"),

@@ -7,6 +7,7 @@ use super::sampling::{Sampling, unit_point};
 use crate::error::ParamError;
 use crate::params::Params;
 use crate::params::paths::{self, ParamPath};
+pub use crate::params::units::parse_value;
 
 /// One swept parameter and its values (SI).
 #[derive(Debug, Clone, PartialEq)]
@@ -241,104 +242,6 @@ impl Distribution {
             }
         }
     }
-}
-
-/// Scale of a unit to the SI unit of a parameter; `None` if it does not fit.
-fn unit_scale(unit: &str, si: &str) -> Option<f64> {
-    let u = unit.trim();
-    if u.is_empty() || u == si {
-        return Some(1.0);
-    }
-    let table: &[(&str, &[(&str, f64)])] = &[
-        ("m", &[("mm", 1e-3), ("um", 1e-6), ("µm", 1e-6), ("cm", 1e-2)]),
-        ("Pa", &[("kPa", 1e3), ("MPa", 1e6), ("bar", 1e5)]),
-        ("A", &[("mA", 1e-3)]),
-        ("N/m", &[("N/mm", 1e3)]),
-        ("kg", &[("g", 1e-3)]),
-        ("s", &[("ms", 1e-3), ("us", 1e-6), ("µs", 1e-6)]),
-        (
-            "m²",
-            &[("m2", 1.0), ("mm²", 1e-6), ("mm2", 1e-6), ("cm²", 1e-4), ("cm2", 1e-4)],
-        ),
-        (
-            "m³",
-            &[
-                ("m3", 1.0),
-                ("cm³", 1e-6),
-                ("cm3", 1e-6),
-                ("ml", 1e-6),
-                ("mm³", 1e-9),
-                ("mm3", 1e-9),
-            ],
-        ),
-        ("N/A", &[("N/mA", 1e3)]),
-    ];
-    table
-        .iter()
-        .find(|(s, _)| *s == si)
-        .and_then(|(_, units)| units.iter().find(|(n, _)| *n == u).map(|(_, f)| *f))
-}
-
-fn units_of(si: &str) -> String {
-    match si {
-        "m" => "m, cm, mm, um",
-        "Pa" => "Pa, kPa, MPa, bar",
-        "A" => "A, mA",
-        "N/m" => "N/m, N/mm",
-        "kg" => "kg, g",
-        "s" => "s, ms, us",
-        "m²" => "m², mm², cm²",
-        "m³" => "m³, cm³, mm³, ml",
-        "N/A" => "N/A, N/mA",
-        other => other,
-    }
-    .to_string()
-}
-
-/// A value of `param` as written, in SI or with a unit (`3.1mm`, `140mA`, `2.5MPa`); errors
-/// are reported against `field`.
-pub fn parse_value(text: &str, param: &ParamPath, field: &str) -> Result<f64, ParamError> {
-    let text = text.trim();
-    let bad = |why: String| ParamError::invalid(field, text, why);
-    // The number ends where the unit starts (an `e` followed by a digit or sign is an exponent).
-    let bytes = text.as_bytes();
-    let mut split = bytes.len();
-    for (k, &c) in bytes.iter().enumerate() {
-        let exponent = (c == b'e' || c == b'E')
-            && k > 0
-            && bytes
-                .get(k + 1)
-                .is_some_and(|n| n.is_ascii_digit() || *n == b'-' || *n == b'+');
-        if !(c.is_ascii_digit() || c == b'.' || c == b'-' || c == b'+' || exponent) {
-            let after_exp = k > 0 && (bytes[k - 1] == b'e' || bytes[k - 1] == b'E') && (c == b'-' || c == b'+');
-            if !after_exp {
-                split = k;
-                break;
-            }
-        }
-    }
-    let (num, unit) = text.split_at(split);
-    let lower = text.to_ascii_lowercase();
-    if ["nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"].contains(&lower.as_str()) {
-        return Err(bad("must be a finite number".into()));
-    }
-    if num.is_empty() {
-        return Err(bad("must start with a number (then an optional unit)".into()));
-    }
-    let v: f64 = num.parse().map_err(|_| bad(format!("`{num}` is not a number")))?;
-    if !v.is_finite() {
-        return Err(bad("must be finite".into()));
-    }
-    let scale = unit_scale(unit, param.unit).ok_or_else(|| {
-        bad(format!(
-            "unit `{}` does not fit {} [{}]; use {}",
-            unit.trim(),
-            param.path,
-            param.unit,
-            units_of(param.unit)
-        ))
-    })?;
-    Ok(v * scale)
 }
 
 /// One toleranced parameter of a Monte Carlo study.

@@ -10,6 +10,7 @@ use crate::error::ParamError;
 
 mod braking;
 pub mod paths;
+pub mod units;
 
 pub use braking::{
     BatteryParams, BrakeParams, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams, MotorParams,
@@ -413,10 +414,19 @@ impl Params {
 
     /// Set a choice field to `value`, validated (the parameters are unchanged on error).
     pub fn set_choice(&mut self, path: &str, value: &str) -> Result<(), ParamError> {
+        let next = self.with_choice(path, value)?;
+        next.validate()?;
+        *self = next;
+        Ok(())
+    }
+
+    /// These parameters with the choice field `path` set to `value`, not yet validated (a
+    /// caller setting several fields validates once, after the last).
+    pub fn with_choice(&self, path: &str, value: &str) -> Result<Params, ParamError> {
         if self.choice(path).is_none() {
             return Err(ParamError::invalid("parameter", path, "no such choice field"));
         }
-        let mut tree = toml::Value::try_from(&*self).expect("parameters always serialise");
+        let mut tree = toml::Value::try_from(self).expect("parameters always serialise");
         let keys: Vec<&str> = path.split('.').collect();
         let (last, parents) = keys.split_last().expect("a path has a key");
         let mut node = &mut tree;
@@ -426,12 +436,8 @@ impl Params {
         node.as_table_mut()
             .expect("a choice lives in a table")
             .insert((*last).to_string(), toml::Value::String(value.to_string()));
-        let next: Params = tree.try_into().map_err(|e: toml::de::Error| {
-            ParamError::invalid(path, crate::limits::echo(value), one_line(e.message()))
-        })?;
-        next.validate()?;
-        *self = next;
-        Ok(())
+        tree.try_into()
+            .map_err(|e: toml::de::Error| ParamError::invalid(path, crate::limits::echo(value), one_line(e.message())))
     }
 
     /// The full parameter set as TOML.
