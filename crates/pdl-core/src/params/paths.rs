@@ -316,6 +316,29 @@ pub fn resolve(name: &str) -> Result<&'static ParamPath, ParamError> {
     }
 }
 
+/// Apply one `PATH=VALUE` assignment (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`)
+/// to `params`: the path by its dotted name or a unique suffix, as [`resolve`] finds it; the
+/// value in SI or with a unit ([`crate::params::units::parse_value`]); a choice field, named
+/// in full, takes its option's name. Not validated here: a caller applying several validates
+/// once, after the last. Errors name the assignment as written.
+pub fn assign(params: &mut Params, spec: &str) -> Result<(), ParamError> {
+    let Some((name, value)) = spec.split_once('=') else {
+        return Err(ParamError::invalid(
+            "assignment",
+            crate::limits::echo(spec),
+            "expected PATH=VALUE, e.g. valve.ks=320 or x0=3.05mm",
+        ));
+    };
+    let (name, value) = (name.trim(), value.trim());
+    if params.choice(name).is_some() {
+        *params = params.with_choice(name, value)?;
+        return Ok(());
+    }
+    let path = resolve(name)?;
+    let v = crate::params::units::parse_value(value, path, path.path)?;
+    path.set(params, v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -429,27 +452,4 @@ mod tests {
             .to_string();
         assert!(e.contains("inputs.current_a"), "{e}");
     }
-}
-
-/// Apply one `PATH=VALUE` assignment (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`)
-/// to `params`: the path by its dotted name or a unique suffix, as [`resolve`] finds it; the
-/// value in SI or with a unit ([`crate::params::units::parse_value`]); a choice field, named
-/// in full, takes its option's name. Not validated here: a caller applying several validates
-/// once, after the last. Errors name the assignment as written.
-pub fn assign(params: &mut Params, spec: &str) -> Result<(), ParamError> {
-    let Some((name, value)) = spec.split_once('=') else {
-        return Err(ParamError::invalid(
-            "assignment",
-            crate::limits::echo(spec),
-            "expected PATH=VALUE, e.g. valve.ks=320 or x0=3.05mm",
-        ));
-    };
-    let (name, value) = (name.trim(), value.trim());
-    if params.choice(name).is_some() {
-        *params = params.with_choice(name, value)?;
-        return Ok(());
-    }
-    let path = resolve(name)?;
-    let v = crate::params::units::parse_value(value, path, path.path)?;
-    path.set(params, v)
 }
