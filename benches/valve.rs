@@ -16,8 +16,8 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use pdl_benches::diffsol_peer::{self, DiffsolMethod, Tolerance};
 use pdl_benches::fig7_35;
 use pdl_core::params::{Method, SolverParams};
-use pdl_core::solver::integrate;
 use pdl_core::solver::lu::Lu;
+use pdl_core::solver::{integrate, stop_on_flag};
 use pdl_core::system::valve::{Core, ValveMode, ValveSystem, Zone};
 use pdl_core::system::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use pdl_core::valve_run::simulate_system;
@@ -91,6 +91,34 @@ fn peers(c: &mut Criterion) {
                 b.iter(|| black_box(run().y))
             });
         }
+    }
+    group.finish();
+}
+
+/// The cost of being stoppable (issue 14): the fig7 run with the plain recorder against the same
+/// run through `stop_on_flag` (one relaxed atomic load per step, as `pdl valve` runs it), for an
+/// implicit and an explicit method. Same binary, same run, so the difference is the check.
+fn stop_check(c: &mut Criterion) {
+    let mut group = c.benchmark_group("stop_check_fig7");
+    let flag = std::sync::atomic::AtomicBool::new(false);
+    for method in [Method::Rodas4, Method::Tsit5] {
+        let p = fig7_35(method, 1e-6);
+        let sys = ValveSystem::new(&p);
+        let steps = simulate_system(&sys, &p, &mut ()).unwrap().stats.accepted;
+        group.throughput(Throughput::Elements(steps));
+        group.bench_function(BenchmarkId::new(method.name(), "plain"), |b| {
+            b.iter(|| black_box(simulate_system(&sys, &p, &mut ()).unwrap().kpis.dp_final_pa))
+        });
+        group.bench_function(BenchmarkId::new(method.name(), "stop_on_flag"), |b| {
+            b.iter(|| {
+                black_box(
+                    simulate_system(&sys, &p, &mut stop_on_flag(&mut (), &flag))
+                        .unwrap()
+                        .kpis
+                        .dp_final_pa,
+                )
+            })
+        });
     }
     group.finish();
 }
@@ -189,6 +217,6 @@ fn per_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, fig7, per_step, peers);
+criterion_group!(benches, fig7, per_step, peers, stop_check);
 criterion_group!(ci_benches, ci);
 criterion_main!(benches, ci_benches);
