@@ -5,7 +5,7 @@ use std::time::Instant;
 use crate::error::PdlError;
 use crate::metrics::hil::{HilKpis, HilTracker};
 use crate::params::Params;
-use crate::solver::{self, DenseOutput, Recorder, Stats, StopReason};
+use crate::solver::{self, Recorder, Stats, StopReason};
 use crate::system::Vector;
 use crate::system::brake::{BrakeMode, BrakeSystem, N};
 
@@ -24,29 +24,6 @@ pub struct HilRun {
     pub y_end: Vector<N>,
 }
 
-struct Tee<'a, 'b, R> {
-    kpis: HilTracker<'a>,
-    user: &'b mut R,
-}
-
-impl<R: Recorder<N, BrakeMode>> Recorder<N, BrakeMode> for Tee<'_, '_, R> {
-    fn on_start(&mut self, t: f64, y: &Vector<N>, mode: &BrakeMode) {
-        self.kpis.on_start(t, y, mode);
-        self.user.on_start(t, y, mode);
-    }
-    fn on_step(&mut self, mode: &BrakeMode, dense: &dyn DenseOutput<N>) {
-        self.kpis.on_step(mode, dense);
-        self.user.on_step(mode, dense);
-    }
-    fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &BrakeMode) {
-        self.kpis.on_event(t, kind, before, after, mode);
-        self.user.on_event(t, kind, before, after, mode);
-    }
-    fn stop_requested(&mut self) -> bool {
-        self.user.stop_requested()
-    }
-}
-
 /// Simulate the braking event of `params` (its `inputs.pm_pa` is the pedal); `pedal_time_s`
 /// starts the KPI window.
 pub fn simulate<R: Recorder<N, BrakeMode>>(
@@ -56,10 +33,8 @@ pub fn simulate<R: Recorder<N, BrakeMode>>(
 ) -> Result<HilRun, PdlError> {
     params.validate()?;
     let sys = BrakeSystem::new(params);
-    let mut tee = Tee {
-        kpis: HilTracker::new(&sys, pedal_time_s),
-        user: recorder,
-    };
+    // The KPI tracker first, then the caller's recorder (a pair records into both).
+    let mut tee = (HilTracker::new(&sys, pedal_time_s), recorder);
     let start = Instant::now();
     let result = solver::integrate(
         &sys,
@@ -72,7 +47,7 @@ pub fn simulate<R: Recorder<N, BrakeMode>>(
     let wall_s = start.elapsed().as_secs_f64();
     let sol = result.map_err(|f| PdlError::Solver(f.error))?;
     Ok(HilRun {
-        kpis: tee.kpis.finish(sol.t, &sol.y, &sol.mode),
+        kpis: tee.0.finish(sol.t, &sol.y, &sol.mode),
         stats: sol.stats,
         wall_s,
         stopped: matches!(sol.reason, StopReason::Terminal { .. }),

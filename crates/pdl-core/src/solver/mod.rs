@@ -81,6 +81,42 @@ pub trait Recorder<const N: usize, M> {
 
 impl<const N: usize, M> Recorder<N, M> for () {}
 
+/// A borrowed recorder records as the recorder does (so a caller's recorder can sit in a pair).
+impl<const N: usize, M, R: Recorder<N, M> + ?Sized> Recorder<N, M> for &mut R {
+    fn on_start(&mut self, t: f64, y: &Vector<N>, mode: &M) {
+        (**self).on_start(t, y, mode);
+    }
+    fn on_step(&mut self, mode: &M, dense: &dyn DenseOutput<N>) {
+        (**self).on_step(mode, dense);
+    }
+    fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &M) {
+        (**self).on_event(t, kind, before, after, mode);
+    }
+    fn stop_requested(&mut self) -> bool {
+        (**self).stop_requested()
+    }
+}
+
+/// A pair records into both, the first first (a run's KPI tracker beside the caller's
+/// recorder), and stops when either asks.
+impl<const N: usize, M, A: Recorder<N, M>, B: Recorder<N, M>> Recorder<N, M> for (A, B) {
+    fn on_start(&mut self, t: f64, y: &Vector<N>, mode: &M) {
+        self.0.on_start(t, y, mode);
+        self.1.on_start(t, y, mode);
+    }
+    fn on_step(&mut self, mode: &M, dense: &dyn DenseOutput<N>) {
+        self.0.on_step(mode, dense);
+        self.1.on_step(mode, dense);
+    }
+    fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &M) {
+        self.0.on_event(t, kind, before, after, mode);
+        self.1.on_event(t, kind, before, after, mode);
+    }
+    fn stop_requested(&mut self) -> bool {
+        self.0.stop_requested() || self.1.stop_requested()
+    }
+}
+
 /// A recorder that also stops the run when `stop` says so (a signal handler's flag, a pending
 /// Python signal), forwarding every callback to `inner`.
 pub struct StopWhen<'a, R, F> {
