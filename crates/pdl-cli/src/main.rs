@@ -120,13 +120,23 @@ fn run(cli: Cli) -> Result<(), CliError> {
     }
 }
 
-/// A clap error as one line: the lines before the first blank one, joined.
+/// A clap error as one line: the lines before the first blank one, joined, and clap's
+/// `tip:` lines (`a similar subcommand exists: 'valve'`) after them.
 fn one_line(text: &str) -> String {
     let mut lines = text.lines().take_while(|l| !l.trim().is_empty()).map(str::trim);
     let mut out = lines.next().unwrap_or("error: bad arguments").to_string();
     let rest: Vec<&str> = lines.collect();
     if !rest.is_empty() {
         out = format!("{} {}", out, rest.join(", "));
+    }
+    let tips: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:"))
+        .map(str::trim)
+        .filter(|l| l.starts_with("tip:"))
+        .collect();
+    for tip in tips {
+        out = format!("{out}; {tip}");
     }
     out
 }

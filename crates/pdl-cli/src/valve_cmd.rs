@@ -64,7 +64,8 @@ pub struct ValveArgs {
     /// Relative tolerance (also sets the absolute one, in units of each state's scale) [default: 1e-6].
     #[arg(long, allow_hyphen_values = true)]
     rtol: Option<f64>,
-    /// Integration method [default: rodas4].
+    /// Integration method: rodas4, rosenbrock23, dp5, tsit5, bs3, dop853 or auto (docs/model.md
+    /// §8) [default: rodas4].
     #[arg(long, value_parser = parse_method)]
     method: Option<Method>,
     /// Run a paper scenario (several runs) and print a table.

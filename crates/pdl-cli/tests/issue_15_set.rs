@@ -110,3 +110,33 @@ fn set_reaches_choice_fields_braking_runs_and_studies() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// Issue 15, item 5: a mistyped subcommand or flag gets clap's suggestion on its one line.
+#[test]
+fn a_typo_is_answered_with_the_nearest_command_or_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    for (args, tip) in [
+        (&["valv"][..], "tip: a similar subcommand exists: 'valve'"),
+        (
+            &["valve", "--methd", "dp5"][..],
+            "tip: a similar argument exists: '--method'",
+        ),
+    ] {
+        let o = pdl_in(dir.path(), args);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(tip), "{args:?}: {err}");
+    }
+}
+
+/// Issue 15, item 5: `pdl valve --help` lists every integration method the core has.
+#[test]
+fn the_method_help_lists_every_method() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = pdl_in(dir.path(), &["valve", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout).to_string();
+    for m in pdl_core::params::Method::ALL {
+        assert!(help.contains(m.name()), "{} missing from --help", m.name());
+    }
+}
