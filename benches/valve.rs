@@ -112,7 +112,7 @@ fn stop_check(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new(method.name(), "stop_on_flag"), |b| {
             b.iter(|| {
                 black_box(
-                    simulate_system(&sys, &p, &mut stop_on_flag(&mut (), &flag))
+                    simulate_system(&sys, &p, &mut ((), stop_on_flag(&flag)))
                         .unwrap()
                         .kpis
                         .dp_final_pa,

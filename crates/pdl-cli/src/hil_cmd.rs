@@ -13,9 +13,9 @@ use pdl_core::trace::{HilColumns, HilTrace};
 use pdl_core::{ParamError, PdlError};
 use serde_json::{Map, Value, json};
 
+use crate::CliError;
 use crate::atomic_file::AtomicFile;
 use crate::valve_cmd::SummaryFormat;
-use crate::{CliError, load_params};
 
 /// Valve modulation of the brake controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -35,14 +35,8 @@ pub struct HilArgs {
     /// Valve modulation.
     #[arg(long, value_enum, default_value_t = ControllerName::Pdl)]
     controller: ControllerName,
-    /// Parameter file (TOML); names only what it changes. See `pdl params`.
-    #[arg(long, value_name = "FILE.toml")]
-    params: Option<PathBuf>,
-    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
-    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
-    /// then --params, then --set, then the dedicated flags.
-    #[arg(long = "set", value_name = "PATH=VALUE")]
-    set: Vec<String>,
+    #[command(flatten)]
+    model: crate::ParamArgs,
     /// Write the run at the ECU rate as CSV.
     #[arg(long, value_name = "FILE.csv")]
     out: Option<PathBuf>,
@@ -61,14 +55,8 @@ pub struct HilArgs {
 /// Flags of `pdl compare`.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// Parameter file (TOML) for both controllers.
-    #[arg(long, value_name = "FILE.toml")]
-    params: Option<PathBuf>,
-    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
-    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
-    /// then --params, then --set, then the dedicated flags.
-    #[arg(long = "set", value_name = "PATH=VALUE")]
-    set: Vec<String>,
+    #[command(flatten)]
+    model: crate::ParamArgs,
     /// Print JSON instead of the markdown table.
     #[arg(long)]
     json: bool,
@@ -110,36 +98,31 @@ pub(crate) fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
     scenario::pedal_from_csv(&text, &source).map_err(|e| CliError::Input(e.to_string()))
 }
 
-fn run_one(
-    base: &Params,
-    pedal: &Pedal,
-    controller: ControllerKind,
-    rec: Option<&mut HilTrace>,
-) -> Result<HilRun, CliError> {
-    let (_, result) = simulate(base, pedal, controller, rec)?;
-    result.map_err(|e| run_error(pedal, e, ""))
-}
-
-/// The run's parameters (validated, or an input error) and the run, whose solver fault the
-/// caller decides how to report.
-fn simulate(
-    base: &Params,
-    pedal: &Pedal,
-    controller: ControllerKind,
-    rec: Option<&mut HilTrace>,
-) -> Result<(Params, Result<HilRun, PdlError>), CliError> {
-    let mut p = scenario::with_pedal(base, pedal.profile.clone());
-    p.control.controller = controller;
-    p.validate().map_err(param_err)?;
-    let flag = crate::signals::stop_flag();
-    let result = match rec {
-        Some(r) => hil_run::simulate(&p, pedal.pedal_s, &mut stop_on_flag(r, flag)),
-        None => hil_run::simulate(&p, pedal.pedal_s, &mut stop_on_flag(&mut (), flag)),
-    };
+fn run_one(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Result<HilRun, CliError> {
+    let p = run_params(base, pedal, controller)?;
+    let result = simulate(&p, pedal, None);
     if let Some(sig) = crate::signals::received() {
         return Err(crate::valve_cmd::interrupted(sig, &pedal.label, false));
     }
-    Ok((p, result))
+    result.map_err(|e| run_error(pedal, e, ""))
+}
+
+/// The parameters of a run of `pedal` with `controller` over `base`, validated.
+fn run_params(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Result<Params, CliError> {
+    let mut p = scenario::with_pedal(base, pedal.profile.clone());
+    p.control.controller = controller;
+    p.validate().map_err(param_err)?;
+    Ok(p)
+}
+
+/// The run, stoppable by a signal, recording into `rec` if given; the caller reports a fault
+/// or an interruption.
+fn simulate(p: &Params, pedal: &Pedal, rec: Option<&mut HilTrace>) -> Result<HilRun, PdlError> {
+    let flag = crate::signals::stop_flag();
+    match rec {
+        Some(r) => hil_run::simulate(p, pedal.pedal_s, &mut (r, stop_on_flag(flag))),
+        None => hil_run::simulate(p, pedal.pedal_s, &mut ((), stop_on_flag(flag))),
+    }
 }
 
 /// A failed run as the CLI reports it; `kept` says where its partial trajectory went.
@@ -274,7 +257,7 @@ fn controller_kind(c: ControllerName) -> ControllerKind {
 
 /// Run `pdl hil`.
 pub fn run(args: &HilArgs) -> Result<(), CliError> {
-    let base = load_params(args.params.as_deref(), &args.set)?;
+    let base = args.model.load()?;
     let pedal = pedal(&args.scenario)?;
     let controller = controller_kind(args.controller);
     if let Some(p) = &args.plot
@@ -282,11 +265,9 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     {
         return Err(CliError::Input(format!("--plot {}: must end in .png", p.display())));
     }
+    let p = run_params(&base, &pedal, controller)?;
     let traced = args.out.is_some() || args.plot.is_some();
     if traced {
-        let mut p = scenario::with_pedal(&base, pedal.profile.clone());
-        p.control.controller = controller;
-        p.validate().map_err(param_err)?;
         HilTrace::check_size(
             &p,
             args.max_trace_bytes,
@@ -296,7 +277,11 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     }
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
     let mut rec = HilTrace::default();
-    let (p, result) = simulate(&base, &pedal, controller, traced.then_some(&mut rec))?;
+    let result = simulate(&p, &pedal, traced.then_some(&mut rec));
+    if let Some(sig) = crate::signals::received() {
+        // The temporary file goes with `out` when this returns: nothing is left behind.
+        return Err(crate::valve_cmd::interrupted(sig, &pedal.label, args.out.is_some()));
+    }
     let sys = BrakeSystem::new(&p);
     let columns = rec.columns(&sys);
     if let Some(f) = out.as_mut() {
@@ -343,12 +328,12 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
 
 /// Run `pdl compare`: Table 3 of the paper beside ours.
 pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
-    let base = load_params(args.params.as_deref(), &args.set)?;
+    let base = args.model.load()?;
     let mut rows = Vec::new();
     for sc in BrakeScenario::ALL {
         let pedal = pedal(sc.name())?;
-        let pwm = run_one(&base, &pedal, ControllerKind::Pwm, None)?;
-        let pdl = run_one(&base, &pedal, ControllerKind::Pdl, None)?;
+        let pwm = run_one(&base, &pedal, ControllerKind::Pwm)?;
+        let pdl = run_one(&base, &pedal, ControllerKind::Pdl)?;
         rows.push((sc, pwm, pdl));
     }
     if args.json {

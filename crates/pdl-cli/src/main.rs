@@ -44,12 +44,8 @@ enum Command {
     TunePwm(tune_cmd::TuneArgs),
     /// Print the parameter set as TOML: the defaults, or a file merged over them.
     Params {
-        /// A (partial) parameter file to merge over the defaults.
-        #[arg(long, value_name = "FILE.toml")]
-        params: Option<std::path::PathBuf>,
-        /// Set one parameter, `PATH=VALUE`, over the file (repeatable; as `pdl valve --set`).
-        #[arg(long = "set", value_name = "PATH=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        model: ParamArgs,
     },
 }
 
@@ -83,8 +79,28 @@ impl std::fmt::Display for CliError {
     }
 }
 
-/// Load defaults, then a parameter file over them, then each `--set PATH=VALUE` in order.
-pub fn load_params(path: Option<&std::path::Path>, sets: &[String]) -> Result<pdl_core::Params, CliError> {
+/// The parameter set of a command: the defaults, a file over them, then `--set` assignments
+/// (the dedicated flags of a command come after, in the command).
+#[derive(Debug, clap::Args)]
+pub struct ParamArgs {
+    /// Parameter file (TOML) merged over the defaults; names only what it changes (see `pdl params`).
+    #[arg(long, value_name = "FILE.toml")]
+    params: Option<std::path::PathBuf>,
+    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
+    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
+    /// then --params, then --set, then the command's dedicated flags.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    set: Vec<String>,
+}
+
+impl ParamArgs {
+    /// Load defaults, then the file over them, then each `--set PATH=VALUE` in order.
+    pub fn load(&self) -> Result<pdl_core::Params, CliError> {
+        load_params(self.params.as_deref(), &self.set)
+    }
+}
+
+fn load_params(path: Option<&std::path::Path>, sets: &[String]) -> Result<pdl_core::Params, CliError> {
     let mut p = match path {
         None => pdl_core::Params::default(),
         Some(path) => {
@@ -112,8 +128,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::TunePwm(args) => tune_cmd::run(&args),
         Command::Sweep(args) => study_cmd::sweep(&args),
         Command::Mc(args) => study_cmd::monte_carlo(&args),
-        Command::Params { params, set } => {
-            let p = load_params(params.as_deref(), &set)?;
+        Command::Params { model } => {
+            let p = model.load()?;
             out!("{}", p.to_toml_string());
             Ok(())
         }

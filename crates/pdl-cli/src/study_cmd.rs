@@ -19,7 +19,7 @@ use pdl_core::batch::{Completion, Design, Progress, RunRecord, Sampling, Study, 
 use pdl_core::params::paths;
 use serde_json::{Value, json};
 
-use crate::{CliError, load_params};
+use crate::CliError;
 
 /// How progress is shown on stderr.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -54,14 +54,8 @@ pub struct CommonArgs {
     /// KPIs to report, comma separated (default: the scenario's main ones).
     #[arg(long, value_delimiter = ',')]
     metric: Vec<String>,
-    /// Parameter file (TOML) merged over the defaults: the nominal design.
-    #[arg(long, value_name = "FILE.toml")]
-    params: Option<PathBuf>,
-    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
-    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
-    /// then --params, then --set, then the dedicated flags.
-    #[arg(long = "set", value_name = "PATH=VALUE")]
-    set: Vec<String>,
+    #[command(flatten)]
+    model: crate::ParamArgs,
     /// Stream one row per run to this file: CSV (`pd.read_csv`), or Parquet (`pd.read_parquet`;
     /// rows stream to `FILE.parquet.partial.csv` until the study is done).
     #[arg(long, value_name = "FILE.csv|FILE.parquet")]
@@ -211,7 +205,7 @@ fn axis(spec: &str, single: Option<&SweepArgs>, nominal: &pdl_core::Params) -> R
 /// Run `pdl sweep`.
 pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     let c = &args.common;
-    let base = load_params(c.params.as_deref(), &c.set)?;
+    let base = c.model.load()?;
     let scenario = scenario_of(&c.scenario)?;
     let nominal = scenario.prepare(&base);
     let several = args.param.len() > 1;
@@ -232,7 +226,7 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
 /// Run `pdl mc`.
 pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
     let c = &args.common;
-    let base = load_params(c.params.as_deref(), &c.set)?;
+    let base = c.model.load()?;
     let scenario = scenario_of(&c.scenario)?;
     let nominal = scenario.prepare(&base);
     let mut tolerances = Vec::new();

@@ -1,13 +1,11 @@
 //! `pdl tune-pwm`: the documented grid search that tunes the PWM baseline for its own best RMSE.
 
-use std::path::PathBuf;
-
 use clap::Args;
 use pdl_core::hil_run::simulate;
 use pdl_core::params::ControllerKind;
 use pdl_core::scenario::{BrakeScenario, PEDAL_TIME_S};
 
-use crate::{CliError, load_params};
+use crate::CliError;
 
 /// Flags of `pdl tune-pwm`. Each list is comma separated.
 #[derive(Debug, Args)]
@@ -27,14 +25,8 @@ pub struct TuneArgs {
     /// Hold-state hysteresis bands to try (kPa).
     #[arg(long, value_delimiter = ',', default_value = "20,30,40")]
     hold_band_kpa: Vec<f64>,
-    /// Parameter file (TOML) for the plant.
-    #[arg(long, value_name = "FILE.toml")]
-    params: Option<PathBuf>,
-    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
-    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
-    /// then --params, then --set, then the dedicated flags.
-    #[arg(long = "set", value_name = "PATH=VALUE")]
-    set: Vec<String>,
+    #[command(flatten)]
+    model: crate::ParamArgs,
     /// How many of the best settings to print.
     #[arg(long, default_value_t = 10)]
     top: usize,
@@ -45,7 +37,7 @@ type Setting = [f64; 5];
 
 /// Run `pdl tune-pwm`: every combination on mild, medium and dynamic; ranked by mean RMSE.
 pub fn run(args: &TuneArgs) -> Result<(), CliError> {
-    let base = load_params(args.params.as_deref(), &args.set)?;
+    let base = args.model.load()?;
     let mut grid: Vec<Setting> = Vec::new();
     for &hz in &args.hz {
         for &kp in &args.kp {

@@ -12,9 +12,9 @@ use pdl_core::valve_run::{self, ValveRun};
 use pdl_core::{ParamError, PdlError};
 use serde_json::{Map, Value, json};
 
+use crate::CliError;
 use crate::atomic_file::AtomicFile;
 use crate::csv_out::{HEADER, write_rows};
-use crate::{CliError, load_params};
 use pdl_core::trace::ValveTrace;
 
 /// How to print the summary.
@@ -53,14 +53,8 @@ pub struct ValveArgs {
     /// End of the simulation (s) [default: 1.5].
     #[arg(long, value_name = "S", conflicts_with = "scenario", allow_hyphen_values = true)]
     t_end_s: Option<f64>,
-    /// Parameter file (TOML); names only what it changes. See `pdl params`.
-    #[arg(long, value_name = "FILE.toml")]
-    params: Option<PathBuf>,
-    /// Set one parameter, `PATH=VALUE` (`valve.ks=320`, `x0=3.05mm`, `valve.magnet=reluctance`),
-    /// by dotted path or unique suffix, in SI or with a unit. Repeatable. Precedence: defaults,
-    /// then --params, then --set, then the dedicated flags.
-    #[arg(long = "set", value_name = "PATH=VALUE")]
-    set: Vec<String>,
+    #[command(flatten)]
+    model: crate::ParamArgs,
     /// Relative tolerance (also sets the absolute one, in units of each state's scale) [default: 1e-6].
     #[arg(long, allow_hyphen_values = true)]
     rtol: Option<f64>,
@@ -117,7 +111,7 @@ fn build_params(args: &ValveArgs) -> Result<(Params, Vec<FlagOrigin>), CliError>
     check_flag("--ramp-end-s", args.ramp_end_s, "s", false)?;
     check_flag("--t-end-s", args.t_end_s, "s", true)?;
     check_flag("--dt-out-s", Some(args.dt_out_s), "s", true)?;
-    let mut p = load_params(args.params.as_deref(), &args.set)?;
+    let mut p = args.model.load()?;
     let mut origins = Vec::new();
     let ramp_flags = args.pm_mpa.is_some() || args.ramp_start_s.is_some() || args.ramp_end_s.is_some();
     if ramp_flags {
@@ -230,13 +224,13 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         let result = match out.as_mut() {
             Some(f) => {
                 let mut rec = ValveTrace::new(args.dt_out_s, case.params.inputs.t_end_s);
-                let r = valve_run::simulate_system(&sys, &case.params, &mut stop_on_flag(&mut rec, stop));
+                let r = valve_run::simulate_system(&sys, &case.params, &mut (&mut rec, stop_on_flag(stop)));
                 if crate::signals::received().is_none() {
                     write_rows(&rec.columns(&sys), f.writer(), multi.then_some(case.label.as_str())).map_err(io_err)?;
                 }
                 r
             }
-            None => valve_run::simulate_system(&sys, &case.params, &mut stop_on_flag(&mut (), stop)),
+            None => valve_run::simulate_system(&sys, &case.params, &mut ((), stop_on_flag(stop))),
         };
         if let Some(sig) = crate::signals::received() {
             // The temporary file goes with `out` when this returns: nothing is left behind.

@@ -37,13 +37,20 @@ impl ParamError {
 }
 
 /// A value as a message quotes it: a number whose plain decimal form runs long (`1e300` has
-/// 301 digits) in scientific notation; other text cut to a readable length.
+/// 301 digits, `1e-12` fourteen) in scientific notation; a whole number of up to 20 digits
+/// (any `u64`) as written; other text cut to a readable length.
 fn shown_value(text: &str) -> String {
-    // A whole number of up to 20 digits (any u64) is shown as written.
-    let whole = text.trim_start_matches('-').bytes().all(|b| b.is_ascii_digit()) && text.len() <= 21;
+    let digits = text.trim_start_matches('-');
+    let whole = !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit());
     match text.parse::<f64>() {
-        Ok(x) if !whole && x.is_finite() && x != 0.0 && (x.abs() < 1e-9 || x.abs() >= 1e16) => format!("{x:e}"),
-        Ok(x) if whole && text.len() > 21 => format!("{x:e}"),
+        Ok(x) if x.is_finite() && x != 0.0 => {
+            let long = if whole {
+                digits.len() > 20
+            } else {
+                x.abs() < 1e-9 || x.abs() >= 1e16
+            };
+            if long { format!("{x:e}") } else { text.to_string() }
+        }
         _ => crate::limits::echo(text),
     }
 }
@@ -99,7 +106,7 @@ pub enum SolverError {
         /// Time of the failure (s).
         t_s: f64,
     },
-    /// The caller asked the run to stop (Ctrl-C, SIGTERM, SIGHUP), checked after every step.
+    /// The caller asked the run to stop (Ctrl-C, SIGTERM, SIGHUP), checked before every step.
     #[error("interrupted at t = {t_s} s")]
     Interrupted {
         /// Time reached (s).
@@ -144,18 +151,18 @@ impl SolverError {
         "invariant_violated",
     ];
 
-    /// A short machine-readable name of the kind, for tables and JSON.
+    /// A short machine-readable name of the kind, for tables and JSON (one of [`Self::KINDS`]).
     pub fn kind(&self) -> &'static str {
-        match self {
-            SolverError::StepSizeTooSmall { .. } => "step_size_too_small",
-            SolverError::MaxStepsExceeded { .. } => "max_steps_exceeded",
-            SolverError::EventStorm { .. } => "event_storm",
-            SolverError::EventRate { .. } => "event_rate",
-            SolverError::NonFinite { .. } => "non_finite",
-            SolverError::SingularMatrix { .. } => "singular_matrix",
-            SolverError::Interrupted { .. } => "interrupted",
-            SolverError::Invariant { .. } => "invariant_violated",
-        }
+        Self::KINDS[match self {
+            SolverError::StepSizeTooSmall { .. } => 0,
+            SolverError::MaxStepsExceeded { .. } => 1,
+            SolverError::EventStorm { .. } => 2,
+            SolverError::EventRate { .. } => 3,
+            SolverError::NonFinite { .. } => 4,
+            SolverError::SingularMatrix { .. } => 5,
+            SolverError::Interrupted { .. } => 6,
+            SolverError::Invariant { .. } => 7,
+        }]
     }
 }
 

@@ -20,15 +20,39 @@ pub const MAX_SUMMARY_BYTES: u64 = 8 << 30;
 
 /// Check that a study summary of `runs` runs and `kpis` KPIs (8 bytes each) fits `limit_bytes`.
 pub fn check_summary(runs: u64, kpis: usize, limit_bytes: u64, raise: &str) -> Result<(), ParamError> {
-    let bytes = runs as f64 * kpis as f64 * 8.0;
-    if bytes <= limit_bytes as f64 {
+    let what = format!("the summary keeps every KPI value for exact percentiles: {runs} runs × {kpis} KPIs =");
+    within("runs", runs, &what, runs as f64 * kpis as f64 * 8.0, limit_bytes, raise)
+}
+
+/// Default cap on a study's table held in memory by a caller that does not stream it to a file
+/// (Python's `sweep`, `monte_carlo`, `evaluate`): 2 GiB.
+pub const MAX_TABLE_BYTES: u64 = 2 << 30;
+
+/// Check that a table of `runs` rows of `columns` numbers (8 bytes each, plus about 48 for the
+/// status and error of a row) fits [`MAX_TABLE_BYTES`].
+pub fn check_table(runs: u64, columns: usize, raise: &str) -> Result<(), ParamError> {
+    let bytes = runs as f64 * (8 * columns + 48) as f64;
+    within("runs", runs, "the table would take", bytes, MAX_TABLE_BYTES, raise)
+}
+
+/// `Ok` if `bytes` fit `limit_bytes`; else an error on `field = value`: `{what} {size} in
+/// memory, over the limit of {limit} ({raise})`. The one wording of every memory limit.
+fn within(
+    field: &str,
+    value: impl std::fmt::Display,
+    what: &str,
+    bytes: f64,
+    limit_bytes: u64,
+    raise: &str,
+) -> Result<(), ParamError> {
+    if bytes.is_finite() && bytes <= limit_bytes as f64 {
         return Ok(());
     }
     Err(ParamError::invalid(
-        "runs",
-        runs,
+        field,
+        value,
         format!(
-            "the summary keeps every KPI value for exact percentiles: {runs} runs × {kpis} KPIs = {}, over the limit of {} ({raise})",
+            "{what} {} in memory, over the limit of {} ({raise})",
             human_bytes(bytes),
             human_bytes(limit_bytes as f64)
         ),
@@ -91,19 +115,8 @@ pub fn check_trace(
     limit_bytes: u64,
     raise: &str,
 ) -> Result<(), ParamError> {
-    let bytes = rows * row_bytes as f64;
-    if bytes.is_finite() && bytes <= limit_bytes as f64 {
-        return Ok(());
-    }
-    Err(ParamError::invalid(
-        field,
-        value,
-        format!(
-            "the trajectory would hold {rows:.3e} rows, {} in memory, over the limit of {} ({raise})",
-            human_bytes(bytes),
-            human_bytes(limit_bytes as f64)
-        ),
-    ))
+    let what = format!("the trajectory would hold {rows:.3e} rows,");
+    within(field, value, &what, rows * row_bytes as f64, limit_bytes, raise)
 }
 
 /// Check a study's run count against [`MAX_STUDY_RUNS`]; `None` means the count overflowed.

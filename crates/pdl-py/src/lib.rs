@@ -356,14 +356,7 @@ fn simulate_valve<'py>(
             let sys = ValveSystem::new(&p);
             let mut trace = ValveTrace::new(dt_out_s, p.inputs.t_end_s);
             let mut signals = PythonSignals::new();
-            let run = pdl_core::valve_run::simulate_system(
-                &sys,
-                &p,
-                &mut StopWhen {
-                    inner: &mut trace,
-                    stop: || signals.pending(),
-                },
-            );
+            let run = pdl_core::valve_run::simulate_system(&sys, &p, &mut (&mut trace, StopWhen(|| signals.pending())));
             let raised = signals.raised.take();
             (run, trace.columns(&sys), trace.events().to_vec(), raised)
         })
@@ -472,10 +465,7 @@ fn simulate_hil<'py>(
             let run = pdl_core::hil_run::simulate(
                 &p,
                 pedal_time_s(&p.inputs.pm_pa),
-                &mut StopWhen {
-                    inner: &mut trace,
-                    stop: || signals.pending(),
-                },
+                &mut (&mut trace, StopWhen(|| signals.pending())),
             );
             let raised = signals.raised.take();
             (run, trace.columns(&BrakeSystem::new(&p)), raised)
@@ -558,16 +548,13 @@ fn run_columns(py: Python<'_>, study: &Study, jobs: usize, range: Option<(u64, u
         }
     };
     // The columns are held in memory: refuse, before any run, a study they cannot fit in.
-    let n_cols = 1 + study.design.params().len() + study.metrics.len();
-    let bytes = (runs.end - runs.start) as f64 * (8 * n_cols + 48) as f64;
-    if bytes > pdl_core::limits::MAX_TRACE_BYTES as f64 {
-        return Err(ParamError::new_err(format!(
-            "runs = {}: the table would take {} in memory, over the limit of {}; run it in slices with runs=(a, b), or from the CLI, which streams to a file",
-            runs.end - runs.start,
-            pdl_core::limits::human_bytes(bytes),
-            pdl_core::limits::human_bytes(pdl_core::limits::MAX_TRACE_BYTES as f64)
-        )));
-    }
+    let columns = 1 + study.design.params().len() + study.metrics.len();
+    pdl_core::limits::check_table(
+        runs.end - runs.start,
+        columns,
+        "run it in slices with runs=(a, b), or from the CLI, which streams to a file",
+    )
+    .map_err(param_err)?;
     let cancel = AtomicBool::new(false);
     let mut interrupt: Option<PyErr> = None;
     // Columns filled chunk by chunk: the records themselves are dropped as they come.

@@ -37,6 +37,10 @@ pub struct Study {
     pub metrics: Vec<String>,
 }
 
+/// The failure kind of a run whose sampled parameters are invalid (the others are
+/// [`crate::SolverError::KINDS`]).
+pub const INVALID_PARAMETERS: &str = "invalid_parameters";
+
 /// Why a run produced no KPIs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunFailure {
@@ -116,7 +120,7 @@ impl Study {
             .and_then(|p| self.scenario.run(&p, &self.metrics))
             .map_err(|e| RunFailure {
                 kind: match &e {
-                    PdlError::Param(_) => "invalid_parameters".to_string(),
+                    PdlError::Param(_) => INVALID_PARAMETERS.to_string(),
                     PdlError::Solver(s) => s.kind().to_string(),
                 },
                 message: e.to_string(),

@@ -262,8 +262,9 @@ pub fn scan<R: BufRead>(
             row(Ok(&values));
         } else if !is_failure_kind(status) {
             return Err(corrupt(format!(
-                "status `{}` is not ok, invalid_parameters or a solver error kind",
-                shown(status)
+                "status `{}` is not ok, {} or a solver error kind",
+                shown(status),
+                super::INVALID_PARAMETERS
             )));
         } else if metric_fields.iter().any(|f| !f.is_empty()) {
             return Err(corrupt(format!("status `{status}` with values")));
@@ -282,7 +283,7 @@ pub fn scan<R: BufRead>(
 
 /// Whether `status` names a failure [`Study::run`] can record.
 fn is_failure_kind(status: &str) -> bool {
-    status == "invalid_parameters" || crate::error::SolverError::KINDS.contains(&status)
+    status == super::INVALID_PARAMETERS || crate::error::SolverError::KINDS.contains(&status)
 }
 
 /// Whether `field` is one CSV field in double quotes, inner quotes doubled, as

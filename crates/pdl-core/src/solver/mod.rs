@@ -72,7 +72,7 @@ pub trait Recorder<const N: usize, M> {
     fn on_step(&mut self, _mode: &M, _dense: &dyn DenseOutput<N>) {}
     /// An event of `kind` at `t`: the state before the reset and after it, in the new mode.
     fn on_event(&mut self, _t: f64, _kind: usize, _before: &Vector<N>, _after: &Vector<N>, _mode: &M) {}
-    /// Asked after every accepted step: `true` ends the run with [`SolverError::Interrupted`]
+    /// Asked before every step attempt: `true` ends the run with [`SolverError::Interrupted`]
     /// (how Ctrl-C reaches a single long run; a study checks between runs instead).
     fn stop_requested(&mut self) -> bool {
         false
@@ -117,38 +117,18 @@ impl<const N: usize, M, A: Recorder<N, M>, B: Recorder<N, M>> Recorder<N, M> for
     }
 }
 
-/// A recorder that also stops the run when `stop` says so (a signal handler's flag, a pending
-/// Python signal), forwarding every callback to `inner`.
-pub struct StopWhen<'a, R, F> {
-    /// The recorder the callbacks go to.
-    pub inner: &'a mut R,
-    /// Asked after every accepted step; `true` stops the run.
-    pub stop: F,
-}
+/// A recorder that records nothing and stops the run when `0()` says so (a signal handler's
+/// flag, a pending Python signal); paired with the run's recorder, `(recorder, StopWhen(f))`.
+pub struct StopWhen<F>(pub F);
 
 /// Stop once `flag` is raised: one relaxed load per step.
-pub fn stop_on_flag<'a, R>(
-    inner: &'a mut R,
-    flag: &'a std::sync::atomic::AtomicBool,
-) -> StopWhen<'a, R, impl FnMut() -> bool + 'a> {
-    StopWhen {
-        inner,
-        stop: move || flag.load(std::sync::atomic::Ordering::Relaxed),
-    }
+pub fn stop_on_flag(flag: &std::sync::atomic::AtomicBool) -> StopWhen<impl FnMut() -> bool + '_> {
+    StopWhen(move || flag.load(std::sync::atomic::Ordering::Relaxed))
 }
 
-impl<const N: usize, M, R: Recorder<N, M>, F: FnMut() -> bool> Recorder<N, M> for StopWhen<'_, R, F> {
-    fn on_start(&mut self, t: f64, y: &Vector<N>, mode: &M) {
-        self.inner.on_start(t, y, mode);
-    }
-    fn on_step(&mut self, mode: &M, dense: &dyn DenseOutput<N>) {
-        self.inner.on_step(mode, dense);
-    }
-    fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &M) {
-        self.inner.on_event(t, kind, before, after, mode);
-    }
+impl<const N: usize, M, F: FnMut() -> bool> Recorder<N, M> for StopWhen<F> {
     fn stop_requested(&mut self) -> bool {
-        (self.stop)() || self.inner.stop_requested()
+        (self.0)()
     }
 }
 
