@@ -47,6 +47,25 @@ fn wait_within(child: &mut Child, limit: Duration, what: &str) -> std::process::
     }
 }
 
+/// Start `pdl ARGS` in `dir`, stderr captured, stdout as given.
+fn start(dir: &Path, args: &str, stdout: Stdio) -> Child {
+    pdl()
+        .current_dir(dir)
+        .args(args.split_whitespace())
+        .stdout(stdout)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Wait at most `limit` for `child` ([`wait_within`]), then its exit status and stderr.
+fn finish(child: &mut Child, limit: Duration, what: &str) -> (std::process::ExitStatus, String) {
+    let status = wait_within(child, limit, what);
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    (status, err)
+}
+
 fn send(child: &Child, signal: &str) {
     let ok = Command::new("kill")
         .args([format!("-{signal}"), child.id().to_string()])
@@ -68,20 +87,13 @@ fn a_closed_stdout_ends_quietly() {
         "params",
     ] {
         for _ in 0..5 {
-            let mut child = pdl()
-                .args(args.split_whitespace())
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap();
+            let mut child = start(Path::new("."), args, Stdio::piped());
             let mut first = String::new();
             BufReader::new(child.stdout.take().unwrap())
                 .read_line(&mut first)
                 .unwrap();
             // The reader is dropped here, closing the pipe (as `head -1` does).
-            let status = wait_within(&mut child, Duration::from_secs(30), args);
-            let mut err = String::new();
-            child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+            let (status, err) = finish(&mut child, Duration::from_secs(30), args);
             assert!(!first.is_empty(), "{args}");
             assert!(
                 !err.contains("panicked") && !err.contains("Broken pipe"),
@@ -101,17 +113,9 @@ fn a_resumed_study_into_a_closed_pipe_keeps_its_file_and_exits_quietly() {
     assert!(pdl_in(d, args).status.success());
     let before = std::fs::read(d.join("r.csv")).unwrap();
     for _ in 0..3 {
-        let mut child = pdl()
-            .current_dir(d)
-            .args(format!("{args} --resume").split_whitespace())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut child = start(d, &format!("{args} --resume"), Stdio::piped());
         drop(child.stdout.take());
-        let status = wait_within(&mut child, Duration::from_secs(30), "resume");
-        let mut err = String::new();
-        child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+        let (status, err) = finish(&mut child, Duration::from_secs(30), "resume");
         assert!(!err.contains("panicked"), "{err}");
         assert_eq!(status.code(), Some(0), "{err}");
         assert_eq!(std::fs::read(d.join("r.csv")).unwrap(), before);
@@ -131,21 +135,13 @@ fn signals_stop_a_long_single_run_promptly_and_leave_no_file() {
             let dir = tempfile::tempdir().unwrap();
             let d = dir.path();
             std::fs::write(d.join("slow.toml"), SLOW).unwrap();
-            let mut child = pdl()
-                .current_dir(d)
-                .args(format!("{command} --params slow.toml").split_whitespace())
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap();
+            let mut child = start(d, &format!("{command} --params slow.toml"), Stdio::null());
             std::thread::sleep(Duration::from_millis(400));
             assert!(child.try_wait().unwrap().is_none(), "the run should still be going");
             let t0 = Instant::now();
             send(&child, signal);
-            let status = wait_within(&mut child, Duration::from_secs(5), command);
+            let (status, err) = finish(&mut child, Duration::from_secs(5), command);
             let took = t0.elapsed();
-            let mut err = String::new();
-            child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
             assert_eq!(status.code(), Some(code), "{signal} {command}: {err}");
             assert!(took < Duration::from_millis(500), "{signal} {command}: took {took:?}");
             assert!(err.contains(&format!("stopped by {name}")), "{signal}: {err}");
@@ -154,31 +150,36 @@ fn signals_stop_a_long_single_run_promptly_and_leave_no_file() {
     }
 }
 
-/// Item 14: a study stopped by SIGTERM keeps its rows, says so, and exits 143; `--resume` ends it.
+/// Item 14: a study stopped by SIGTERM keeps its rows, says so, and exits 143; `--resume`
+/// accepts what it kept and goes on from there.
 #[test]
-fn sigterm_stops_a_study_which_then_resumes() {
+fn sigterm_stops_a_study_whose_rows_resume_accepts() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let args = "mc --samples 3000000 --tol ks=norm:5% --progress off --jobs 1 --out r.csv";
-    let mut child = pdl()
-        .current_dir(d)
-        .args(args.split_whitespace())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = start(d, args, Stdio::null());
     std::thread::sleep(Duration::from_millis(700));
     send(&child, "TERM");
-    let status = wait_within(&mut child, Duration::from_secs(10), "study");
-    let mut err = String::new();
-    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    let (status, err) = finish(&mut child, Duration::from_secs(10), "study");
     assert_eq!(status.code(), Some(143), "{err}");
     assert!(
         err.contains("stopped by SIGTERM after") && err.contains("--resume"),
         "{err}"
     );
-    let rows = std::fs::read_to_string(d.join("r.csv")).unwrap().lines().count();
-    assert!(rows > 1, "rows kept: {rows}");
+    let kept = std::fs::read_to_string(d.join("r.csv")).unwrap();
+    let rows = kept.lines().count() - 1;
+    assert!(rows > 0, "rows kept: {rows}");
+    // The resumed study starts after the kept rows and keeps them unchanged (stopped again by
+    // SIGHUP: 3 million runs are not waited for).
+    let mut child = start(d, &format!("{args} --resume"), Stdio::null());
+    std::thread::sleep(Duration::from_millis(700));
+    send(&child, "HUP");
+    let (status, err) = finish(&mut child, Duration::from_secs(10), "resumed study");
+    assert_eq!(status.code(), Some(129), "{err}");
+    assert!(err.contains(&format!("resuming at run {rows} of 3000000")), "{err}");
+    let after = std::fs::read_to_string(d.join("r.csv")).unwrap();
+    assert!(after.starts_with(&kept), "the kept rows changed");
+    assert!(after.lines().count() - 1 > rows, "the resumed study added no rows");
 }
 
 /// Item 5: a named pipe with no writer is refused at once, not waited on.
@@ -196,15 +197,8 @@ fn a_fifo_input_is_refused_without_blocking() {
         if args.ends_with(".csv") {
             std::fs::rename(d.join("f"), d.join("f.csv")).unwrap();
         }
-        let mut child = pdl()
-            .current_dir(d)
-            .args(args.split_whitespace())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let status = wait_within(&mut child, Duration::from_secs(5), args);
-        let mut err = String::new();
-        child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+        let mut child = start(d, args, Stdio::null());
+        let (status, err) = finish(&mut child, Duration::from_secs(5), args);
         assert_eq!(status.code(), Some(2), "{args}: {err}");
         assert!(err.contains("is not a regular file"), "{args}: {err}");
     }
