@@ -6,7 +6,7 @@ use pdl_core::SolverError;
 use pdl_core::params::Method;
 use pdl_core::solver::integrate;
 use pdl_core::system::Vector;
-use pdl_core::system::brake::{BrakeSystem, event, ix};
+use pdl_core::system::braking::{BrakingSystem, event, ix};
 use pdl_core::system::valve::ValveSystem;
 
 fn params(method: Method) -> Params {
@@ -22,7 +22,7 @@ fn params(method: Method) -> Params {
 fn a_braking_run_started_late_samples_on_its_grid_and_runs_forward() {
     for method in Method::ALL {
         let p = params(method);
-        let sys = BrakeSystem::new(&p);
+        let sys = BrakingSystem::new(&p);
         let (t0, t1) = (1.1703, 1.1753);
         let run = integrate(&sys, t0, sys.initial_state(), t1, &p.solver, &mut ())
             .unwrap_or_else(|f| panic!("{}: {}", method.name(), f.error));
@@ -40,7 +40,7 @@ fn a_braking_run_started_late_samples_on_its_grid_and_runs_forward() {
 fn a_non_finite_start_is_a_typed_error_for_every_method() {
     for method in Method::ALL {
         let p = params(method);
-        let brake = BrakeSystem::new(&p);
+        let brake = BrakingSystem::new(&p);
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             let mut y = brake.initial_state();
             y[ix::COIL] = bad;
@@ -67,7 +67,7 @@ fn an_event_at_a_controller_sample_applies_the_sample_at_once() {
     let t0 = 0.599_999_999_994_541_6;
     for method in Method::ALL {
         let p = params(method);
-        let sys = BrakeSystem::new(&p);
+        let sys = BrakingSystem::new(&p);
         let mut y = sys.initial_state();
         y[ix::X] = 0.002_015_606_689_453_125;
         y[ix::V] = 1.218_658_447_265_624_8;

@@ -12,7 +12,7 @@ use pdl_core::params::{ControllerKind, Method, Params, Profile};
 use pdl_core::scenario::with_pedal;
 use pdl_core::solver::{DenseOutput, Recorder};
 use pdl_core::system::HybridSystem;
-use pdl_core::system::brake::{self, BrakeMode, BrakeSystem};
+use pdl_core::system::braking::{self, BrakingMode, BrakingSystem};
 use pdl_core::system::valve::{self, ValveMode, ValveSystem};
 use pdl_core::valve_run::simulate_system;
 use proptest::prelude::*;
@@ -101,22 +101,22 @@ impl Recorder<4, ValveMode> for ValveRange<'_> {
     }
 }
 
-struct BrakeRange<'a>(&'a BrakeSystem, &'a Params, Range);
-impl Recorder<{ brake::N }, BrakeMode> for BrakeRange<'_> {
-    fn on_step(&mut self, mode: &BrakeMode, dense: &dyn DenseOutput<{ brake::N }>) {
+struct BrakeRange<'a>(&'a BrakingSystem, &'a Params, Range);
+impl Recorder<{ braking::N }, BrakingMode> for BrakeRange<'_> {
+    fn on_step(&mut self, mode: &BrakingMode, dense: &dyn DenseOutput<{ braking::N }>) {
         let (t0, t1) = (dense.t0(), dense.t1());
-        let scale = self.0.scales()[brake::ix::VW];
+        let scale = self.0.scales()[braking::ix::VW];
         for t in [t0, 0.5 * (t0 + t1), t1] {
             let y = dense.eval(t);
-            let vw = y[brake::ix::VW];
+            let vw = y[braking::ix::VW];
             let tol_v = self.1.solver.rtol * vw.abs() + self.1.solver.atol * scale;
             let pw = |v: f64| {
                 let mut yv = y;
-                yv[brake::ix::VW] = v;
+                yv[braking::ix::VW] = v;
                 self.0.snapshot(t, &yv, mode).pw_pa
             };
             self.2
-                .see(y[brake::ix::X], vw, tol_v, pw, y.iter().all(|v| v.is_finite()));
+                .see(y[braking::ix::X], vw, tol_v, pw, y.iter().all(|v| v.is_finite()));
         }
     }
 }
@@ -194,9 +194,9 @@ proptest! {
         p.control.controller = if pwm { ControllerKind::Pwm } else { ControllerKind::Pdl };
         p.solver.method = method;
         prop_assume!(p.validate().is_ok());
-        let sys = BrakeSystem::new(&p);
+        let sys = BrakingSystem::new(&p);
         let mut range = BrakeRange(&sys, &p, Range::new(plateau_mpa * 1e6));
-        let run = pdl_core::hil_run::simulate(&p, 1.0, &mut range);
+        let run = pdl_core::braking_run::simulate(&p, 1.0, &mut range);
         prop_assert!(run.is_ok(), "{}: {:?}", method.name(), run.err());
         let run = run.unwrap();
         let r = range.2;

@@ -10,9 +10,9 @@ use std::time::Instant;
 
 use pdl_benches::diffsol_peer::{self, DiffsolMethod, Tolerance};
 use pdl_core::params::{Method, Params, SolverParams};
-use pdl_core::scenario::BrakeScenario;
+use pdl_core::scenario::BrakingScenario;
 use pdl_core::solver::{self, DenseOutput, Recorder};
-use pdl_core::system::brake::{BrakeSystem, N as HIL_N, ix as hil_state};
+use pdl_core::system::braking::{BrakingSystem, N as HIL_N, ix as hil_state};
 use pdl_core::system::valve::{VW, ValveSystem, event};
 use pdl_core::system::{HybridSystem, Vector};
 
@@ -65,7 +65,7 @@ impl Case<4> for ValveSystem {
     }
 }
 
-impl Case<HIL_N> for BrakeSystem {
+impl Case<HIL_N> for BrakingSystem {
     fn pw_pa(&self, t: f64, y: &Vector<HIL_N>, mode: &Self::Mode) -> f64 {
         self.snapshot(t, y, mode).pw_pa
     }
@@ -321,8 +321,8 @@ fn main() {
             study(&sys, sys.initial_state(), &p, &args);
         }
         "mild" => {
-            let p = BrakeScenario::Mild.params(&Params::default());
-            let sys = BrakeSystem::new(&p);
+            let p = BrakingScenario::Mild.params(&Params::default());
+            let sys = BrakingSystem::new(&p);
             study(&sys, sys.initial_state(), &p, &args);
         }
         other => {

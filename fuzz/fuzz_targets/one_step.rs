@@ -11,7 +11,7 @@ use libfuzzer_sys::fuzz_target;
 use pdl_core::Params;
 use pdl_core::params::Method;
 use pdl_core::solver::integrate;
-use pdl_core::system::brake::BrakeSystem;
+use pdl_core::system::braking::BrakingSystem;
 use pdl_core::system::valve::ValveSystem;
 use pdl_core::system::{HybridSystem, Vector};
 
@@ -69,7 +69,7 @@ fuzz_target!(|data: &[u8]| {
     // Start anywhere in the first 3 s (the valve's ramps and the braking run's pedal rise).
     let t0 = (t_word >> 11) as f64 / (1u64 << 53) as f64 * 3.0;
     if brake {
-        let sys = BrakeSystem::new(&p);
+        let sys = BrakingSystem::new(&p);
         let y0 = state(sys.initial_state(), sys.scales(), raw, rest);
         check(&sys, &p, t0, y0);
     } else {

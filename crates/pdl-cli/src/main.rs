@@ -7,8 +7,8 @@
 #[macro_use]
 mod console;
 mod atomic_file;
+mod braking_cmd;
 mod csv_out;
-mod hil_cmd;
 mod parquet_out;
 mod plot;
 mod signals;
@@ -32,10 +32,12 @@ struct Cli {
 enum Command {
     /// Simulate the inlet valve and wheel cylinder: one run, or a paper scenario.
     Valve(valve_cmd::ValveArgs),
-    /// Simulate a braking event of the regenerative system (vehicle, motor, battery, valves).
-    Hil(hil_cmd::HilArgs),
+    /// Simulate a braking event of the regenerative system (vehicle, motor, battery, valves);
+    /// `pdl braking` is the same command under the paper's name for its bench.
+    #[command(visible_alias = "hil")]
+    Braking(braking_cmd::BrakingArgs),
     /// Run every braking scenario with both controllers: Table 3 of the paper beside ours.
-    Compare(hil_cmd::CompareArgs),
+    Compare(braking_cmd::CompareArgs),
     /// Sweep parameters over a grid (`pdl sweep --param ks`): a table of the KPIs.
     Sweep(study_cmd::SweepArgs),
     /// Monte Carlo tolerance study: KPI distributions, percentiles, yield.
@@ -123,8 +125,8 @@ fn load_params(path: Option<&std::path::Path>, sets: &[String]) -> Result<pdl_co
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Valve(args) => valve_cmd::run(&args),
-        Command::Hil(args) => hil_cmd::run(&args),
-        Command::Compare(args) => hil_cmd::compare(&args),
+        Command::Braking(args) => braking_cmd::run(&args),
+        Command::Compare(args) => braking_cmd::compare(&args),
         Command::TunePwm(args) => tune_cmd::run(&args),
         Command::Sweep(args) => study_cmd::sweep(&args),
         Command::Mc(args) => study_cmd::monte_carlo(&args),

@@ -155,8 +155,8 @@ fn flag_error(e: pdl_core::ParamError, flag: &str) -> CliError {
 
 fn scenario_of(name: &str) -> Result<StudyScenario, CliError> {
     if Path::new(name).extension().is_some_and(|e| e == "csv") {
-        let pedal = crate::hil_cmd::read_pedal_csv(Path::new(name))?;
-        return Ok(StudyScenario::Hil {
+        let pedal = crate::braking_cmd::read_pedal_csv(Path::new(name))?;
+        return Ok(StudyScenario::Braking {
             name: name.to_string(),
             pedal,
         });

@@ -1,9 +1,9 @@
 //! `pdl tune-pwm`: the documented grid search that tunes the PWM baseline for its own best RMSE.
 
 use clap::Args;
-use pdl_core::hil_run::simulate;
+use pdl_core::braking_run::simulate;
 use pdl_core::params::ControllerKind;
-use pdl_core::scenario::{BrakeScenario, PEDAL_TIME_S};
+use pdl_core::scenario::{BrakingScenario, PEDAL_TIME_S};
 
 use crate::CliError;
 
@@ -59,7 +59,7 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
         p.control.pwm_deadband_pa = s[3] * 1e3;
         p.control.pwm_hold_band_pa = s[4] * 1e3;
         let mut rmse = [0.0; 3];
-        for (r, sc) in rmse.iter_mut().zip(BrakeScenario::ALL) {
+        for (r, sc) in rmse.iter_mut().zip(BrakingScenario::ALL) {
             let run = simulate(&sc.params(&p), PEDAL_TIME_S, &mut ()).map_err(|e| {
                 CliError::Input(format!(
                     "{} Hz, K_p {}, K_i {}, dead band {} kPa, hold band {} kPa: {e}",

@@ -12,9 +12,10 @@
 //! ```
 
 pub mod batch;
+pub mod braking_run;
 pub mod control;
 pub mod error;
-pub mod hil_run;
+
 pub mod input;
 pub mod limits;
 pub mod metrics;

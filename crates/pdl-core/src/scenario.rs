@@ -72,7 +72,7 @@ impl ValveScenario {
 
 /// The paper's vehicle-level braking scenarios (MODEL.md §6): from 80 km/h, pedal at 1.0 s.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BrakeScenario {
+pub enum BrakingScenario {
     /// `p_m` 0 → 2.0 MPa over 1.0-2.5 s, then held.
     Mild,
     /// `p_m` 0 → 3.0 MPa over 1.0-2.0 s, then held.
@@ -87,16 +87,16 @@ pub const PEDAL_TIME_S: f64 = 1.0;
 /// Longest a braking run may last before it is cut (s).
 pub const BRAKE_RUN_LIMIT_S: f64 = 60.0;
 
-impl BrakeScenario {
+impl BrakingScenario {
     /// Every named scenario.
-    pub const ALL: [BrakeScenario; 3] = [BrakeScenario::Mild, BrakeScenario::Medium, BrakeScenario::Dynamic];
+    pub const ALL: [BrakingScenario; 3] = [BrakingScenario::Mild, BrakingScenario::Medium, BrakingScenario::Dynamic];
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
         match self {
-            BrakeScenario::Mild => "mild",
-            BrakeScenario::Medium => "medium",
-            BrakeScenario::Dynamic => "dynamic",
+            BrakingScenario::Mild => "mild",
+            BrakingScenario::Medium => "medium",
+            BrakingScenario::Dynamic => "dynamic",
         }
     }
 
@@ -111,9 +111,9 @@ impl BrakeScenario {
             points: pts.iter().map(|&(t, p)| [t, p * 1e6]).collect(),
         };
         match self {
-            BrakeScenario::Mild => mpa(&[(1.0, 0.0), (2.5, 2.0)]),
-            BrakeScenario::Medium => mpa(&[(1.0, 0.0), (2.0, 3.0)]),
-            BrakeScenario::Dynamic => mpa(&[
+            BrakingScenario::Mild => mpa(&[(1.0, 0.0), (2.5, 2.0)]),
+            BrakingScenario::Medium => mpa(&[(1.0, 0.0), (2.0, 3.0)]),
+            BrakingScenario::Dynamic => mpa(&[
                 (1.0, 0.0),
                 (1.5, 2.5),
                 (3.0, 2.5),
@@ -134,9 +134,9 @@ impl BrakeScenario {
     /// Table 3 of the paper: mean deceleration (m/s²) and RMSE (MPa) for (PWM, PDL).
     pub fn paper_table3(self) -> ((f64, f64), (f64, f64)) {
         match self {
-            BrakeScenario::Mild => ((1.907, 1.349e-2), (2.33, 3.105e-3)),
-            BrakeScenario::Medium => ((3.18, 5.292e-2), (3.49, 5.385e-3)),
-            BrakeScenario::Dynamic => ((2.06, 2.520e-2), (2.14, 2.866e-3)),
+            BrakingScenario::Mild => ((1.907, 1.349e-2), (2.33, 3.105e-3)),
+            BrakingScenario::Medium => ((3.18, 5.292e-2), (3.49, 5.385e-3)),
+            BrakingScenario::Dynamic => ((2.06, 2.520e-2), (2.14, 2.866e-3)),
         }
     }
 }

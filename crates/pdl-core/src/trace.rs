@@ -7,7 +7,7 @@ use crate::error::ParamError;
 use crate::limits;
 use crate::solver::{DenseOutput, Recorder};
 use crate::system::Vector;
-use crate::system::brake::{BrakeMode, BrakeSystem, N as BRAKE_N, event as brake_event, ix};
+use crate::system::braking::{BrakingMode, BrakingSystem, N as BRAKE_N, event as brake_event, ix};
 use crate::system::valve::{V, VW, ValveMode, ValveSystem, X};
 
 /// Records `(t, y, mode)` every `dt_s` and at every event.
@@ -119,13 +119,13 @@ impl Recorder<4, ValveMode> for ValveTrace {
 
 /// Records the braking system's state at every ECU sample and at the stop.
 #[derive(Default)]
-pub struct HilTrace {
-    rows: Vec<(f64, Vector<BRAKE_N>, BrakeMode)>,
+pub struct BrakingTrace {
+    rows: Vec<(f64, Vector<BRAKE_N>, BrakingMode)>,
 }
 
 /// A braking run as columns at the ECU rate, in output units (named in each field).
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct HilColumns {
+pub struct BrakingColumns {
     /// Time (s).
     pub t_s: Vec<f64>,
     /// Vehicle speed (km/h).
@@ -154,7 +154,7 @@ pub struct HilColumns {
     pub dist_m: Vec<f64>,
 }
 
-impl HilColumns {
+impl BrakingColumns {
     /// Column names and values, in CSV order.
     pub fn named(&self) -> [(&'static str, &[f64]); 13] {
         [
@@ -175,10 +175,10 @@ impl HilColumns {
     }
 }
 
-impl HilTrace {
+impl BrakingTrace {
     /// Memory one row costs (bytes): the recorded state and its thirteen output columns.
     pub const ROW_BYTES: usize =
-        std::mem::size_of::<(f64, Vector<BRAKE_N>, BrakeMode)>() + 13 * std::mem::size_of::<f64>();
+        std::mem::size_of::<(f64, Vector<BRAKE_N>, BrakingMode)>() + 13 * std::mem::size_of::<f64>();
 
     /// Refuse, before the run, a braking run whose trace (one row per ECU sample up to
     /// `inputs.t_end_s`) would exceed `limit_bytes` in memory; `raise` says how to raise it.
@@ -195,8 +195,8 @@ impl HilTrace {
     }
 
     /// The columns of the recorded samples.
-    pub fn columns(&self, sys: &BrakeSystem) -> HilColumns {
-        let mut c = HilColumns::default();
+    pub fn columns(&self, sys: &BrakingSystem) -> BrakingColumns {
+        let mut c = BrakingColumns::default();
         for (t, y, mode) in &self.rows {
             let s = sys.snapshot(*t, y, mode);
             let p_regen = sys.blending().p_regen_pa(y[ix::TORQUE]);
@@ -218,9 +218,16 @@ impl HilTrace {
     }
 }
 
-impl Recorder<BRAKE_N, BrakeMode> for HilTrace {
-    fn on_step(&mut self, _mode: &BrakeMode, _dense: &dyn DenseOutput<BRAKE_N>) {}
-    fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<BRAKE_N>, after: &Vector<BRAKE_N>, mode: &BrakeMode) {
+impl Recorder<BRAKE_N, BrakingMode> for BrakingTrace {
+    fn on_step(&mut self, _mode: &BrakingMode, _dense: &dyn DenseOutput<BRAKE_N>) {}
+    fn on_event(
+        &mut self,
+        t: f64,
+        kind: usize,
+        _before: &Vector<BRAKE_N>,
+        after: &Vector<BRAKE_N>,
+        mode: &BrakingMode,
+    ) {
         if kind == brake_event::CONTROL_SAMPLE || kind == brake_event::VEHICLE_STOP {
             self.rows.push((t, *after, *mode));
         }

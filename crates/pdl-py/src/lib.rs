@@ -12,16 +12,16 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use pdl_core::batch::design::{Axis, Grid, MonteCarlo, Tolerance, around};
-use pdl_core::batch::scenario::{HIL_METRICS, VALVE_METRICS};
+use pdl_core::batch::scenario::{BRAKING_METRICS, VALVE_METRICS};
 use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute};
 use pdl_core::params::paths;
 use pdl_core::params::{ControllerKind, Params};
-use pdl_core::scenario::{BrakeScenario, pedal_time_s};
+use pdl_core::scenario::{BrakingScenario, pedal_time_s};
 use pdl_core::solver::StopWhen;
 use pdl_core::system::HybridSystem;
-use pdl_core::system::brake::BrakeSystem;
+use pdl_core::system::braking::BrakingSystem;
 use pdl_core::system::valve::ValveSystem;
-use pdl_core::trace::{HilTrace, ValveTrace};
+use pdl_core::trace::{BrakingTrace, ValveTrace};
 use pdl_core::{ParamError as CoreParamError, PdlError as CorePdlError};
 
 create_exception!(pdl, PdlError, PyException, "Base class of every error pdl raises.");
@@ -417,7 +417,7 @@ fn stats_dict<'py>(py: Python<'py>, s: &pdl_core::solver::Stats, kinds: &[&str])
 
 /// Simulate a braking event: `scenario` mild, medium, dynamic or a pedal file `NAME.csv`
 /// (`t_s,pm_mpa` rows), `controller` pdl or pwm; the state at every ECU sample (the columns of
-/// `pdl hil --out`).
+/// `pdl braking --out`).
 #[pyfunction]
 #[pyo3(signature = (params, scenario = "mild", controller = "pdl", max_trace_bytes = None))]
 fn simulate_hil<'py>(
@@ -427,7 +427,7 @@ fn simulate_hil<'py>(
     controller: &str,
     max_trace_bytes: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pedal = match BrakeScenario::from_name(scenario) {
+    let pedal = match BrakingScenario::from_name(scenario) {
         Some(sc) => sc.pedal(),
         None if scenario.ends_with(".csv") => {
             let source = format!("scenario {scenario}");
@@ -452,7 +452,7 @@ fn simulate_hil<'py>(
     let mut p = pdl_core::scenario::with_pedal(&params.inner, pedal);
     p.control.controller = kind;
     p.validate().map_err(param_err)?;
-    HilTrace::check_size(
+    BrakingTrace::check_size(
         &p,
         trace_limit(max_trace_bytes)?,
         "a lower control.sample_hz, or max_trace_bytes=",
@@ -460,15 +460,15 @@ fn simulate_hil<'py>(
     .map_err(param_err)?;
     let (run, columns, raised) = py.detach(|| {
         shielded(|| {
-            let mut trace = HilTrace::default();
+            let mut trace = BrakingTrace::default();
             let mut signals = PythonSignals::new();
-            let run = pdl_core::hil_run::simulate(
+            let run = pdl_core::braking_run::simulate(
                 &p,
                 pedal_time_s(&p.inputs.pm_pa),
                 &mut (&mut trace, StopWhen(|| signals.pending())),
             );
             let raised = signals.raised.take();
-            (run, trace.columns(&BrakeSystem::new(&p)), raised)
+            (run, trace.columns(&BrakingSystem::new(&p)), raised)
         })
     })?;
     if let Some(e) = raised {
@@ -482,7 +482,7 @@ fn simulate_hil<'py>(
     out.set_item("arrays", arrays)?;
     let run = run.map_err(|e| pdl_err_with(py, e, Some(out.clone())))?;
     let summary = PyDict::new(py);
-    for m in &HIL_METRICS {
+    for m in &BRAKING_METRICS {
         summary.set_item(m.name, (m.value)(&run))?;
     }
     summary.set_item("wall_s", run.wall_s)?;
@@ -492,7 +492,7 @@ fn simulate_hil<'py>(
         stats_dict(
             py,
             &run.stats,
-            <BrakeSystem as HybridSystem<{ pdl_core::system::brake::N }>>::EVENT_KINDS,
+            <BrakingSystem as HybridSystem<{ pdl_core::system::braking::N }>>::EVENT_KINDS,
         )?,
     )?;
     Ok(out)

@@ -1,9 +1,9 @@
 //! What one run of a study simulates, and the KPIs it reports (the same names as the CLI's JSON).
 
+use crate::braking_run::{self, BrakingRun};
 use crate::error::{ParamError, PdlError};
-use crate::hil_run::{self, HilRun};
 use crate::params::{Params, Profile};
-use crate::scenario::{BrakeScenario, ValveScenario, pedal_time_s, with_pedal};
+use crate::scenario::{BrakingScenario, ValveScenario, pedal_time_s, with_pedal};
 use crate::valve_run::{self, ValveRun};
 
 /// A KPI a study can report, with its unit in the name.
@@ -82,7 +82,7 @@ pub const VALVE_METRICS: [Metric<ValveRun>; 12] = [
 ];
 
 /// KPIs of a braking (HIL) run.
-pub const HIL_METRICS: [Metric<HilRun>; 13] = [
+pub const BRAKING_METRICS: [Metric<BrakingRun>; 13] = [
     Metric {
         name: "rmse_mpa",
         doc: "blending error, eq 32",
@@ -181,7 +181,7 @@ pub enum StudyScenario {
         current_a: f64,
     },
     /// A braking event of the whole system from 80 km/h.
-    Hil {
+    Braking {
         /// Scenario name (`mild`, `medium`, `dynamic`) or the pedal file's name.
         name: String,
         /// Master-cylinder pressure against time (Pa).
@@ -194,14 +194,14 @@ impl StudyScenario {
     pub const NAMES: &'static str =
         "valve, fig7 (= fig7-3.5), fig7-1.5|2.5|3.5|4.5, fig9-130|150|170|190, mild, medium, dynamic";
 
-    /// A named scenario (pedal files are made with [`StudyScenario::Hil`] directly).
+    /// A named scenario (pedal files are made with [`StudyScenario::Braking`] directly).
     pub fn from_name(name: &str) -> Result<Self, ParamError> {
         let bad = || ParamError::invalid("--scenario", name, format!("must be one of {}", Self::NAMES));
         if name == "valve" {
             return Ok(StudyScenario::Valve);
         }
-        if let Some(b) = BrakeScenario::from_name(name) {
-            return Ok(StudyScenario::Hil {
+        if let Some(b) = BrakingScenario::from_name(name) {
+            return Ok(StudyScenario::Braking {
                 name: name.to_string(),
                 pedal: b.pedal(),
             });
@@ -233,19 +233,19 @@ impl StudyScenario {
     pub fn name(&self) -> &str {
         match self {
             StudyScenario::Valve => "valve",
-            StudyScenario::ValveCase { name, .. } | StudyScenario::Hil { name, .. } => name,
+            StudyScenario::ValveCase { name, .. } | StudyScenario::Braking { name, .. } => name,
         }
     }
 
     /// Whether runs simulate the braking system (else the valve alone).
-    pub fn is_hil(&self) -> bool {
-        matches!(self, StudyScenario::Hil { .. })
+    pub fn is_braking(&self) -> bool {
+        matches!(self, StudyScenario::Braking { .. })
     }
 
     /// Names of every KPI this scenario can report.
     pub fn metric_names(&self) -> Vec<&'static str> {
-        if self.is_hil() {
-            HIL_METRICS.iter().map(|m| m.name).collect()
+        if self.is_braking() {
+            BRAKING_METRICS.iter().map(|m| m.name).collect()
         } else {
             VALVE_METRICS.iter().map(|m| m.name).collect()
         }
@@ -253,7 +253,7 @@ impl StudyScenario {
 
     /// The KPIs reported when none are named.
     pub fn default_metrics(&self) -> Vec<&'static str> {
-        if self.is_hil() {
+        if self.is_braking() {
             HIL_DEFAULT.to_vec()
         } else {
             VALVE_DEFAULT.to_vec()
@@ -287,7 +287,7 @@ impl StudyScenario {
                 p.inputs.t_end_s = 1.5;
                 p
             }
-            StudyScenario::Hil { pedal, .. } => with_pedal(base, pedal.clone()),
+            StudyScenario::Braking { pedal, .. } => with_pedal(base, pedal.clone()),
         }
     }
 
@@ -299,9 +299,9 @@ impl StudyScenario {
                 .map(|n| table.iter().find(|m| m.name == n).map_or(f64::NAN, |m| (m.value)(run)))
                 .collect()
         }
-        if self.is_hil() {
-            let run = hil_run::simulate(params, pedal_time_s(&params.inputs.pm_pa), &mut ())?;
-            Ok(pick(&HIL_METRICS, &run, metrics))
+        if self.is_braking() {
+            let run = braking_run::simulate(params, pedal_time_s(&params.inputs.pm_pa), &mut ())?;
+            Ok(pick(&BRAKING_METRICS, &run, metrics))
         } else {
             let run = valve_run::simulate(params, &mut ())?;
             Ok(pick(&VALVE_METRICS, &run, metrics))
@@ -326,7 +326,7 @@ mod tests {
             StudyScenario::ValveCase { pm_pa, current_a, .. } => assert_eq!((pm_pa, current_a), (3.0e6, 0.17)),
             other => panic!("{other:?}"),
         }
-        assert!(StudyScenario::from_name("mild").unwrap().is_hil());
+        assert!(StudyScenario::from_name("mild").unwrap().is_braking());
         for bad in ["fig7-3", "fig8", "fig9-x", "wet"] {
             let e = StudyScenario::from_name(bad).unwrap_err().to_string();
             assert!(e.contains(bad) && e.contains("fig7-1.5"), "{e}");

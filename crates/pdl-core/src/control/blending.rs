@@ -43,7 +43,7 @@ impl Blending {
             eta: p.motor.eta,
             fade_full_m_s: p.motor.fade_full_kmh / 3.6,
             fade_zero_m_s: p.motor.fade_zero_kmh / 3.6,
-            p_charge_max: (b.v_oc + b.r_int * b.i_charge_max) * b.i_charge_max,
+            p_charge_max: crate::physics::battery::charge_power_limit_w(b),
             soc_max: b.soc_max,
             tau_s: p.motor.tau_s,
             prefill_pa: p.control.prefill_pa,
@@ -58,11 +58,7 @@ impl Blending {
         if w > self.omega_max || m.soc >= self.soc_max {
             return 0.0;
         }
-        let curve = if w * self.t_peak > self.p_max {
-            self.p_max / w
-        } else {
-            self.t_peak
-        };
+        let curve = crate::physics::motor::torque_envelope_nm(self.t_peak, self.p_max, self.omega_max, w);
         // Generating, the battery receives η P_mech.
         let battery = if w > 0.0 {
             self.p_charge_max / (self.eta * w)

@@ -1,6 +1,6 @@
 //! Assembled hybrid ODE systems on a fixed state size, and the one trait the solver drives.
 
-pub mod brake;
+pub mod braking;
 pub mod inlet;
 pub mod valve;
 

@@ -235,8 +235,8 @@ class ValveResult(_Trace):
 
 class HilResult(_Trace):
     """A braking event at the ECU rate: ``t`` (s) and named arrays (``v_kmh``, ``pm_mpa``,
-    ``pw_mpa``, ``p_regen_mpa``, ``p_equiv_mpa``, ``i_ma``, ...; the columns of ``pdl hil
-    --out``), ``summary`` (the KPIs of ``pdl hil --summary json``) and ``stats``."""
+    ``pw_mpa``, ``p_regen_mpa``, ``p_equiv_mpa``, ``i_ma``, ...; the columns of ``pdl braking
+    --out``), ``summary`` (the KPIs of ``pdl braking --summary json``) and ``stats``."""
 
     def plot(self) -> Any:
         """The paper's Figure 14-16 panels with matplotlib (needs ``pip install matplotlib``)."""

@@ -3,17 +3,17 @@
 use std::time::Instant;
 
 use crate::error::PdlError;
-use crate::metrics::hil::{HilKpis, HilTracker};
+use crate::metrics::braking::{BrakingKpis, BrakingTracker};
 use crate::params::Params;
 use crate::solver::{self, Recorder, Stats, StopReason};
 use crate::system::Vector;
-use crate::system::brake::{BrakeMode, BrakeSystem, N};
+use crate::system::braking::{BrakingMode, BrakingSystem, N};
 
 /// A finished braking run.
 #[derive(Debug, Clone, PartialEq)]
-pub struct HilRun {
+pub struct BrakingRun {
     /// KPIs.
-    pub kpis: HilKpis,
+    pub kpis: BrakingKpis,
     /// Solver work counters.
     pub stats: Stats,
     /// Wall time of the integration alone (s).
@@ -26,15 +26,15 @@ pub struct HilRun {
 
 /// Simulate the braking event of `params` (its `inputs.pm_pa` is the pedal); `pedal_time_s`
 /// starts the KPI window.
-pub fn simulate<R: Recorder<N, BrakeMode>>(
+pub fn simulate<R: Recorder<N, BrakingMode>>(
     params: &Params,
     pedal_time_s: f64,
     recorder: &mut R,
-) -> Result<HilRun, PdlError> {
+) -> Result<BrakingRun, PdlError> {
     params.validate()?;
-    let sys = BrakeSystem::new(params);
+    let sys = BrakingSystem::new(params);
     // The KPI tracker first, then the caller's recorder (a pair records into both).
-    let mut tee = (HilTracker::new(&sys, pedal_time_s), recorder);
+    let mut tee = (BrakingTracker::new(&sys, pedal_time_s), recorder);
     let start = Instant::now();
     let result = solver::integrate(
         &sys,
@@ -46,7 +46,7 @@ pub fn simulate<R: Recorder<N, BrakeMode>>(
     );
     let wall_s = start.elapsed().as_secs_f64();
     let sol = result.map_err(|f| PdlError::Solver(f.error))?;
-    Ok(HilRun {
+    Ok(BrakingRun {
         kpis: tee.0.finish(sol.t, &sol.y, &sol.mode),
         stats: sol.stats,
         wall_s,

@@ -21,6 +21,7 @@ use crate::params::{CoilModel, ControllerKind, Params, TyreModel};
 use crate::physics::accumulator::Accumulator;
 use crate::physics::caliper::PvCurve;
 use crate::physics::orifice::Orifice;
+use crate::physics::{battery, motor, tyre, vehicle};
 
 /// Size of the braking system's state.
 pub const N: usize = 19;
@@ -87,7 +88,7 @@ const G_STOP: usize = 5;
 
 /// Discrete state: valve core, caliper segment, outlet valve, and the ECU's memory.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BrakeMode {
+pub struct BrakingMode {
     /// Inlet core mode.
     pub core: Core,
     /// Inlet core position branch.
@@ -152,7 +153,7 @@ struct Hydraulics {
 
 /// The braking system of a validated parameter set.
 #[derive(Debug, Clone)]
-pub struct BrakeSystem {
+pub struct BrakingSystem {
     params: Params,
     inlet: InletValve,
     caliper: PvCurve,
@@ -174,7 +175,7 @@ pub struct BrakeSystem {
     scales: Vector<N>,
 }
 
-impl BrakeSystem {
+impl BrakingSystem {
     /// Build the system; `pm` is the driver's master-cylinder pressure against time.
     pub fn new(p: &Params) -> Self {
         let clearance = p.caliper.aw * p.caliper.xwm;
@@ -198,7 +199,7 @@ impl BrakeSystem {
         for i in E_FRICTION..=E_BATTERY {
             scales[i] = ke0;
         }
-        BrakeSystem {
+        BrakingSystem {
             params: p.clone(),
             inlet: InletValve::new(&p.valve, &p.fluid),
             caliper: PvCurve::new(&p.caliper),
@@ -255,40 +256,26 @@ impl BrakeSystem {
     }
 
     /// Everything derived from the state at `(t, y, mode)`.
-    pub fn snapshot(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Snapshot {
+    pub fn snapshot(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Snapshot {
         self.evaluate(t, y, mode).1
-    }
-
-    /// Smooth sign of a wheel speed for friction torques: `ω / sqrt(ω² + ω_s²)`.
-    #[inline]
-    fn friction_sign(&self, omega: f64) -> f64 {
-        let ws = self.params.brake.omega_smooth;
-        omega / (omega * omega + ws * ws).sqrt()
-    }
-
-    /// Magic Formula friction coefficient at slip `kappa`.
-    #[inline]
-    fn mu(&self, kappa: f64) -> f64 {
-        let t = &self.params.tyre;
-        let bk = t.b * kappa;
-        t.mu * (t.c * (bk - t.e * (bk - bk.atan())).atan()).sin()
     }
 
     /// Front and rear Magic Formula friction coefficients: functions of the vehicle and wheel
     /// speeds only.
     #[inline]
     fn tyre_mu(&self, y: &Vector<N>) -> TyreMu {
-        let (speed, r, v_floor) = (y[SPEED], self.params.tyre.radius, self.params.tyre.v_floor);
-        let den = (speed * speed + v_floor * v_floor).sqrt();
+        let t = &self.params.tyre;
+        let speed = y[SPEED];
+        let v_ref = tyre::slip_reference_m_s(speed, t.v_floor);
         TyreMu {
-            front: self.mu((y[OMEGA_F] * r - speed) / den),
-            rear: self.mu((y[OMEGA_R] * r - speed) / den),
+            front: tyre::magic_formula_mu(t, tyre::slip(y[OMEGA_F], t.radius, speed, v_ref)),
+            rear: tyre::magic_formula_mu(t, tyre::slip(y[OMEGA_R], t.radius, speed, v_ref)),
         }
     }
 
     /// The hydraulic circuit at `(t, y, mode)`: pressures, outlet flow and the inlet core.
     #[inline(always)]
-    fn hydraulics(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Hydraulics {
+    fn hydraulics(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Hydraulics {
         let (pm, pm_dot) = self.pm.eval(t);
         let (pw, dpw_dv) = self.caliper.pressure(y[VW], mode.segment);
         let p_lpa = self.lpa.pressure_pa(y[VLPA]);
@@ -321,7 +308,7 @@ impl BrakeSystem {
     /// The rows a controller sample can change: the core, the hydraulic volumes, the coil
     /// current and the motor torque (everything that reads the mode's valve and command state).
     #[inline(always)]
-    fn command_rows(&self, y: &Vector<N>, mode: &BrakeMode, inlet: InletState, q_out: f64, f: &mut Vector<N>) {
+    fn command_rows(&self, y: &Vector<N>, mode: &BrakingMode, inlet: InletState, q_out: f64, f: &mut Vector<N>) {
         let p = &self.params;
         (f[X], f[V]) = if mode.core == Core::Free {
             (y[V], inlet.force_n * self.inlet.inv_mass)
@@ -337,10 +324,10 @@ impl BrakeSystem {
                 (self.r_coil_ref * mode.ctrl.inlet_current_a - self.r_coil * y[COIL]) / p.coil.inductance_h
             }
         };
-        f[TORQUE] = (mode.ctrl.torque_cmd_nm - y[TORQUE]) / p.motor.tau_s;
+        f[TORQUE] = motor::torque_rate_nm_s(&p.motor, mode.ctrl.torque_cmd_nm, y[TORQUE]);
     }
 
-    fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> (Vector<N>, Snapshot) {
+    fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> (Vector<N>, Snapshot) {
         self.evaluate_with(t, y, mode, None)
     }
 
@@ -352,7 +339,7 @@ impl BrakeSystem {
         &self,
         t: f64,
         y: &Vector<N>,
-        mode: &BrakeMode,
+        mode: &BrakingMode,
         known_mu: Option<TyreMu>,
     ) -> (Vector<N>, Snapshot) {
         let p = &self.params;
@@ -372,11 +359,11 @@ impl BrakeSystem {
         let r = p.tyre.radius;
         let speed = y[SPEED];
         let weight = veh.mass * veh.g;
-        let f_aero = 0.5 * veh.rho_air * veh.cd_aero * veh.frontal_area * speed * speed;
-        let f_roll = veh.c_rr * weight;
+        let f_aero = vehicle::aero_drag_n(veh, speed);
+        let f_roll = vehicle::rolling_resistance_n(veh);
         let f_res = f_aero + f_roll;
-        let sign_f = self.friction_sign(y[OMEGA_F]);
-        let sign_r = self.friction_sign(y[OMEGA_R]);
+        let sign_f = vehicle::friction_sign(y[OMEGA_F], p.brake.omega_smooth);
+        let sign_r = vehicle::friction_sign(y[OMEGA_R], p.brake.omega_smooth);
         let t_bf = self.blending.k_brake * pw.max(0.0) * sign_f;
         let t_br = self.blending.rear_torque_per_pa() * pm.max(0.0) * sign_r;
         let ratio = self.blending.ratio;
@@ -387,10 +374,7 @@ impl BrakeSystem {
                     front: mu_f,
                     rear: mu_r,
                 } = known_mu.unwrap_or_else(|| self.tyre_mu(y));
-                // Quasi-static load transfer, solved exactly with the forces it causes.
-                let h_l = veh.cg_height / veh.wheelbase;
-                let l_r = veh.wheelbase - veh.cg_to_front;
-                let fz_f = (weight * l_r / veh.wheelbase - h_l * (mu_r * weight - f_res)) / (1.0 + h_l * (mu_f - mu_r));
+                let fz_f = vehicle::front_load_n(veh, mu_f, mu_r, f_res);
                 let fz_r = weight - fz_f;
                 let (fx_f, fx_r) = (mu_f * fz_f, mu_r * fz_r);
                 let accel = (fx_f + fx_r - f_res) / veh.mass;
@@ -414,14 +398,10 @@ impl BrakeSystem {
 
         // Motor and battery.
         let p_mech = t_motor_axle * y[OMEGA_F];
-        let p_elec = p.motor.eta * p_mech;
+        let p_elec = motor::generated_power_w(&p.motor, p_mech);
         let b = &p.battery;
-        let i_batt = if b.r_int > 0.0 {
-            (-b.v_oc + (b.v_oc * b.v_oc + 4.0 * b.r_int * p_elec).sqrt()) / (2.0 * b.r_int)
-        } else {
-            p_elec / b.v_oc
-        };
-        f[SOC] = i_batt / (3600.0 * b.capacity_ah);
+        let i_batt = battery::charge_current_a(b, p_elec);
+        f[SOC] = battery::soc_rate_per_s(b, i_batt);
         f[E_FRICTION] = t_bf * y[OMEGA_F] + t_br * y[OMEGA_R];
         f[E_AERO] = f_aero * speed;
         f[E_ROLL] = f_roll * speed;
@@ -448,11 +428,11 @@ impl BrakeSystem {
     }
 
     /// Net inlet-core force (N) if the core were free at `x` on `zone` with `v = 0`.
-    fn core_force_at(&self, t: f64, y: &Vector<N>, mode: &BrakeMode, x: f64, zone: Zone) -> f64 {
+    fn core_force_at(&self, t: f64, y: &Vector<N>, mode: &BrakingMode, x: f64, zone: Zone) -> f64 {
         let mut y = *y;
         y[X] = x;
         y[V] = 0.0;
-        let free = BrakeMode {
+        let free = BrakingMode {
             core: Core::Free,
             zone,
             ..*mode
@@ -462,7 +442,7 @@ impl BrakeSystem {
         self.hydraulics(t, &y, &free).inlet.force_n
     }
 
-    fn measure(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Measurements {
+    fn measure(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Measurements {
         let (pw, _) = self.caliper.pressure(y[VW], mode.segment);
         Measurements {
             t_s: t,
@@ -481,15 +461,15 @@ impl BrakeSystem {
     }
 
     /// The coil follows a new command at once in the direct model.
-    fn apply_current(&self, y: &mut Vector<N>, mode: &BrakeMode) {
+    fn apply_current(&self, y: &mut Vector<N>, mode: &BrakingMode) {
         if self.params.coil.model == CoilModel::Direct {
             y[COIL] = mode.ctrl.inlet_current_a;
         }
     }
 }
 
-impl HybridSystem<N> for BrakeSystem {
-    type Mode = BrakeMode;
+impl HybridSystem<N> for BrakingSystem {
+    type Mode = BrakingMode;
 
     const EVENT_KINDS: &'static [&'static str] = &[
         CORE_EVENT_KINDS[0],
@@ -506,11 +486,18 @@ impl HybridSystem<N> for BrakeSystem {
     ];
     const BREAKPOINT_KIND: usize = event::INPUT_BREAKPOINT;
 
-    fn rhs(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Vector<N> {
+    fn rhs(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Vector<N> {
         self.evaluate(t, y, mode).0
     }
 
-    fn rhs_jac(&self, t: f64, y: &Vector<N>, mode: &BrakeMode, jac: &mut Matrix<N>, dfdt: &mut Vector<N>) -> Vector<N> {
+    fn rhs_jac(
+        &self,
+        t: f64,
+        y: &Vector<N>,
+        mode: &BrakingMode,
+        jac: &mut Matrix<N>,
+        dfdt: &mut Vector<N>,
+    ) -> Vector<N> {
         let mu = matches!(self.params.tyre.model, TyreModel::MagicFormula).then(|| self.tyre_mu(y));
         let f0 = self.evaluate_with(t, y, mode, mu).0;
         jac.fill(0.0);
@@ -534,7 +521,7 @@ impl HybridSystem<N> for BrakeSystem {
         f0
     }
 
-    fn guards(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> Guards {
+    fn guards(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Guards {
         let mut g = [f64::INFINITY; MAX_GUARDS];
         let (v_lo, v_hi) = self.caliper.bounds(mode.segment);
         g[G_SEG_LO] = y[VW] - v_lo;
@@ -548,7 +535,7 @@ impl HybridSystem<N> for BrakeSystem {
         g
     }
 
-    fn on_event(&self, t: f64, y: &mut Vector<N>, mode: &mut BrakeMode, guard: usize) -> usize {
+    fn on_event(&self, t: f64, y: &mut Vector<N>, mode: &mut BrakingMode, guard: usize) -> usize {
         match guard {
             G_SEG_LO => {
                 mode.segment -= 1;
@@ -572,8 +559,8 @@ impl HybridSystem<N> for BrakeSystem {
         }
     }
 
-    fn initial_mode(&self, t: f64, y: &mut Vector<N>) -> BrakeMode {
-        let mut mode = BrakeMode {
+    fn initial_mode(&self, t: f64, y: &mut Vector<N>) -> BrakingMode {
+        let mut mode = BrakingMode {
             core: Core::Free,
             zone: self.inlet.zone_of(y[X]),
             segment: self.caliper.segment_of(y[VW]),
@@ -589,10 +576,10 @@ impl HybridSystem<N> for BrakeSystem {
         let (mut x, mut v) = (y[X], y[V]);
         let (core, zone) = self.inlet.initial(&mut x, &mut v, force_at);
         (y[X], y[V]) = (x, v);
-        BrakeMode { core, zone, ..mode }
+        BrakingMode { core, zone, ..mode }
     }
 
-    fn next_breakpoint(&self, t: f64, mode: &BrakeMode) -> f64 {
+    fn next_breakpoint(&self, t: f64, mode: &BrakingMode) -> f64 {
         let mut next = self.pm.next_breakpoint(t).min(self.sample_time(mode.ctrl.sample));
         next = next.min(mode.ctrl.next_outlet_switch_s());
         if self.params.control.controller == ControllerKind::Pwm {
@@ -601,7 +588,7 @@ impl HybridSystem<N> for BrakeSystem {
         next
     }
 
-    fn on_breakpoint(&self, t: f64, y: &mut Vector<N>, mode: &mut BrakeMode) -> usize {
+    fn on_breakpoint(&self, t: f64, y: &mut Vector<N>, mode: &mut BrakingMode) -> usize {
         let mut kind = Self::BREAKPOINT_KIND;
         if let Some(open) = mode.ctrl.take_outlet_switches(t) {
             mode.outlet_open = open;
@@ -634,7 +621,7 @@ impl HybridSystem<N> for BrakeSystem {
         kind
     }
 
-    fn patch_rhs(&self, t: f64, y: &Vector<N>, mode: &BrakeMode, f: &mut Vector<N>) -> bool {
+    fn patch_rhs(&self, t: f64, y: &Vector<N>, mode: &BrakingMode, f: &mut Vector<N>) -> bool {
         // A breakpoint changes the outlet and the commands, and with the direct coil model the
         // coil current in `y`; the vehicle, tyre, motor-speed and energy rows read none of them
         // (the caliper segment they read through p_w only changes at events).

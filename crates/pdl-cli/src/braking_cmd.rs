@@ -1,15 +1,15 @@
-//! `pdl hil` and `pdl compare`: braking runs of the whole regenerative system.
+//! `pdl braking` and `pdl compare`: braking runs of the whole regenerative system.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
-use pdl_core::hil_run::{self, HilRun};
+use pdl_core::braking_run::{self, BrakingRun};
 use pdl_core::params::{ControllerKind, Params, Profile};
-use pdl_core::scenario::{self, BrakeScenario};
+use pdl_core::scenario::{self, BrakingScenario};
 use pdl_core::solver::stop_on_flag;
-use pdl_core::system::brake::BrakeSystem;
-use pdl_core::trace::{HilColumns, HilTrace};
+use pdl_core::system::braking::BrakingSystem;
+use pdl_core::trace::{BrakingColumns, BrakingTrace};
 use pdl_core::{ParamError, PdlError};
 use serde_json::{Map, Value, json};
 
@@ -26,9 +26,9 @@ pub enum ControllerName {
     Pwm,
 }
 
-/// Flags of `pdl hil`.
+/// Flags of `pdl braking`.
 #[derive(Debug, Args)]
-pub struct HilArgs {
+pub struct BrakingArgs {
     /// `mild`, `medium`, `dynamic`, or a pedal CSV file with columns `t_s,pm_mpa`.
     #[arg(long, default_value = "mild")]
     scenario: String,
@@ -70,7 +70,7 @@ struct Pedal {
 }
 
 fn pedal(scenario: &str) -> Result<Pedal, CliError> {
-    if let Some(sc) = BrakeScenario::from_name(scenario) {
+    if let Some(sc) = BrakingScenario::from_name(scenario) {
         return Ok(Pedal {
             label: sc.name().to_string(),
             profile: sc.pedal(),
@@ -98,7 +98,7 @@ pub(crate) fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
     scenario::pedal_from_csv(&text, &source).map_err(|e| CliError::Input(e.to_string()))
 }
 
-fn run_one(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Result<HilRun, CliError> {
+fn run_one(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Result<BrakingRun, CliError> {
     let p = run_params(base, pedal, controller)?;
     let result = simulate(&p, pedal, None);
     if let Some(sig) = crate::signals::received() {
@@ -117,11 +117,11 @@ fn run_params(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Resul
 
 /// The run, stoppable by a signal, recording into `rec` if given; the caller reports a fault
 /// or an interruption.
-fn simulate(p: &Params, pedal: &Pedal, rec: Option<&mut HilTrace>) -> Result<HilRun, PdlError> {
+fn simulate(p: &Params, pedal: &Pedal, rec: Option<&mut BrakingTrace>) -> Result<BrakingRun, PdlError> {
     let flag = crate::signals::stop_flag();
     match rec {
-        Some(r) => hil_run::simulate(p, pedal.pedal_s, &mut (r, stop_on_flag(flag))),
-        None => hil_run::simulate(p, pedal.pedal_s, &mut ((), stop_on_flag(flag))),
+        Some(r) => braking_run::simulate(p, pedal.pedal_s, &mut (r, stop_on_flag(flag))),
+        None => braking_run::simulate(p, pedal.pedal_s, &mut ((), stop_on_flag(flag))),
     }
 }
 
@@ -137,12 +137,12 @@ fn param_err(e: ParamError) -> CliError {
     CliError::Input(e.to_string())
 }
 
-/// Columns of the `pdl hil --out` CSV.
+/// Columns of the `pdl braking --out` CSV.
 pub const HIL_HEADER: &str =
     "t_s,v_kmh,pm_mpa,pw_mpa,p_regen_mpa,p_equiv_mpa,pw_est_mpa,i_ma,t_motor_nm,soc,decel_mps2,outlet_open,dist_m";
 
 /// The paper's Figure 14-16 panels.
-fn panels(c: &HilColumns) -> Vec<crate::plot::Panel> {
+fn panels(c: &BrakingColumns) -> Vec<crate::plot::Panel> {
     use crate::plot::{Panel, Series};
     use plotters::style::RGBColor;
     let blue = RGBColor(31, 119, 180);
@@ -183,7 +183,7 @@ fn panels(c: &HilColumns) -> Vec<crate::plot::Panel> {
     ]
 }
 
-fn write_trace<W: Write>(c: &HilColumns, out: &mut W) -> std::io::Result<()> {
+fn write_trace<W: Write>(c: &BrakingColumns, out: &mut W) -> std::io::Result<()> {
     writeln!(out, "{HIL_HEADER}")?;
     let cols = c.named();
     let mut line = String::new();
@@ -205,7 +205,7 @@ fn write_trace<W: Write>(c: &HilColumns, out: &mut W) -> std::io::Result<()> {
     Ok(())
 }
 
-fn summary_json(label: &str, controller: ControllerKind, run: &HilRun) -> Value {
+fn summary_json(label: &str, controller: ControllerKind, run: &BrakingRun) -> Value {
     let k = &run.kpis;
     let finite = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
     let mut m = Map::new();
@@ -255,8 +255,8 @@ fn controller_kind(c: ControllerName) -> ControllerKind {
     }
 }
 
-/// Run `pdl hil`.
-pub fn run(args: &HilArgs) -> Result<(), CliError> {
+/// Run `pdl braking`.
+pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
     let base = args.model.load()?;
     let pedal = pedal(&args.scenario)?;
     let controller = controller_kind(args.controller);
@@ -268,7 +268,7 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
     let p = run_params(&base, &pedal, controller)?;
     let traced = args.out.is_some() || args.plot.is_some();
     if traced {
-        HilTrace::check_size(
+        BrakingTrace::check_size(
             &p,
             args.max_trace_bytes,
             "a lower control.sample_hz, or --max-trace-bytes",
@@ -276,13 +276,13 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Input(e.to_string()))?;
     }
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
-    let mut rec = HilTrace::default();
+    let mut rec = BrakingTrace::default();
     let result = simulate(&p, &pedal, traced.then_some(&mut rec));
     if let Some(sig) = crate::signals::received() {
         // The temporary file goes with `out` when this returns: nothing is left behind.
         return Err(crate::valve_cmd::interrupted(sig, &pedal.label, args.out.is_some()));
     }
-    let sys = BrakeSystem::new(&p);
+    let sys = BrakingSystem::new(&p);
     let columns = rec.columns(&sys);
     if let Some(f) = out.as_mut() {
         write_trace(&columns, f.writer()).map_err(|e| crate::atomic_file::write_failed(f.target(), e))?;
@@ -330,7 +330,7 @@ pub fn run(args: &HilArgs) -> Result<(), CliError> {
 pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
     let base = args.model.load()?;
     let mut rows = Vec::new();
-    for sc in BrakeScenario::ALL {
+    for sc in BrakingScenario::ALL {
         let pedal = pedal(sc.name())?;
         let pwm = run_one(&base, &pedal, ControllerKind::Pwm)?;
         let pdl = run_one(&base, &pedal, ControllerKind::Pdl)?;

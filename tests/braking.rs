@@ -1,13 +1,13 @@
 //! The regenerative braking system: conservation laws, the paper's Table 3 in kind, signs.
 
-use pdl_core::hil_run::{HilRun, simulate};
+use pdl_core::braking_run::{BrakingRun, simulate};
 use pdl_core::params::{ControllerKind, Params, Profile, TyreModel};
-use pdl_core::scenario::{BrakeScenario, PEDAL_TIME_S, with_pedal};
+use pdl_core::scenario::{BrakingScenario, PEDAL_TIME_S, with_pedal};
 use pdl_core::solver::Recorder;
 use pdl_core::system::Vector;
-use pdl_core::system::brake::{BrakeMode, N, event, ix};
+use pdl_core::system::braking::{BrakingMode, N, event, ix};
 
-fn run(sc: BrakeScenario, controller: ControllerKind) -> HilRun {
+fn run(sc: BrakingScenario, controller: ControllerKind) -> BrakingRun {
     let mut p = sc.params(&Params::default());
     p.control.controller = controller;
     simulate(&p, PEDAL_TIME_S, &mut ()).expect("braking run finishes")
@@ -15,7 +15,7 @@ fn run(sc: BrakeScenario, controller: ControllerKind) -> HilRun {
 
 #[test]
 fn energy_and_fluid_volume_close_in_every_scenario() {
-    for sc in BrakeScenario::ALL {
+    for sc in BrakingScenario::ALL {
         for c in [ControllerKind::Pdl, ControllerKind::Pwm] {
             let r = run(sc, c);
             let k = r.kpis;
@@ -50,7 +50,7 @@ fn energy_and_fluid_volume_close_in_every_scenario() {
 
 #[test]
 fn pdl_beats_the_tuned_pwm_and_decelerates_like_the_paper() {
-    for sc in BrakeScenario::ALL {
+    for sc in BrakingScenario::ALL {
         let (pwm, pdl) = (run(sc, ControllerKind::Pwm).kpis, run(sc, ControllerKind::Pdl).kpis);
         let improvement = 1.0 - pdl.rmse_mpa / pwm.rmse_mpa;
         println!(
@@ -76,8 +76,8 @@ fn pdl_beats_the_tuned_pwm_and_decelerates_like_the_paper() {
 #[derive(Default)]
 struct Trace(Vec<(f64, f64, f64, f64, f64)>);
 
-impl Recorder<N, BrakeMode> for Trace {
-    fn on_event(&mut self, t: f64, kind: usize, _: &Vector<N>, y: &Vector<N>, m: &BrakeMode) {
+impl Recorder<N, BrakingMode> for Trace {
+    fn on_event(&mut self, t: f64, kind: usize, _: &Vector<N>, y: &Vector<N>, m: &BrakingMode) {
         if kind == event::CONTROL_SAMPLE {
             self.0.push((
                 t,
@@ -92,7 +92,7 @@ impl Recorder<N, BrakeMode> for Trace {
 
 #[test]
 fn mild_pdl_current_band_and_the_end_of_regeneration() {
-    let p = BrakeScenario::Mild.params(&Params::default());
+    let p = BrakingScenario::Mild.params(&Params::default());
     let mut trace = Trace::default();
     let r = simulate(&p, PEDAL_TIME_S, &mut trace).unwrap();
     // On the 2 MPa plateau, while regeneration is fully available (above the 15 km/h fade), the
@@ -143,16 +143,16 @@ fn signs_coasting_friction_only_and_the_no_slip_option() {
     );
     assert!(r.kpis.energy.battery.abs() < 1e-9 && r.kpis.energy.friction.abs() < 1e-6);
     // No motor: friction alone meets the same demand, and nothing reaches the battery.
-    let mut p = BrakeScenario::Medium.params(&base);
+    let mut p = BrakingScenario::Medium.params(&base);
     p.motor.t_peak_nm = 0.0;
     let friction_only = simulate(&p, PEDAL_TIME_S, &mut ()).unwrap().kpis;
     assert_eq!(friction_only.energy_recovered_wh, 0.0);
     // Without regen p_equiv = p_w, which lags p_m only while the caliper takes up its clearance.
     assert!(friction_only.rmse_mpa < 0.03, "{}", friction_only.rmse_mpa);
-    let with_regen = run(BrakeScenario::Medium, ControllerKind::Pdl).kpis;
+    let with_regen = run(BrakingScenario::Medium, ControllerKind::Pdl).kpis;
     assert!((friction_only.mean_decel_mps2 / with_regen.mean_decel_mps2 - 1.0).abs() < 0.05);
     // No-slip tyres: within a few per cent of the Magic Formula result.
-    let mut p = BrakeScenario::Medium.params(&base);
+    let mut p = BrakingScenario::Medium.params(&base);
     p.tyre.model = TyreModel::NoSlip;
     let no_slip = simulate(&p, PEDAL_TIME_S, &mut ()).unwrap().kpis;
     assert!((no_slip.mean_decel_mps2 / with_regen.mean_decel_mps2 - 1.0).abs() < 0.03);
@@ -168,18 +168,18 @@ fn the_patched_right_hand_side_after_a_breakpoint_is_the_full_one() {
     use pdl_core::params::CoilModel;
     use pdl_core::solver::{DenseOutput, integrate};
     use pdl_core::system::HybridSystem;
-    use pdl_core::system::brake::BrakeSystem;
+    use pdl_core::system::braking::BrakingSystem;
 
     struct Check<'a> {
-        sys: &'a BrakeSystem,
-        mode_before: Option<BrakeMode>,
+        sys: &'a BrakingSystem,
+        mode_before: Option<BrakingMode>,
         checked: usize,
     }
-    impl Recorder<N, BrakeMode> for Check<'_> {
-        fn on_step(&mut self, mode: &BrakeMode, _: &dyn DenseOutput<N>) {
+    impl Recorder<N, BrakingMode> for Check<'_> {
+        fn on_step(&mut self, mode: &BrakingMode, _: &dyn DenseOutput<N>) {
             self.mode_before = Some(*mode);
         }
-        fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &BrakeMode) {
+        fn on_event(&mut self, t: f64, kind: usize, before: &Vector<N>, after: &Vector<N>, mode: &BrakingMode) {
             let Some(mode_before) = self.mode_before.take() else {
                 return;
             };
@@ -204,9 +204,9 @@ fn the_patched_right_hand_side_after_a_breakpoint_is_the_full_one() {
     }
 
     for controller in [ControllerKind::Pdl, ControllerKind::Pwm] {
-        let mut p = BrakeScenario::Medium.params(&Params::default());
+        let mut p = BrakingScenario::Medium.params(&Params::default());
         p.control.controller = controller;
-        let sys = BrakeSystem::new(&p);
+        let sys = BrakingSystem::new(&p);
         let mut check = Check {
             sys: &sys,
             mode_before: None,
@@ -220,12 +220,12 @@ fn the_patched_right_hand_side_after_a_breakpoint_is_the_full_one() {
         );
 
         p.coil.model = CoilModel::Direct;
-        let direct = BrakeSystem::new(&p);
+        let direct = BrakingSystem::new(&p);
         let mut f = direct.rhs(0.5, &direct.initial_state(), &check_mode(&direct));
         assert!(!direct.patch_rhs(0.5, &direct.initial_state(), &check_mode(&direct), &mut f));
     }
 
-    fn check_mode(sys: &BrakeSystem) -> BrakeMode {
+    fn check_mode(sys: &BrakingSystem) -> BrakingMode {
         let mut y = sys.initial_state();
         sys.initial_mode(0.0, &mut y)
     }
@@ -239,16 +239,16 @@ fn the_patched_right_hand_side_after_a_breakpoint_is_the_full_one() {
 #[test]
 fn the_braking_jacobian_matches_central_differences_of_the_full_rhs() {
     use pdl_core::solver::{DenseOutput, integrate};
-    use pdl_core::system::brake::BrakeSystem;
+    use pdl_core::system::braking::BrakingSystem;
     use pdl_core::system::{HybridSystem, Matrix};
 
     struct Check<'a> {
-        sys: &'a BrakeSystem,
+        sys: &'a BrakingSystem,
         steps: usize,
         worst: f64,
     }
-    impl Recorder<N, BrakeMode> for Check<'_> {
-        fn on_step(&mut self, mode: &BrakeMode, dense: &dyn DenseOutput<N>) {
+    impl Recorder<N, BrakingMode> for Check<'_> {
+        fn on_step(&mut self, mode: &BrakingMode, dense: &dyn DenseOutput<N>) {
             self.steps += 1;
             if !self.steps.is_multiple_of(97) {
                 return;
@@ -278,8 +278,8 @@ fn the_braking_jacobian_matches_central_differences_of_the_full_rhs() {
         }
     }
 
-    let p = BrakeScenario::Mild.params(&Params::default());
-    let sys = BrakeSystem::new(&p);
+    let p = BrakingScenario::Mild.params(&Params::default());
+    let sys = BrakingSystem::new(&p);
     let mut check = Check {
         sys: &sys,
         steps: 0,

@@ -2,11 +2,11 @@
 
 use crate::solver::Recorder;
 use crate::system::Vector;
-use crate::system::brake::{BrakeMode, BrakeSystem, N, event, ix};
+use crate::system::braking::{BrakingMode, BrakingSystem, N, event, ix};
 
 /// Braking-run KPIs. SI unless the name says otherwise.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HilKpis {
+pub struct BrakingKpis {
     /// Blending error, eq 32: RMS of `p_regen + p_w − p_m` over the ECU samples of the braking
     /// event (MPa).
     pub rmse_mpa: f64,
@@ -74,8 +74,8 @@ pub struct EnergyBalance {
 }
 
 /// Records the KPIs at the ECU samples.
-pub struct HilTracker<'a> {
-    sys: &'a BrakeSystem,
+pub struct BrakingTracker<'a> {
+    sys: &'a BrakingSystem,
     pedal_s: f64,
     kinetic_start: f64,
     n: u64,
@@ -95,10 +95,10 @@ pub struct HilTracker<'a> {
     regen_end_s: f64,
 }
 
-impl<'a> HilTracker<'a> {
+impl<'a> BrakingTracker<'a> {
     /// A tracker whose braking event starts at `pedal_s`.
-    pub fn new(sys: &'a BrakeSystem, pedal_s: f64) -> Self {
-        HilTracker {
+    pub fn new(sys: &'a BrakingSystem, pedal_s: f64) -> Self {
+        BrakingTracker {
             sys,
             pedal_s,
             kinetic_start: 0.0,
@@ -120,7 +120,7 @@ impl<'a> HilTracker<'a> {
         }
     }
 
-    fn sample(&mut self, t: f64, y: &Vector<N>, mode: &BrakeMode) {
+    fn sample(&mut self, t: f64, y: &Vector<N>, mode: &BrakingMode) {
         let snap = self.sys.snapshot(t, y, mode);
         let p_regen = self.sys.blending().p_regen_pa(y[ix::TORQUE]);
         if p_regen > 1.0 {
@@ -158,7 +158,7 @@ impl<'a> HilTracker<'a> {
     }
 
     /// The KPIs at the end state.
-    pub fn finish(&self, t: f64, y: &Vector<N>, mode: &BrakeMode) -> HilKpis {
+    pub fn finish(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> BrakingKpis {
         let (t_end, v_end, s_end) = if self.t_end.is_nan() {
             (t, y[ix::SPEED], y[ix::DIST])
         } else {
@@ -188,7 +188,7 @@ impl<'a> HilTracker<'a> {
         let kmh = |v: f64| v * 3.6;
         let (vb, ve) = (0.8 * kmh(self.v_pedal), 0.1 * kmh(self.v_pedal));
         let v_in = y[ix::VIN];
-        HilKpis {
+        BrakingKpis {
             rmse_mpa: (self.sum_blend / n).sqrt(),
             pw_estimate_rmse_mpa: (self.sum_est / n).sqrt(),
             pw_model_estimate_rmse_mpa: (self.sum_model / n).sqrt(),
@@ -212,12 +212,12 @@ impl<'a> HilTracker<'a> {
     }
 }
 
-impl Recorder<N, BrakeMode> for HilTracker<'_> {
-    fn on_start(&mut self, _t: f64, y: &Vector<N>, _mode: &BrakeMode) {
+impl Recorder<N, BrakingMode> for BrakingTracker<'_> {
+    fn on_start(&mut self, _t: f64, y: &Vector<N>, _mode: &BrakingMode) {
         self.kinetic_start = self.sys.kinetic_energy_j(y);
     }
 
-    fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<N>, after: &Vector<N>, mode: &BrakeMode) {
+    fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<N>, after: &Vector<N>, mode: &BrakingMode) {
         match kind {
             event::CONTROL_SAMPLE => self.sample(t, after, mode),
             event::VEHICLE_STOP => {

@@ -10,17 +10,17 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pdl_benches::diffsol_peer::{self, DiffsolMethod, Tolerance};
-use pdl_core::hil_run::simulate;
+use pdl_core::braking_run::simulate;
 use pdl_core::params::{ControllerKind, Method, Params};
-use pdl_core::scenario::{BrakeScenario, PEDAL_TIME_S};
+use pdl_core::scenario::{BrakingScenario, PEDAL_TIME_S};
 use pdl_core::solver::integrate;
-use pdl_core::system::brake::BrakeSystem;
+use pdl_core::system::braking::BrakingSystem;
 
 fn mild(c: &mut Criterion) {
     let mut group = c.benchmark_group("hil_mild");
     group.sample_size(10).measurement_time(Duration::from_secs(5));
     for controller in [ControllerKind::Pdl, ControllerKind::Pwm] {
-        let mut p = BrakeScenario::Mild.params(&Params::default());
+        let mut p = BrakingScenario::Mild.params(&Params::default());
         p.control.controller = controller;
         let steps = simulate(&p, PEDAL_TIME_S, &mut ()).unwrap().stats.accepted;
         group.throughput(Throughput::Elements(steps));
@@ -37,7 +37,7 @@ fn mild(c: &mut Criterion) {
 fn peers(c: &mut Criterion) {
     let mut group = c.benchmark_group("peers_hil_mild");
     group.sample_size(10).measurement_time(Duration::from_secs(3));
-    let base = BrakeScenario::Mild.params(&Params::default());
+    let base = BrakingScenario::Mild.params(&Params::default());
     let t_end = base.inputs.t_end_s;
     for rtol in [1e-6, 1e-8] {
         for method in [Method::Bs3, Method::Dp5, Method::Tsit5, Method::Rodas4] {
@@ -45,7 +45,7 @@ fn peers(c: &mut Criterion) {
             p.solver.method = method;
             p.solver.rtol = rtol;
             p.solver.atol = rtol;
-            let sys = BrakeSystem::new(&p);
+            let sys = BrakingSystem::new(&p);
             let run = || integrate(&sys, 0.0, sys.initial_state(), t_end, &p.solver, &mut ()).unwrap();
             group.throughput(Throughput::Elements(run().stats.accepted));
             group.bench_function(
@@ -53,7 +53,7 @@ fn peers(c: &mut Criterion) {
                 |b| b.iter(|| black_box(run().y)),
             );
         }
-        let sys = BrakeSystem::new(&base);
+        let sys = BrakingSystem::new(&base);
         let tol = Tolerance { rtol, atol: rtol };
         for method in [DiffsolMethod::Esdirk34, DiffsolMethod::Tsit45] {
             let run = || diffsol_peer::integrate(&sys, 0.0, sys.initial_state(), t_end, tol, method, &[]).unwrap();
