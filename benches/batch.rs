@@ -46,7 +46,7 @@ fn study(scenario: &str, samples: u64) -> Study {
 fn run(study: &Study, jobs: usize) -> f64 {
     let cancel = AtomicBool::new(false);
     let mut sum = 0.0;
-    execute::<rayon::ThreadPoolBuildError>(
+    execute::<pdl_core::batch::ThreadsError>(
         study,
         0..study.len(),
         jobs,

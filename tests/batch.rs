@@ -12,7 +12,7 @@ use pdl_core::params::{Params, paths};
 fn run_all(study: &Study, jobs: usize) -> Vec<RunRecord> {
     let mut out = Vec::new();
     let cancel = AtomicBool::new(false);
-    let done = execute::<rayon::ThreadPoolBuildError>(
+    let done = execute::<pdl_core::batch::ThreadsError>(
         study,
         0..study.len(),
         jobs,

@@ -1,30 +1,20 @@
 //! `pdl braking` and `pdl compare`: braking runs of the whole regenerative system.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 use pdl_core::braking_run::{self, BrakingRun};
-use pdl_core::params::{ControllerKind, Params, Profile};
-use pdl_core::scenario::{self, BrakingScenario};
+use pdl_core::params::{ControllerKind, Params};
+use pdl_core::scenario::{self, BrakingScenario, Pedal};
 use pdl_core::solver::stop_on_flag;
-use pdl_core::system::braking::BrakingSystem;
 use pdl_core::trace::{BrakingColumns, BrakingTrace};
 use pdl_core::{ParamError, PdlError};
-use serde_json::{Map, Value, json};
+use serde_json::{Value, json};
 
 use crate::CliError;
 use crate::atomic_file::AtomicFile;
+use crate::summary_out;
 use crate::valve_cmd::SummaryFormat;
-
-/// Valve modulation of the brake controller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ControllerName {
-    /// Pressure-difference limiting (the paper's method).
-    Pdl,
-    /// PWM baseline, tuned.
-    Pwm,
-}
 
 /// Flags of `pdl braking`.
 #[derive(Debug, Args)]
@@ -32,9 +22,9 @@ pub struct BrakingArgs {
     /// `mild`, `medium`, `dynamic`, or a pedal CSV file with columns `t_s,pm_mpa`.
     #[arg(long, default_value = "mild")]
     scenario: String,
-    /// Valve modulation.
-    #[arg(long, value_enum, default_value_t = ControllerName::Pdl)]
-    controller: ControllerName,
+    /// Valve modulation: pdl (the paper's method) or pwm (the tuned baseline).
+    #[arg(long, default_value = "pdl", value_parser = parse_controller)]
+    controller: ControllerKind,
     #[command(flatten)]
     model: crate::ParamArgs,
     /// Write the run at the ECU rate as CSV.
@@ -62,45 +52,21 @@ pub struct CompareArgs {
     json: bool,
 }
 
-/// A pedal profile and the time the pedal is pressed.
-struct Pedal {
-    label: String,
-    profile: Profile,
-    pedal_s: f64,
+fn parse_controller(s: &str) -> Result<ControllerKind, String> {
+    s.parse::<ControllerKind>().map_err(|e| e.to_string())
 }
 
-fn pedal(scenario: &str) -> Result<Pedal, CliError> {
-    if let Some(sc) = BrakingScenario::from_name(scenario) {
-        return Ok(Pedal {
-            label: sc.name().to_string(),
-            profile: sc.pedal(),
-            pedal_s: scenario::PEDAL_TIME_S,
-        });
-    }
-    let path = Path::new(scenario);
-    if !path.exists() {
-        return Err(CliError::Input(format!(
-            "--scenario {scenario}: not mild, medium or dynamic, and no such pedal file"
-        )));
-    }
-    let profile = read_pedal_csv(path)?;
-    Ok(Pedal {
-        label: path.display().to_string(),
-        pedal_s: scenario::pedal_time_s(&profile),
-        profile,
+/// The pedal of `--scenario` ([`scenario::pedal`]); an error names the flag.
+fn pedal(name: &str) -> Result<Pedal, CliError> {
+    scenario::pedal(name).map_err(|e| match e {
+        ParamError::Invalid { value, allowed, .. } => CliError::Input(format!("--scenario {value}: {allowed}")),
+        other => CliError::Input(other.to_string()),
     })
-}
-
-/// Read a pedal file of `t_s,pm_mpa` rows ([`scenario::pedal_from_csv`]).
-pub(crate) fn read_pedal_csv(path: &Path) -> Result<Profile, CliError> {
-    let source = format!("--scenario {}", path.display());
-    let text = pdl_core::limits::read_input(path, &source).map_err(|e| CliError::Input(e.to_string()))?;
-    scenario::pedal_from_csv(&text, &source).map_err(|e| CliError::Input(e.to_string()))
 }
 
 fn run_one(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Result<BrakingRun, CliError> {
     let p = run_params(base, pedal, controller)?;
-    let result = simulate(&p, pedal, None);
+    let result = simulate(&p, pedal);
     if let Some(sig) = crate::signals::received() {
         return Err(crate::valve_cmd::interrupted(sig, &pedal.label, false));
     }
@@ -115,14 +81,9 @@ fn run_params(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Resul
     Ok(p)
 }
 
-/// The run, stoppable by a signal, recording into `rec` if given; the caller reports a fault
-/// or an interruption.
-fn simulate(p: &Params, pedal: &Pedal, rec: Option<&mut BrakingTrace>) -> Result<BrakingRun, PdlError> {
-    let flag = crate::signals::stop_flag();
-    match rec {
-        Some(r) => braking_run::simulate(p, pedal.pedal_s, &mut (r, stop_on_flag(flag))),
-        None => braking_run::simulate(p, pedal.pedal_s, &mut ((), stop_on_flag(flag))),
-    }
+/// The run, stoppable by a signal; the caller reports a fault or an interruption.
+fn simulate(p: &Params, pedal: &Pedal) -> Result<BrakingRun, PdlError> {
+    braking_run::simulate(p, pedal.pedal_time_s, &mut stop_on_flag(crate::signals::stop_flag()))
 }
 
 /// A failed run as the CLI reports it; `kept` says where its partial trajectory went.
@@ -136,10 +97,6 @@ fn run_error(pedal: &Pedal, e: PdlError, kept: &str) -> CliError {
 fn param_err(e: ParamError) -> CliError {
     CliError::Input(e.to_string())
 }
-
-/// Columns of the `pdl braking --out` CSV.
-pub const HIL_HEADER: &str =
-    "t_s,v_kmh,pm_mpa,pw_mpa,p_regen_mpa,p_equiv_mpa,pw_est_mpa,i_ma,t_motor_nm,soc,decel_mps2,outlet_open,dist_m";
 
 /// The paper's Figure 14-16 panels.
 fn panels(c: &BrakingColumns) -> Vec<crate::plot::Panel> {
@@ -183,83 +140,11 @@ fn panels(c: &BrakingColumns) -> Vec<crate::plot::Panel> {
     ]
 }
 
-fn write_trace<W: Write>(c: &BrakingColumns, out: &mut W) -> std::io::Result<()> {
-    writeln!(out, "{HIL_HEADER}")?;
-    let cols = c.named();
-    let mut line = String::new();
-    for k in 0..c.t_s.len() {
-        line.clear();
-        for (j, (name, col)) in cols.iter().enumerate() {
-            if j > 0 {
-                line.push(',');
-            }
-            // The outlet state is a flag: written 0/1.
-            if *name == "outlet_open" {
-                line.push_str(if col[k] > 0.5 { "1" } else { "0" });
-            } else {
-                line.push_str(&col[k].to_string());
-            }
-        }
-        writeln!(out, "{line}")?;
-    }
-    Ok(())
-}
-
-fn summary_json(label: &str, controller: ControllerKind, run: &BrakingRun) -> Value {
-    let k = &run.kpis;
-    let finite = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
-    let mut m = Map::new();
-    let entries = [
-        ("scenario", json!(label)),
-        (
-            "controller",
-            json!(if controller == ControllerKind::Pdl {
-                "pdl"
-            } else {
-                "pwm"
-            }),
-        ),
-        ("rmse_mpa", json!(k.rmse_mpa)),
-        ("mean_decel_mps2", finite(k.mean_decel_mps2)),
-        ("mfdd_mps2", finite(k.mfdd_mps2)),
-        ("stop_distance_m", finite(k.stop_distance_m)),
-        ("stop_time_s", finite(k.stop_time_s)),
-        ("v_pedal_kmh", finite(k.v_pedal_kmh)),
-        ("energy_recovered_wh", json!(k.energy_recovered_wh)),
-        ("regen_share", finite(k.regen_share)),
-        ("pw_estimate_rmse_mpa", json!(k.pw_estimate_rmse_mpa)),
-        ("pw_model_estimate_rmse_mpa", json!(k.pw_model_estimate_rmse_mpa)),
-        ("energy_balance_error_rel", json!(k.energy_balance_error_rel)),
-        ("volume_error_rel", json!(k.volume_error_rel)),
-        ("current_min_ma", finite(k.current_min_ma)),
-        ("current_max_ma", finite(k.current_max_ma)),
-        ("regen_end_s", finite(k.regen_end_s)),
-        ("current_final_ma", json!(k.current_final_ma)),
-        ("lpa_volume_cm3", json!(k.lpa_volume_cm3)),
-        ("stopped", json!(run.stopped)),
-        ("steps", json!(run.stats.accepted)),
-        ("rejected", json!(run.stats.rejected)),
-        ("rhs_evals", json!(run.stats.rhs_evals)),
-        ("wall_s", json!(run.wall_s)),
-    ];
-    for (key, v) in entries {
-        m.insert(key.into(), v);
-    }
-    Value::Object(m)
-}
-
-fn controller_kind(c: ControllerName) -> ControllerKind {
-    match c {
-        ControllerName::Pdl => ControllerKind::Pdl,
-        ControllerName::Pwm => ControllerKind::Pwm,
-    }
-}
-
 /// Run `pdl braking`.
 pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
     let base = args.model.load()?;
     let pedal = pedal(&args.scenario)?;
-    let controller = controller_kind(args.controller);
+    let controller = args.controller;
     if let Some(p) = &args.plot
         && p.extension().and_then(|e| e.to_str()) != Some("png")
     {
@@ -276,16 +161,19 @@ pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Input(e.to_string()))?;
     }
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
-    let mut rec = BrakingTrace::default();
-    let result = simulate(&p, &pedal, traced.then_some(&mut rec));
+    let (result, columns) = if traced {
+        let t = braking_run::simulate_traced(&p, pedal.pedal_time_s, &mut stop_on_flag(crate::signals::stop_flag()));
+        (t.run, t.columns)
+    } else {
+        (simulate(&p, &pedal), BrakingColumns::default())
+    };
     if let Some(sig) = crate::signals::received() {
         // The temporary file goes with `out` when this returns: nothing is left behind.
         return Err(crate::valve_cmd::interrupted(sig, &pedal.label, args.out.is_some()));
     }
-    let sys = BrakingSystem::new(&p);
-    let columns = rec.columns(&sys);
     if let Some(f) = out.as_mut() {
-        write_trace(&columns, f.writer()).map_err(|e| crate::atomic_file::write_failed(f.target(), e))?;
+        crate::csv_out::write_braking(&columns, f.writer())
+            .map_err(|e| crate::atomic_file::write_failed(f.target(), e))?;
     }
     // A solver fault keeps what was computed: `--out` holds the trajectory up to the last
     // accepted step, and the error says so.
@@ -301,11 +189,7 @@ pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
         Err(e) => return Err(run_error(&pedal, e, "")),
     };
     if let Some(path) = &args.plot {
-        let name = if controller == ControllerKind::Pdl {
-            "PDL"
-        } else {
-            "PWM"
-        };
+        let name = controller.name().to_uppercase();
         let title = format!(
             "{} braking, {name}: RMSE {:.2e} MPa, mean deceleration {:.2} m/s²",
             pedal.label, run.kpis.rmse_mpa, run.kpis.mean_decel_mps2
@@ -318,10 +202,10 @@ pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
     if let Some(f) = out {
         f.commit()?;
     }
-    let summary = summary_json(&pedal.label, controller, &run);
+    let summary = braking_run::summary(&run, &pedal.label);
     match args.summary {
-        SummaryFormat::Json => outln!("{summary}"),
-        SummaryFormat::Table => crate::valve_cmd::print_key_values(&summary),
+        SummaryFormat::Json => outln!("{}", summary_out::to_json(&summary)),
+        SummaryFormat::Table => summary_out::print_table(&summary, &braking_run::SUMMARY),
     }
     Ok(())
 }
@@ -343,8 +227,8 @@ pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
                 let ((pwm_decel, pwm_rmse), (pdl_decel, pdl_rmse)) = sc.paper_table3();
                 json!({
                     "scenario": sc.name(),
-                    "pwm": summary_json(sc.name(), ControllerKind::Pwm, pwm),
-                    "pdl": summary_json(sc.name(), ControllerKind::Pdl, pdl),
+                    "pwm": summary_out::to_json(&braking_run::summary(pwm, sc.name())),
+                    "pdl": summary_out::to_json(&braking_run::summary(pdl, sc.name())),
                     "improvement": 1.0 - pdl.kpis.rmse_mpa / pwm.kpis.rmse_mpa,
                     "paper": {"pwm_mean_decel_mps2": pwm_decel, "pwm_rmse_mpa": pwm_rmse,
                               "pdl_mean_decel_mps2": pdl_decel, "pdl_rmse_mpa": pdl_rmse,

@@ -13,6 +13,7 @@ mod parquet_out;
 mod plot;
 mod signals;
 mod study_cmd;
+mod summary_out;
 mod tune_cmd;
 mod valve_cmd;
 

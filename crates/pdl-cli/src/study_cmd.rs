@@ -14,7 +14,7 @@ use clap::{Args, ValueEnum};
 use pdl_core::batch::design::{
     Axis, DEFAULT_STEPS, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, around, parse_value, spaced,
 };
-use pdl_core::batch::summary::{Collector, Spec, StudySummary};
+use pdl_core::batch::summary::{Collector, Slope, Spec, StudySummary, sweep_slopes};
 use pdl_core::batch::{Completion, Design, Progress, RunRecord, Sampling, Study, StudyScenario, execute, table};
 use pdl_core::params::paths;
 use serde_json::{Value, json};
@@ -139,11 +139,15 @@ fn input(e: impl std::fmt::Display) -> CliError {
     CliError::Input(e.to_string())
 }
 
+/// The words the core uses for a name it cannot resolve (`parameter = kss: …`), where the CLI
+/// puts its flag instead.
+const CONCEPTS: [&str; 4] = ["parameter", "tolerance", "scenario", "metric"];
+
 /// A core error about user text given to `flag`: the core names the parameter (or says
 /// `parameter` / `tolerance` when the name itself is wrong); the message names the flag.
 fn flag_error(e: pdl_core::ParamError, flag: &str) -> CliError {
     match e {
-        pdl_core::ParamError::Invalid { path, value, allowed } if path == "parameter" || path == "tolerance" => {
+        pdl_core::ParamError::Invalid { path, value, allowed } if CONCEPTS.contains(&path.as_str()) => {
             CliError::Input(format!("{flag} = {value}: {allowed}"))
         }
         pdl_core::ParamError::Invalid { path, value, allowed } => {
@@ -153,15 +157,16 @@ fn flag_error(e: pdl_core::ParamError, flag: &str) -> CliError {
     }
 }
 
-fn scenario_of(name: &str) -> Result<StudyScenario, CliError> {
-    if Path::new(name).extension().is_some_and(|e| e == "csv") {
-        let pedal = crate::braking_cmd::read_pedal_csv(Path::new(name))?;
-        return Ok(StudyScenario::Braking {
-            name: name.to_string(),
-            pedal,
-        });
+/// A study that cannot be made: an unknown `--metric` names its flag.
+fn study_error(e: pdl_core::ParamError) -> CliError {
+    match e {
+        pdl_core::ParamError::Invalid { ref path, .. } if path == "metric" => flag_error(e, "--metric"),
+        other => input(other),
     }
-    StudyScenario::from_name(name).map_err(input)
+}
+
+fn scenario_of(name: &str) -> Result<StudyScenario, CliError> {
+    StudyScenario::from_name(name).map_err(|e| flag_error(e, "--scenario"))
 }
 
 /// Parse one `--param` into an axis; a lone name takes `--values` / `--from --to` / `--steps`
@@ -219,7 +224,7 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         .iter()
         .map(|p| axis(p, if several { None } else { Some(args) }, &nominal))
         .collect::<Result<Vec<_>, _>>()?;
-    let study = Study::new(&base, scenario, Design::Sweep(Grid { axes }), c.metric.clone()).map_err(input)?;
+    let study = Study::new(&base, scenario, Design::Sweep(Grid { axes }), c.metric.clone()).map_err(study_error)?;
     run_study(&study, c, None)
 }
 
@@ -250,7 +255,7 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
         seed: args.seed,
         sampling,
     });
-    let study = Study::new(&base, scenario, design, c.metric.clone()).map_err(input)?;
+    let study = Study::new(&base, scenario, design, c.metric.clone()).map_err(study_error)?;
     let spec = args
         .spec
         .as_deref()
@@ -504,9 +509,9 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
     Ok(())
 }
 
-impl From<rayon::ThreadPoolBuildError> for CliError {
-    fn from(e: rayon::ThreadPoolBuildError) -> Self {
-        CliError::Simulation(format!("cannot start the worker threads: {e}"))
+impl From<pdl_core::batch::ThreadsError> for CliError {
+    fn from(e: pdl_core::batch::ThreadsError) -> Self {
+        CliError::Simulation(e.to_string())
     }
 }
 
@@ -523,43 +528,18 @@ fn fmt(x: f64) -> String {
     }
 }
 
-/// Least-squares slope of `y` on `x` over finite pairs.
-fn slope(x: &[f64], y: &[f64]) -> f64 {
-    let pts: Vec<(f64, f64)> = x
-        .iter()
-        .zip(y)
-        .filter(|(a, b)| a.is_finite() && b.is_finite())
-        .map(|(a, b)| (*a, *b))
-        .collect();
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
-        return f64::NAN;
-    }
-    let (mx, my) = (
-        pts.iter().map(|p| p.0).sum::<f64>() / n,
-        pts.iter().map(|p| p.1).sum::<f64>() / n,
-    );
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    sxy / sxx
-}
-
 fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: StudyFormat) {
     let params = study.design.params();
-    let sweep_slopes: Vec<(String, f64)> = if params.len() == 1 && !kept.is_empty() {
+    let sweep_slopes: Vec<Slope> = if params.len() == 1 && !kept.is_empty() {
         let x: Vec<f64> = kept.iter().map(|r| r.inputs[0]).collect();
-        study
-            .metrics
-            .iter()
-            .enumerate()
-            .map(|(k, m)| {
-                let y: Vec<f64> = kept
-                    .iter()
+        let kpis: Vec<Vec<f64>> = (0..study.metrics.len())
+            .map(|k| {
+                kept.iter()
                     .map(|r| r.outcome.as_ref().map_or(f64::NAN, |v| v[k]))
-                    .collect();
-                (m.clone(), slope(&x, &y))
+                    .collect()
             })
-            .collect()
+            .collect();
+        sweep_slopes(study, &x, &kpis)
     } else {
         Vec::new()
     };
@@ -567,8 +547,9 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
         StudyFormat::Json => outln!("{}", summary_json(study, s, kept, &sweep_slopes)),
         StudyFormat::Table => {
             outln!(
-                "scenario {}, {} runs: {} ok, {} failed",
+                "scenario {} ({}), {} runs: {} ok, {} failed",
                 study.scenario.name(),
+                study.scenario.describe(&study.nominal),
                 s.runs,
                 s.ok,
                 s.runs - s.ok
@@ -592,11 +573,11 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                     }
                     outln!("| {} |", cells.join(" | "));
                 }
-                for (m, b) in &sweep_slopes {
+                for Slope { metric, slope } in &sweep_slopes {
                     outln!(
-                        "slope d({m})/d({}) = {} per {}",
+                        "slope d({metric})/d({}) = {} per {}",
                         params[0].path,
-                        fmt(*b),
+                        fmt(*slope),
                         params[0].unit
                     );
                 }
@@ -675,7 +656,7 @@ fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
 
-fn summary_json(study: &Study, s: &StudySummary, kept: &[RunRecord], slopes: &[(String, f64)]) -> Value {
+fn summary_json(study: &Study, s: &StudySummary, kept: &[RunRecord], slopes: &[Slope]) -> Value {
     let metrics: Vec<Value> = s
         .metrics
         .iter()
@@ -742,7 +723,7 @@ fn summary_json(study: &Study, s: &StudySummary, kept: &[RunRecord], slopes: &[(
             .collect();
         out["slopes"] = slopes
             .iter()
-            .map(|(m, b)| json!({"metric": m, "per": study.design.params()[0].path, "slope": num(*b)}))
+            .map(|b| json!({"metric": b.metric, "per": study.design.params()[0].path, "slope": num(b.slope)}))
             .collect();
     }
     out

@@ -7,15 +7,14 @@ use clap::{Args, ValueEnum};
 use pdl_core::params::{Method, Params, Profile};
 use pdl_core::scenario::{ValveCase, ValveScenario};
 use pdl_core::solver::stop_on_flag;
-use pdl_core::system::valve::ValveSystem;
-use pdl_core::valve_run::{self, ValveRun};
+use pdl_core::valve_run;
 use pdl_core::{ParamError, PdlError};
-use serde_json::{Map, Value, json};
+use serde_json::Value;
 
 use crate::CliError;
 use crate::atomic_file::AtomicFile;
-use crate::csv_out::{HEADER, write_rows};
-use pdl_core::trace::ValveTrace;
+use crate::{csv_out, summary_out};
+use pdl_core::trace::{VALVE_COLUMNS, ValveTrace};
 
 /// How to print the summary.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -210,27 +209,21 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
     let target = args.out.clone().unwrap_or_default();
     let io_err = |e: std::io::Error| crate::atomic_file::write_failed(&target, e);
     if let Some(f) = out.as_mut() {
-        let header = if multi {
-            format!("case,{HEADER}")
-        } else {
-            HEADER.to_string()
-        };
-        writeln!(f.writer(), "{header}").map_err(io_err)?;
+        writeln!(f.writer(), "{}", csv_out::header(&VALVE_COLUMNS, multi)).map_err(io_err)?;
     }
 
-    let mut runs = Vec::with_capacity(cases.len());
+    let mut summaries = Vec::with_capacity(cases.len());
     for case in &cases {
-        let sys = ValveSystem::new(&case.params);
         let result = match out.as_mut() {
             Some(f) => {
-                let mut rec = ValveTrace::new(args.dt_out_s, case.params.inputs.t_end_s);
-                let r = valve_run::simulate_system(&sys, &case.params, &mut (&mut rec, stop_on_flag(stop)));
+                let traced = valve_run::simulate_traced(&case.params, args.dt_out_s, &mut stop_on_flag(stop));
                 if crate::signals::received().is_none() {
-                    write_rows(&rec.columns(&sys), f.writer(), multi.then_some(case.label.as_str())).map_err(io_err)?;
+                    csv_out::write_valve(&traced.columns, f.writer(), multi.then_some(case.label.as_str()))
+                        .map_err(io_err)?;
                 }
-                r
+                traced.run
             }
-            None => valve_run::simulate_system(&sys, &case.params, &mut ((), stop_on_flag(stop))),
+            None => valve_run::simulate(&case.params, &mut stop_on_flag(stop)),
         };
         if let Some(sig) = crate::signals::received() {
             // The temporary file goes with `out` when this returns: nothing is left behind.
@@ -252,7 +245,7 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
                 return Err(CliError::Simulation(format!("{}{s}{kept}", prefix(&case.label))));
             }
         };
-        runs.push(run);
+        summaries.push(valve_run::summary(&run, multi.then_some(case.label.as_str())));
     }
     if let Some(sig) = crate::signals::received() {
         return Err(interrupted(sig, "", args.out.is_some()));
@@ -261,15 +254,28 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         f.commit()?;
     }
 
-    let summaries: Vec<Value> = cases.iter().zip(&runs).map(|(c, r)| summary_json(c, r)).collect();
     match (args.summary, multi) {
-        (SummaryFormat::Json, false) => outln!("{}", summaries[0]),
-        (SummaryFormat::Json, true) => outln!("{}", Value::Array(summaries)),
-        (SummaryFormat::Table, false) => print_key_values(&summaries[0]),
-        (SummaryFormat::Table, true) => print_scenario_table(&cases, &runs),
+        (SummaryFormat::Json, false) => outln!("{}", summary_out::to_json(&summaries[0])),
+        (SummaryFormat::Json, true) => outln!("{}", Value::Array(summaries.iter().map(summary_out::to_json).collect())),
+        (SummaryFormat::Table, false) => summary_out::print_table(&summaries[0], &valve_run::SUMMARY),
+        (SummaryFormat::Table, true) => summary_out::print_columns(&summaries, &SCENARIO_TABLE),
     }
     Ok(())
 }
+
+/// The keys a scenario's table shows, one row per case (all of them are in `--summary json`).
+const SCENARIO_TABLE: [&str; 10] = [
+    "case",
+    "pm_plateau_mpa",
+    "current_ma",
+    "dp_final_mpa",
+    "pw_final_mpa",
+    "dp_lim_static_mpa",
+    "settle_time_s",
+    "openings",
+    "steps",
+    "wall_s",
+];
 
 /// A run stopped by a signal: what was kept (nothing: a half trajectory is not a result).
 pub(crate) fn interrupted(sig: i32, label: &str, had_out: bool) -> CliError {
@@ -286,107 +292,5 @@ fn prefix(label: &str) -> String {
         String::new()
     } else {
         format!("{label}: ")
-    }
-}
-
-fn summary_json(case: &ValveCase, run: &ValveRun) -> Value {
-    let k = &run.kpis;
-    let s = &run.stats;
-    let mut events = Map::new();
-    for (name, n) in <ValveSystem as pdl_core::system::HybridSystem<4>>::EVENT_KINDS
-        .iter()
-        .zip(s.events)
-    {
-        events.insert((*name).to_string(), json!(n));
-    }
-    let finite_or_null = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
-    let mut m = Map::new();
-    if !case.label.is_empty() {
-        m.insert("case".into(), json!(case.label));
-    }
-    let entries = [
-        ("pm_plateau_mpa", json!(case.pm_plateau_pa * 1e-6)),
-        ("current_ma", json!(case.current_a * 1e3)),
-        ("dp_final_mpa", json!(k.dp_final_pa * 1e-6)),
-        ("pw_final_mpa", json!(k.pw_final_pa * 1e-6)),
-        ("pm_final_mpa", json!(k.pm_final_pa * 1e-6)),
-        ("dp_lim_static_mpa", json!(k.dp_lim_static_pa * 1e-6)),
-        ("settle_time_s", json!(k.settle_time_s)),
-        ("overshoot_mpa", json!(k.overshoot_pa * 1e-6)),
-        ("openings", json!(k.openings)),
-        ("modulation_period_s", finite_or_null(k.modulation_period_s)),
-        ("final_mode", json!(format!("{:?}", k.final_mode).to_lowercase())),
-        ("x_min_mm", json!(k.x_min_m * 1e3)),
-        ("x_max_mm", json!(k.x_max_m * 1e3)),
-        ("volume_error_rel", json!(k.volume_error_rel)),
-        ("method", json!(case.params.solver.method.name())),
-        ("rtol", json!(case.params.solver.rtol)),
-        ("steps", json!(s.accepted)),
-        ("rejected", json!(s.rejected)),
-        ("rhs_evals", json!(s.rhs_evals)),
-        ("jac_evals", json!(s.jac_evals)),
-        ("lu_decomps", json!(s.lu_decomps)),
-        ("method_switches", json!(s.method_switches)),
-        ("events", Value::Object(events)),
-        ("wall_s", json!(run.wall_s)),
-    ];
-    for (key, v) in entries {
-        m.insert(key.into(), v);
-    }
-    Value::Object(m)
-}
-
-/// Print a flat JSON object as aligned `key value` lines (nested objects on one line).
-pub fn print_key_values(summary: &Value) {
-    let Value::Object(m) = summary else { return };
-    for (k, v) in m {
-        let text = match v {
-            Value::Object(inner) => inner
-                .iter()
-                .filter(|(_, n)| n.as_u64() != Some(0))
-                .map(|(name, n)| format!("{name} {n}"))
-                .collect::<Vec<_>>()
-                .join(", "),
-            Value::Number(n) => match n.as_f64() {
-                Some(x) if n.is_f64() && x != 0.0 && !(1e-3..1e6).contains(&x.abs()) => format!("{x:.4e}"),
-                Some(x) if n.is_f64() => format!("{x:.6}"),
-                _ => n.to_string(),
-            },
-            Value::String(s) => s.clone(),
-            other => other.to_string(),
-        };
-        outln!("{k:<20} {text}");
-    }
-}
-
-fn print_scenario_table(cases: &[ValveCase], runs: &[ValveRun]) {
-    outln!(
-        "{:<12} {:>8} {:>6} {:>12} {:>12} {:>17} {:>13} {:>8} {:>6} {:>8}",
-        "case",
-        "pm_mpa",
-        "i_ma",
-        "dp_final_mpa",
-        "pw_final_mpa",
-        "dp_lim_static_mpa",
-        "settle_time_s",
-        "openings",
-        "steps",
-        "wall_ms"
-    );
-    for (c, r) in cases.iter().zip(runs) {
-        let k = &r.kpis;
-        outln!(
-            "{:<12} {:>8.2} {:>6.0} {:>12.4} {:>12.4} {:>17.4} {:>13.4} {:>8} {:>6} {:>8.3}",
-            c.label,
-            c.pm_plateau_pa * 1e-6,
-            c.current_a * 1e3,
-            k.dp_final_pa * 1e-6,
-            k.pw_final_pa * 1e-6,
-            k.dp_lim_static_pa * 1e-6,
-            k.settle_time_s,
-            k.openings,
-            r.stats.accepted,
-            r.wall_s * 1e3
-        );
     }
 }

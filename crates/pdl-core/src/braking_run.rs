@@ -1,13 +1,16 @@
-//! One braking run of the whole system, from parameters to KPIs (MODEL.md §9).
+//! One braking run of the whole system, from parameters to KPIs (docs/model.md §10), and the
+//! braking summary's vocabulary ([`SUMMARY`]).
 
 use std::time::Instant;
 
 use crate::error::PdlError;
 use crate::metrics::braking::{BrakingKpis, BrakingTracker};
-use crate::params::Params;
+use crate::metrics::keys::{self, Key, Summary, Value, join, real, shown, solver_keys};
+use crate::params::{ControllerKind, Method, Params};
 use crate::solver::{self, Recorder, Stats, StopReason};
-use crate::system::Vector;
 use crate::system::braking::{BrakingMode, BrakingSystem, N};
+use crate::system::{HybridSystem, Vector};
+use crate::trace::{BrakingColumns, BrakingTrace};
 
 /// A finished braking run.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,6 +25,199 @@ pub struct BrakingRun {
     pub stopped: bool,
     /// Final state.
     pub y_end: Vector<N>,
+    /// The valve modulation of the run.
+    pub controller: ControllerKind,
+    /// The integration method.
+    pub method: Method,
+    /// The relative tolerance.
+    pub rtol: f64,
+}
+
+impl solver_keys::Work for BrakingRun {
+    fn stats(&self) -> &Stats {
+        &self.stats
+    }
+    fn event_kinds(&self) -> &'static [&'static str] {
+        <BrakingSystem as HybridSystem<N>>::EVENT_KINDS
+    }
+    fn wall_s(&self) -> f64 {
+        self.wall_s
+    }
+    fn method(&self) -> &'static str {
+        self.method.name()
+    }
+    fn rtol(&self) -> f64 {
+        self.rtol
+    }
+}
+
+/// A real that is a KPI of the braking event: a slope means something.
+const fn kpi(
+    name: &'static str,
+    unit: &'static str,
+    meaning: &'static str,
+    value: fn(&BrakingRun) -> Value,
+) -> Key<BrakingRun> {
+    real(name, unit, meaning, value, true)
+}
+
+/// A real reported and studied, but no sweep slope: a check, an end value or a count.
+const fn check(
+    name: &'static str,
+    unit: &'static str,
+    meaning: &'static str,
+    value: fn(&BrakingRun) -> Value,
+) -> Key<BrakingRun> {
+    real(name, unit, meaning, value, false)
+}
+
+/// The braking run's own keys, before the solver's.
+const BRAKING_KEYS: [Key<BrakingRun>; 19] = [
+    shown("controller", "text", "valve modulation: pdl or pwm", |r| {
+        Value::Text(r.controller.name().to_string())
+    }),
+    kpi(
+        "rmse_mpa",
+        "MPa",
+        "blending error of eq 32: RMS of p_regen + p_w − p_m over the ECU samples from the pedal on",
+        |r| Value::Real(r.kpis.rmse_mpa),
+    ),
+    kpi(
+        "mean_decel_mps2",
+        "m/s²",
+        "mean deceleration from the pedal to standstill",
+        |r| Value::Real(r.kpis.mean_decel_mps2),
+    ),
+    kpi(
+        "mfdd_mps2",
+        "m/s²",
+        "mean fully developed deceleration, UN ECE R13-H (between 80 % and 10 % of the speed at the pedal)",
+        |r| Value::Real(r.kpis.mfdd_mps2),
+    ),
+    kpi("stop_distance_m", "m", "distance from the pedal to standstill", |r| {
+        Value::Real(r.kpis.stop_distance_m)
+    }),
+    kpi(
+        "stop_time_s",
+        "s",
+        "time from the pedal (not from t = 0) to standstill",
+        |r| Value::Real(r.kpis.stop_time_s),
+    ),
+    check("v_pedal_kmh", "km/h", "speed when the pedal is pressed", |r| {
+        Value::Real(r.kpis.v_pedal_kmh)
+    }),
+    kpi(
+        "energy_recovered_wh",
+        "Wh",
+        "energy into the battery, ∫ V_oc I dt",
+        |r| Value::Real(r.kpis.energy_recovered_wh),
+    ),
+    kpi(
+        "regen_share",
+        "-",
+        "motor share of the braking work (motor + friction brakes)",
+        |r| Value::Real(r.kpis.regen_share),
+    ),
+    kpi(
+        "pw_estimate_rmse_mpa",
+        "MPa",
+        "RMS error of the paper's sensorless estimate p_m − p_regen against p_w",
+        |r| Value::Real(r.kpis.pw_estimate_rmse_mpa),
+    ),
+    kpi(
+        "pw_model_estimate_rmse_mpa",
+        "MPa",
+        "RMS error of the PDL controller's model estimate of p_w",
+        |r| Value::Real(r.kpis.pw_model_estimate_rmse_mpa),
+    ),
+    check(
+        "energy_balance_error_rel",
+        "-",
+        "|KE_0 − KE_end − Σ losses − E_battery| / KE_0: energy closure, a check of the integration",
+        |r| Value::Real(r.kpis.energy_balance_error_rel),
+    ),
+    check(
+        "volume_error_rel",
+        "-",
+        "|V_in − V_w − V_lpa| / V_in at the end: fluid conservation",
+        |r| Value::Real(r.kpis.volume_error_rel),
+    ),
+    kpi(
+        "current_min_ma",
+        "mA",
+        "smallest inlet current while the motor regenerates and the inlet modulates",
+        |r| Value::Real(r.kpis.current_min_ma),
+    ),
+    kpi(
+        "current_max_ma",
+        "mA",
+        "largest inlet current while the motor regenerates and the inlet modulates",
+        |r| Value::Real(r.kpis.current_max_ma),
+    ),
+    kpi(
+        "regen_end_s",
+        "s",
+        "last ECU sample with regenerative torque, from t = 0 (the pedal is at 1 s in the paper's scenarios)",
+        |r| Value::Real(r.kpis.regen_end_s),
+    ),
+    check("current_final_ma", "mA", "inlet current command at the end", |r| {
+        Value::Real(r.kpis.current_final_ma)
+    }),
+    check(
+        "lpa_volume_cm3",
+        "cm³",
+        "fluid in the low-pressure accumulator at the end",
+        |r| Value::Real(r.kpis.lpa_volume_cm3),
+    ),
+    check(
+        "stopped",
+        "flag",
+        "the car came to rest (else the run hit its time limit); 1 or 0 in a study",
+        |r| Value::Flag(r.stopped),
+    ),
+];
+
+/// Every key of a braking run's summary, in the order every surface shows them (`pdl braking
+/// --summary json`, `pdl.simulate_braking().summary`; docs/keys.md).
+pub const SUMMARY: [Key<BrakingRun>; 29] = join(BRAKING_KEYS, solver_keys::table());
+
+/// The summary of `run` of the scenario `scenario` (its name or pedal file), which comes first.
+pub fn summary(run: &BrakingRun, scenario: &str) -> Summary {
+    let mut s = Summary::with_capacity(SUMMARY.len() + 1);
+    s.push(("scenario", Value::Text(scenario.to_string())));
+    s.extend(keys::summarise(&SUMMARY, run));
+    s
+}
+
+/// A braking run with its trajectory at the ECU rate.
+#[derive(Debug, Clone)]
+pub struct TracedBrakingRun {
+    /// The run, or why it failed; the columns then hold the trajectory up to the failure.
+    pub run: Result<BrakingRun, PdlError>,
+    /// One row per ECU sample and one at the stop ([`crate::trace::BRAKING_COLUMNS`]).
+    pub columns: BrakingColumns,
+}
+
+/// [`simulate`] recording the state at every ECU sample; the caller checks the trace's size
+/// first ([`BrakingTrace::check_size`]).
+pub fn simulate_traced<R: Recorder<N, BrakingMode>>(
+    params: &Params,
+    pedal_time_s: f64,
+    recorder: &mut R,
+) -> TracedBrakingRun {
+    if let Err(e) = params.validate() {
+        return TracedBrakingRun {
+            run: Err(e.into()),
+            columns: BrakingColumns::default(),
+        };
+    }
+    let sys = BrakingSystem::new(params);
+    let mut trace = BrakingTrace::default();
+    let run = simulate_system(&sys, params, pedal_time_s, &mut (&mut trace, recorder));
+    TracedBrakingRun {
+        run,
+        columns: trace.columns(&sys),
+    }
 }
 
 /// Simulate the braking event of `params` (its `inputs.pm_pa` is the pedal); `pedal_time_s`
@@ -33,11 +229,21 @@ pub fn simulate<R: Recorder<N, BrakingMode>>(
 ) -> Result<BrakingRun, PdlError> {
     params.validate()?;
     let sys = BrakingSystem::new(params);
+    simulate_system(&sys, params, pedal_time_s, recorder)
+}
+
+/// Simulate an already built system (`params` must be the ones it was built from).
+fn simulate_system<R: Recorder<N, BrakingMode>>(
+    sys: &BrakingSystem,
+    params: &Params,
+    pedal_time_s: f64,
+    recorder: &mut R,
+) -> Result<BrakingRun, PdlError> {
     // The KPI tracker first, then the caller's recorder (a pair records into both).
-    let mut tee = (BrakingTracker::new(&sys, pedal_time_s), recorder);
+    let mut tee = (BrakingTracker::new(sys, pedal_time_s), recorder);
     let start = Instant::now();
     let result = solver::integrate(
-        &sys,
+        sys,
         0.0,
         sys.initial_state(),
         params.inputs.t_end_s,
@@ -52,5 +258,8 @@ pub fn simulate<R: Recorder<N, BrakingMode>>(
         wall_s,
         stopped: matches!(sol.reason, StopReason::Terminal { .. }),
         y_end: sol.y,
+        controller: params.control.controller,
+        method: params.solver.method,
+        rtol: params.solver.rtol,
     })
 }

@@ -141,6 +141,61 @@ impl BrakingScenario {
     }
 }
 
+/// A braking event's pedal: where it comes from, the master-cylinder pressure against time and
+/// when the driver presses it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pedal {
+    /// The scenario's name (`mild`) or the pedal file as given.
+    pub label: String,
+    /// Master-cylinder pressure against time (Pa).
+    pub profile: Profile,
+    /// When the pedal is first pressed (s): the KPI window starts here ([`pedal_time_s`]).
+    pub pedal_time_s: f64,
+}
+
+/// The one resolver of a braking scenario for every surface: a paper scenario by name (`mild`,
+/// `medium`, `dynamic`) or a pedal file `NAME.csv` (header `t_s,pm_mpa`, [`pedal_from_csv`]),
+/// read within the input limits ([`crate::limits::read_input`]).
+pub fn pedal(scenario: &str) -> Result<Pedal, ParamError> {
+    if let Some(sc) = BrakingScenario::from_name(scenario) {
+        return Ok(Pedal {
+            label: sc.name().to_string(),
+            profile: sc.pedal(),
+            pedal_time_s: PEDAL_TIME_S,
+        });
+    }
+    let path = std::path::Path::new(scenario);
+    if !is_pedal_file(scenario) {
+        return Err(ParamError::invalid(
+            "scenario",
+            scenario,
+            "must be one of mild, medium, dynamic, or a pedal file NAME.csv (`t_s,pm_mpa` rows)",
+        ));
+    }
+    if !path.exists() {
+        return Err(ParamError::invalid(
+            "scenario",
+            scenario,
+            "not mild, medium or dynamic, and no such pedal file",
+        ));
+    }
+    let source = format!("scenario {}", crate::limits::echo(scenario));
+    let text = crate::limits::read_input(path, &source)?;
+    let profile = pedal_from_csv(&text, &source)?;
+    Ok(Pedal {
+        label: scenario.to_string(),
+        pedal_time_s: pedal_time_s(&profile),
+        profile,
+    })
+}
+
+/// Whether a scenario names a pedal file rather than a scenario: it ends in `.csv` or is an
+/// existing path.
+pub fn is_pedal_file(scenario: &str) -> bool {
+    let path = std::path::Path::new(scenario);
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) || path.exists()
+}
+
 /// `base` with the pedal profile `pedal` (Pa) and the braking run limit.
 pub fn with_pedal(base: &Params, pedal: Profile) -> Params {
     let mut p = base.clone();

@@ -5,6 +5,7 @@
 
 use crate::error::ParamError;
 use crate::limits;
+use crate::metrics::keys::Column;
 use crate::solver::{DenseOutput, Recorder};
 use crate::system::Vector;
 use crate::system::braking::{BrakingMode, BrakingSystem, N as BRAKE_N, event as brake_event, ix};
@@ -40,6 +41,62 @@ pub struct ValveColumns {
     pub i_ma: Vec<f64>,
     /// Core mode (`seated`, `free`, `full_open`).
     pub mode: Vec<&'static str>,
+}
+
+/// The columns of a valve trajectory, in the order of `pdl valve --out` and
+/// `pdl.simulate_valve().arrays` (docs/keys.md).
+pub const VALVE_COLUMNS: [Column; 9] = [
+    col("t_s", "s", "time from the start of the run"),
+    col("x_mm", "mm", "core position, 0 on the seat"),
+    col("v_mm_s", "mm/s", "core velocity, + opening"),
+    col("pm_mpa", "MPa", "inlet (master-cylinder) pressure"),
+    col("pw_mpa", "MPa", "wheel-cylinder pressure"),
+    col("dp_mpa", "MPa", "Δp = p_m − p_w across the inlet valve"),
+    col("q_cm3_s", "cm³/s", "flow into the wheel cylinder"),
+    col("i_ma", "mA", "coil current"),
+    col("mode", "text", "core mode: seated, free or full_open"),
+];
+
+const fn col(name: &'static str, unit: &'static str, meaning: &'static str) -> Column {
+    Column { name, unit, meaning }
+}
+
+/// One column's values: numbers, or names for the mode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ColumnValues<'a> {
+    /// Numbers in the column's unit.
+    Real(&'a [f64]),
+    /// Names.
+    Text(&'a [&'static str]),
+}
+
+impl ValveColumns {
+    /// Each column with its values, in the order of [`VALVE_COLUMNS`].
+    pub fn named(&self) -> [(&'static Column, ColumnValues<'_>); 9] {
+        use ColumnValues::{Real, Text};
+        let c = &VALVE_COLUMNS;
+        [
+            (&c[0], Real(&self.t_s)),
+            (&c[1], Real(&self.x_mm)),
+            (&c[2], Real(&self.v_mm_s)),
+            (&c[3], Real(&self.pm_mpa)),
+            (&c[4], Real(&self.pw_mpa)),
+            (&c[5], Real(&self.dp_mpa)),
+            (&c[6], Real(&self.q_cm3_s)),
+            (&c[7], Real(&self.i_ma)),
+            (&c[8], Text(&self.mode)),
+        ]
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
 }
 
 impl ValveTrace {
@@ -154,23 +211,50 @@ pub struct BrakingColumns {
     pub dist_m: Vec<f64>,
 }
 
+/// The columns of a braking run at the ECU rate, in the order of `pdl braking --out` and
+/// `pdl.simulate_braking().arrays` (docs/keys.md).
+pub const BRAKING_COLUMNS: [Column; 13] = [
+    col(
+        "t_s",
+        "s",
+        "time from the start of the run (the pedal is at 1 s in the paper's scenarios)",
+    ),
+    col("v_kmh", "km/h", "vehicle speed"),
+    col("pm_mpa", "MPa", "master-cylinder pressure, the driver's demand"),
+    col("pw_mpa", "MPa", "front wheel-cylinder pressure"),
+    col(
+        "p_regen_mpa",
+        "MPa",
+        "equivalent pressure of the motor's regenerative torque, eq 28",
+    ),
+    col("p_equiv_mpa", "MPa", "p_regen + p_w, what eq 32 compares with p_m"),
+    col("pw_est_mpa", "MPa", "the paper's sensorless estimate p_m − p_regen"),
+    col("i_ma", "mA", "inlet coil current"),
+    col("t_motor_nm", "N·m", "motor regenerative torque on its shaft"),
+    col("soc", "-", "battery state of charge"),
+    col("decel_mps2", "m/s²", "vehicle deceleration"),
+    col("outlet_open", "flag", "outlet valve open (1) or shut (0)"),
+    col("dist_m", "m", "distance travelled"),
+];
+
 impl BrakingColumns {
-    /// Column names and values, in CSV order.
-    pub fn named(&self) -> [(&'static str, &[f64]); 13] {
+    /// Each column with its values, in the order of [`BRAKING_COLUMNS`].
+    pub fn named(&self) -> [(&'static Column, &[f64]); 13] {
+        let c = &BRAKING_COLUMNS;
         [
-            ("t_s", &self.t_s),
-            ("v_kmh", &self.v_kmh),
-            ("pm_mpa", &self.pm_mpa),
-            ("pw_mpa", &self.pw_mpa),
-            ("p_regen_mpa", &self.p_regen_mpa),
-            ("p_equiv_mpa", &self.p_equiv_mpa),
-            ("pw_est_mpa", &self.pw_est_mpa),
-            ("i_ma", &self.i_ma),
-            ("t_motor_nm", &self.t_motor_nm),
-            ("soc", &self.soc),
-            ("decel_mps2", &self.decel_mps2),
-            ("outlet_open", &self.outlet_open),
-            ("dist_m", &self.dist_m),
+            (&c[0], &self.t_s),
+            (&c[1], &self.v_kmh),
+            (&c[2], &self.pm_mpa),
+            (&c[3], &self.pw_mpa),
+            (&c[4], &self.p_regen_mpa),
+            (&c[5], &self.p_equiv_mpa),
+            (&c[6], &self.pw_est_mpa),
+            (&c[7], &self.i_ma),
+            (&c[8], &self.t_motor_nm),
+            (&c[9], &self.soc),
+            (&c[10], &self.decel_mps2),
+            (&c[11], &self.outlet_open),
+            (&c[12], &self.dist_m),
         ]
     }
 }

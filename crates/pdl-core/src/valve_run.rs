@@ -1,13 +1,16 @@
-//! One valve simulation from parameters to KPIs: the entry point the CLI, benches and Python use.
+//! One valve simulation from parameters to KPIs: the entry point the CLI, benches and Python
+//! use, and the valve's summary vocabulary ([`SUMMARY`]).
 
 use std::time::Instant;
 
 use crate::error::PdlError;
+use crate::metrics::keys::{self, Key, Summary, Value, join, real, shown, solver_keys};
 use crate::metrics::{KpiTracker, ValveKpis};
-use crate::params::Params;
+use crate::params::{Method, Params};
 use crate::solver::{self, Recorder, Stats};
-use crate::system::Vector;
 use crate::system::valve::{ValveMode, ValveSystem};
+use crate::system::{HybridSystem, Vector};
+use crate::trace::{ValveColumns, ValveTrace};
 
 /// A finished valve run.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,6 +23,177 @@ pub struct ValveRun {
     pub wall_s: f64,
     /// Final state `[x, v, V_w, V_in]`.
     pub y_end: Vector<4>,
+    /// Highest inlet pressure of the run's input, the plateau of a ramp (Pa).
+    pub pm_plateau_pa: f64,
+    /// Highest coil current of the run's input (A).
+    pub current_a: f64,
+    /// The integration method.
+    pub method: Method,
+    /// The relative tolerance.
+    pub rtol: f64,
+}
+
+impl solver_keys::Work for ValveRun {
+    fn stats(&self) -> &Stats {
+        &self.stats
+    }
+    fn event_kinds(&self) -> &'static [&'static str] {
+        <ValveSystem as HybridSystem<4>>::EVENT_KINDS
+    }
+    fn wall_s(&self) -> f64 {
+        self.wall_s
+    }
+    fn method(&self) -> &'static str {
+        self.method.name()
+    }
+    fn rtol(&self) -> f64 {
+        self.rtol
+    }
+}
+
+const MPA: f64 = 1e-6;
+
+/// The valve's own keys, before the solver's.
+const VALVE_KEYS: [Key<ValveRun>; 14] = [
+    shown(
+        "pm_plateau_mpa",
+        "MPa",
+        "highest inlet (master-cylinder) pressure of the input: the ramp's plateau",
+        |r| Value::Real(r.pm_plateau_pa * MPA),
+    ),
+    shown("current_ma", "mA", "highest coil current of the input", |r| {
+        Value::Real(r.current_a * 1e3)
+    }),
+    real(
+        "dp_final_mpa",
+        "MPa",
+        "limited Δp = p_m − p_w at the end of the run (t = inputs.t_end_s)",
+        |r| Value::Real(r.kpis.dp_final_pa * MPA),
+        true,
+    ),
+    real(
+        "pw_final_mpa",
+        "MPa",
+        "wheel-cylinder pressure at the end",
+        |r| Value::Real(r.kpis.pw_final_pa * MPA),
+        true,
+    ),
+    real(
+        "pm_final_mpa",
+        "MPa",
+        "inlet pressure at the end (the input's value there)",
+        |r| Value::Real(r.kpis.pm_final_pa * MPA),
+        false,
+    ),
+    real(
+        "dp_lim_static_mpa",
+        "MPa",
+        "the static law Δp_lim(I) of eq 12 at the final current",
+        |r| Value::Real(r.kpis.dp_lim_static_pa * MPA),
+        true,
+    ),
+    real(
+        "settle_time_s",
+        "s",
+        "time from t = 0 (not from the ramp's start) after which Δp stays within ±2 % (at least ±1 kPa) of its final value",
+        |r| Value::Real(r.kpis.settle_time_s),
+        false,
+    ),
+    real(
+        "overshoot_mpa",
+        "MPa",
+        "peak Δp after the first lift-off less the final Δp; 0 if the valve never opened",
+        |r| Value::Real(r.kpis.overshoot_pa * MPA),
+        true,
+    ),
+    real(
+        "openings",
+        "count",
+        "lift-offs of the core from the seat",
+        |r| Value::Count(r.kpis.openings),
+        false,
+    ),
+    real(
+        "modulation_period_s",
+        "s",
+        "mean time between successive openings; none with fewer than two",
+        |r| Value::Real(r.kpis.modulation_period_s),
+        false,
+    ),
+    shown(
+        "final_mode",
+        "text",
+        "core mode at the end: seated, free or full_open",
+        |r| Value::Text(r.kpis.final_mode.name().to_string()),
+    ),
+    real(
+        "x_min_mm",
+        "mm",
+        "smallest core position (0 at the seat)",
+        |r| Value::Real(r.kpis.x_min_m * 1e3),
+        true,
+    ),
+    real(
+        "x_max_mm",
+        "mm",
+        "largest core position (x_m at the open stop)",
+        |r| Value::Real(r.kpis.x_max_m * 1e3),
+        true,
+    ),
+    real(
+        "volume_error_rel",
+        "-",
+        "|V_in − V_w| / V_w at the end: fluid conservation, a check of the integration",
+        |r| Value::Real(r.kpis.volume_error_rel),
+        false,
+    ),
+];
+
+/// Every key of a valve run's summary, in the order every surface shows them (`pdl valve
+/// --summary json`, `pdl.simulate_valve().summary`; docs/keys.md).
+pub const SUMMARY: [Key<ValveRun>; 24] = join(VALVE_KEYS, solver_keys::table());
+
+/// The summary of `run`; `case` (a scenario's label, e.g. `pm 3.5 MPa`) first when given.
+pub fn summary(run: &ValveRun, case: Option<&str>) -> Summary {
+    let mut s = Summary::with_capacity(SUMMARY.len() + 1);
+    if let Some(label) = case {
+        s.push(("case", Value::Text(label.to_string())));
+    }
+    s.extend(keys::summarise(&SUMMARY, run));
+    s
+}
+
+/// A valve run with its trajectory.
+#[derive(Debug, Clone)]
+pub struct TracedValveRun {
+    /// The run, or why it failed; the columns then hold the trajectory up to the failure.
+    pub run: Result<ValveRun, PdlError>,
+    /// Samples every `dt_out_s` and a row after every event ([`crate::trace::VALVE_COLUMNS`]).
+    pub columns: ValveColumns,
+    /// Every located event: its time (s) and kind.
+    pub events: Vec<(f64, &'static str)>,
+}
+
+/// Simulate the valve of `params` and record its trajectory every `dt_out_s` (s) and at every
+/// event; `recorder` sees the run too (a stop hook, say). The caller checks the trajectory's
+/// size first ([`ValveTrace::check_size`]).
+pub fn simulate_traced<R: Recorder<4, ValveMode>>(params: &Params, dt_out_s: f64, recorder: &mut R) -> TracedValveRun {
+    if let Err(e) = params.validate() {
+        return TracedValveRun {
+            run: Err(e.into()),
+            columns: ValveColumns::default(),
+            events: Vec::new(),
+        };
+    }
+    let sys = ValveSystem::new(params);
+    let mut trace = ValveTrace::new(dt_out_s, params.inputs.t_end_s);
+    let run = simulate_system(&sys, params, &mut (&mut trace, recorder));
+    let kinds = <ValveSystem as HybridSystem<4>>::EVENT_KINDS;
+    TracedValveRun {
+        run,
+        columns: trace.columns(&sys),
+        events: trace.events().iter().map(|&(t, k)| (t, kinds[k])).collect(),
+    }
 }
 
 /// Simulate the valve of `params` (validated first) from the paper's initial state.
@@ -49,6 +223,10 @@ pub fn simulate_system<R: Recorder<4, ValveMode>>(
         stats: sol.stats,
         wall_s,
         y_end: sol.y,
+        pm_plateau_pa: params.inputs.pm_pa.max_value(),
+        current_a: params.inputs.current_a.max_value(),
+        method: params.solver.method,
+        rtol: params.solver.rtol,
     })
 }
 

@@ -12,16 +12,15 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use pdl_core::batch::design::{Axis, Grid, MonteCarlo, Tolerance, around};
-use pdl_core::batch::scenario::{BRAKING_METRICS, VALVE_METRICS};
-use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute};
+use pdl_core::batch::summary::sweep_slopes;
+use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, ThreadsError, execute};
+use pdl_core::braking_run::{self, BrakingRun};
+use pdl_core::metrics::keys::{Summary, Value, solver_keys};
 use pdl_core::params::paths;
 use pdl_core::params::{ControllerKind, Params};
-use pdl_core::scenario::{BrakingScenario, pedal_time_s};
 use pdl_core::solver::StopWhen;
-use pdl_core::system::HybridSystem;
-use pdl_core::system::braking::BrakingSystem;
-use pdl_core::system::valve::ValveSystem;
-use pdl_core::trace::{BrakingTrace, ValveTrace};
+use pdl_core::trace::{BrakingTrace, ColumnValues, ValveTrace};
+use pdl_core::valve_run::{self, ValveRun};
 use pdl_core::{ParamError as CoreParamError, PdlError as CorePdlError};
 
 create_exception!(pdl, PdlError, PyException, "Base class of every error pdl raises.");
@@ -187,6 +186,7 @@ impl PythonSignals {
         }
     }
 
+    /// Whether a signal is pending, asked every step: Python is asked at most every 20 ms.
     fn pending(&mut self) -> bool {
         if self.raised.is_some() {
             return true;
@@ -195,6 +195,14 @@ impl PythonSignals {
         // The clock is read every 64 steps only (a step is ~0.1-1 µs).
         if self.steps % 64 != 0 || self.last.elapsed() < std::time::Duration::from_millis(20) {
             return false;
+        }
+        self.check_now()
+    }
+
+    /// Ask Python now (between a study's chunks): whether a signal is pending.
+    fn check_now(&mut self) -> bool {
+        if self.raised.is_some() {
+            return true;
         }
         self.last = std::time::Instant::now();
         if let Err(e) = Python::attach(|py| py.check_signals()) {
@@ -324,6 +332,60 @@ impl PyParams {
     }
 }
 
+/// Run `f` with the GIL released, shielded from panics, with a checker of Python's signals it
+/// polls ([`PythonSignals`]): the one way every long call runs. A `KeyboardInterrupt` it saw is
+/// raised afterwards, before anything else touches Python.
+fn released<T: Send>(py: Python<'_>, f: impl FnOnce(&mut PythonSignals) -> T + Send) -> PyResult<T> {
+    let (value, raised) = py.detach(|| {
+        shielded(|| {
+            let mut signals = PythonSignals::new();
+            let value = f(&mut signals);
+            (value, signals.raised.take())
+        })
+    })?;
+    match raised {
+        Some(e) => Err(e),
+        None => Ok(value),
+    }
+}
+
+/// A summary value as Python sees it: a float (`None` if not finite, as JSON's `null`), an
+/// int, a bool, a str, or a dict of counts.
+fn value_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Real(x) if x.is_finite() => x.into_pyobject(py)?.into_any(),
+        Value::Real(_) => py.None().into_bound(py),
+        Value::Count(n) => n.into_pyobject(py)?.into_any(),
+        Value::Flag(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Text(t) => t.into_pyobject(py)?.into_any(),
+        Value::Counts(c) => {
+            let d = PyDict::new(py);
+            for (k, n) in c {
+                d.set_item(*k, n)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// The summary as a dict (the keys and values of the CLI's `--summary json`), and `stats`, its
+/// solver keys (`solver_keys`), under `out`.
+fn put_summary<R: solver_keys::Work>(out: &Bound<'_, PyDict>, summary: &Summary) -> PyResult<()> {
+    let py = out.py();
+    let all = PyDict::new(py);
+    let stats = PyDict::new(py);
+    let solver: Vec<&str> = solver_keys::table::<R>().iter().map(|k| k.name).collect();
+    for (k, v) in summary {
+        let v = value_py(py, v)?;
+        if solver.contains(k) {
+            stats.set_item(*k, &v)?;
+        }
+        all.set_item(*k, v)?;
+    }
+    out.set_item("summary", all)?;
+    out.set_item("stats", stats)
+}
+
 /// Simulate the valve; the trajectory every `dt_out_s` plus a row per event. `params` is taken
 /// by value: the run works on a snapshot, so another thread may change the caller's object.
 #[pyfunction]
@@ -351,68 +413,28 @@ fn simulate_valve<'py>(
         "a coarser dt_out_s, or max_trace_bytes=",
     )
     .map_err(param_err)?;
-    let (run, columns, events, raised) = py.detach(|| {
-        shielded(|| {
-            let sys = ValveSystem::new(&p);
-            let mut trace = ValveTrace::new(dt_out_s, p.inputs.t_end_s);
-            let mut signals = PythonSignals::new();
-            let run = pdl_core::valve_run::simulate_system(&sys, &p, &mut (&mut trace, StopWhen(|| signals.pending())));
-            let raised = signals.raised.take();
-            (run, trace.columns(&sys), trace.events().to_vec(), raised)
-        })
+    let traced = released(py, |signals| {
+        valve_run::simulate_traced(&p, dt_out_s, &mut StopWhen(|| signals.pending()))
     })?;
-    // Ctrl-C: the KeyboardInterrupt itself, before anything else touches Python.
-    if let Some(e) = raised {
-        return Err(e);
-    }
     let out = PyDict::new(py);
     let arrays = PyDict::new(py);
-    for (name, col) in [
-        ("t_s", columns.t_s),
-        ("x_mm", columns.x_mm),
-        ("v_mm_s", columns.v_mm_s),
-        ("pm_mpa", columns.pm_mpa),
-        ("pw_mpa", columns.pw_mpa),
-        ("dp_mpa", columns.dp_mpa),
-        ("q_cm3_s", columns.q_cm3_s),
-        ("i_ma", columns.i_ma),
-    ] {
-        arrays.set_item(name, col.into_pyarray(py))?;
+    for (column, values) in traced.columns.named() {
+        match values {
+            ColumnValues::Real(v) => arrays.set_item(column.name, v.to_vec().into_pyarray(py))?,
+            ColumnValues::Text(v) => arrays.set_item(column.name, PyList::new(py, v)?)?,
+        }
     }
-    arrays.set_item("mode", PyList::new(py, columns.mode)?)?;
     out.set_item("arrays", arrays)?;
-    let kinds = <ValveSystem as HybridSystem<4>>::EVENT_KINDS;
+    let events = &traced.events;
     out.set_item(
         "events_t_s",
         events.iter().map(|e| e.0).collect::<Vec<_>>().into_pyarray(py),
     )?;
-    out.set_item("events_kind", PyList::new(py, events.iter().map(|e| kinds[e.1]))?)?;
+    out.set_item("events_kind", PyList::new(py, events.iter().map(|e| e.1))?)?;
     // A failed run still returns what it computed, as `SolverError.partial`.
-    let run = run.map_err(|e| pdl_err_with(py, e, Some(out.clone())))?;
-    let summary = PyDict::new(py);
-    for m in &VALVE_METRICS {
-        summary.set_item(m.name, (m.value)(&run))?;
-    }
-    summary.set_item("wall_s", run.wall_s)?;
-    out.set_item("summary", summary)?;
-    out.set_item("stats", stats_dict(py, &run.stats, kinds)?)?;
+    let run = traced.run.map_err(|e| pdl_err_with(py, e, Some(out.clone())))?;
+    put_summary::<ValveRun>(&out, &valve_run::summary(&run, None))?;
     Ok(out)
-}
-
-fn stats_dict<'py>(py: Python<'py>, s: &pdl_core::solver::Stats, kinds: &[&str]) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("accepted", s.accepted)?;
-    d.set_item("rejected", s.rejected)?;
-    d.set_item("rhs_evals", s.rhs_evals)?;
-    d.set_item("jac_evals", s.jac_evals)?;
-    d.set_item("lu_decomps", s.lu_decomps)?;
-    d.set_item("method_switches", s.method_switches)?;
-    let ev = PyDict::new(py);
-    for (k, n) in kinds.iter().zip(s.events) {
-        ev.set_item(*k, n)?;
-    }
-    d.set_item("events", ev)?;
-    Ok(d)
 }
 
 /// Simulate a braking event: `scenario` mild, medium, dynamic or a pedal file `NAME.csv`
@@ -420,36 +442,16 @@ fn stats_dict<'py>(py: Python<'py>, s: &pdl_core::solver::Stats, kinds: &[&str])
 /// `pdl braking --out`).
 #[pyfunction]
 #[pyo3(signature = (params, scenario = "mild", controller = "pdl", max_trace_bytes = None))]
-fn simulate_hil<'py>(
+fn simulate_braking<'py>(
     py: Python<'py>,
     params: PyParams,
     scenario: &str,
     controller: &str,
     max_trace_bytes: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pedal = match BrakingScenario::from_name(scenario) {
-        Some(sc) => sc.pedal(),
-        None if scenario.ends_with(".csv") => {
-            let source = format!("scenario {scenario}");
-            let text = pdl_core::limits::read_input(std::path::Path::new(scenario), &source).map_err(param_err)?;
-            pdl_core::scenario::pedal_from_csv(&text, &source).map_err(param_err)?
-        }
-        None => {
-            return Err(ParamError::new_err(format!(
-                "scenario = {scenario:?}: must be one of mild, medium, dynamic, or a pedal file `NAME.csv`"
-            )));
-        }
-    };
-    let kind = match controller {
-        "pdl" => ControllerKind::Pdl,
-        "pwm" => ControllerKind::Pwm,
-        other => {
-            return Err(ParamError::new_err(format!(
-                "controller = {other:?}: must be pdl or pwm"
-            )));
-        }
-    };
-    let mut p = pdl_core::scenario::with_pedal(&params.inner, pedal);
+    let pedal = pdl_core::scenario::pedal(scenario).map_err(param_err)?;
+    let kind: ControllerKind = controller.parse().map_err(param_err)?;
+    let mut p = pdl_core::scenario::with_pedal(&params.inner, pedal.profile);
     p.control.controller = kind;
     p.validate().map_err(param_err)?;
     BrakingTrace::check_size(
@@ -458,43 +460,17 @@ fn simulate_hil<'py>(
         "a lower control.sample_hz, or max_trace_bytes=",
     )
     .map_err(param_err)?;
-    let (run, columns, raised) = py.detach(|| {
-        shielded(|| {
-            let mut trace = BrakingTrace::default();
-            let mut signals = PythonSignals::new();
-            let run = pdl_core::braking_run::simulate(
-                &p,
-                pedal_time_s(&p.inputs.pm_pa),
-                &mut (&mut trace, StopWhen(|| signals.pending())),
-            );
-            let raised = signals.raised.take();
-            (run, trace.columns(&BrakingSystem::new(&p)), raised)
-        })
+    let traced = released(py, |signals| {
+        braking_run::simulate_traced(&p, pedal.pedal_time_s, &mut StopWhen(|| signals.pending()))
     })?;
-    if let Some(e) = raised {
-        return Err(e);
-    }
     let out = PyDict::new(py);
     let arrays = PyDict::new(py);
-    for (name, col) in columns.named() {
-        arrays.set_item(name, col.to_vec().into_pyarray(py))?;
+    for (column, values) in traced.columns.named() {
+        arrays.set_item(column.name, values.to_vec().into_pyarray(py))?;
     }
     out.set_item("arrays", arrays)?;
-    let run = run.map_err(|e| pdl_err_with(py, e, Some(out.clone())))?;
-    let summary = PyDict::new(py);
-    for m in &BRAKING_METRICS {
-        summary.set_item(m.name, (m.value)(&run))?;
-    }
-    summary.set_item("wall_s", run.wall_s)?;
-    out.set_item("summary", summary)?;
-    out.set_item(
-        "stats",
-        stats_dict(
-            py,
-            &run.stats,
-            <BrakingSystem as HybridSystem<{ pdl_core::system::braking::N }>>::EVENT_KINDS,
-        )?,
-    )?;
+    let run = traced.run.map_err(|e| pdl_err_with(py, e, Some(out.clone())))?;
+    put_summary::<BrakingRun>(&out, &braking_run::summary(&run, &pedal.label))?;
     Ok(out)
 }
 
@@ -556,7 +532,6 @@ fn run_columns(py: Python<'_>, study: &Study, jobs: usize, range: Option<(u64, u
     )
     .map_err(param_err)?;
     let cancel = AtomicBool::new(false);
-    let mut interrupt: Option<PyErr> = None;
     // Columns filled chunk by chunk: the records themselves are dropped as they come.
     let n = (runs.end - runs.start).min(1 << 24) as usize;
     let n_params = study.design.params().len();
@@ -565,49 +540,44 @@ fn run_columns(py: Python<'_>, study: &Study, jobs: usize, range: Option<(u64, u
     let mut values: Vec<Vec<f64>> = vec![Vec::with_capacity(n); study.metrics.len()];
     let mut status: Vec<String> = Vec::with_capacity(n);
     let mut errors: Vec<Option<String>> = Vec::with_capacity(n);
-    let done = py.detach(|| {
-        shielded(|| {
-            execute::<rayon::ThreadPoolBuildError>(
-                study,
-                runs.clone(),
-                jobs,
-                &cancel,
-                &mut |records: &[RunRecord]| {
-                    for r in records {
-                        run.push(r.index);
-                        for (col, v) in inputs.iter_mut().zip(&r.inputs) {
-                            col.push(*v);
+    let done = released(py, |signals| {
+        execute::<ThreadsError>(
+            study,
+            runs.clone(),
+            jobs,
+            &cancel,
+            &mut |records: &[RunRecord]| {
+                for r in records {
+                    run.push(r.index);
+                    for (col, v) in inputs.iter_mut().zip(&r.inputs) {
+                        col.push(*v);
+                    }
+                    match &r.outcome {
+                        Ok(kpis) => {
+                            for (col, v) in values.iter_mut().zip(kpis) {
+                                col.push(*v);
+                            }
+                            status.push("ok".into());
+                            errors.push(None);
                         }
-                        match &r.outcome {
-                            Ok(kpis) => {
-                                for (col, v) in values.iter_mut().zip(kpis) {
-                                    col.push(*v);
-                                }
-                                status.push("ok".into());
-                                errors.push(None);
-                            }
-                            Err(f) => {
-                                values.iter_mut().for_each(|col| col.push(f64::NAN));
-                                status.push(f.kind.clone());
-                                errors.push(Some(f.message.clone()));
-                            }
+                        Err(f) => {
+                            values.iter_mut().for_each(|col| col.push(f64::NAN));
+                            status.push(f.kind.clone());
+                            errors.push(Some(f.message.clone()));
                         }
                     }
-                    Ok(())
-                },
-                &mut |_| {
-                    if let Err(e) = Python::attach(|py| py.check_signals()) {
-                        interrupt = Some(e);
-                        cancel.store(true, Ordering::SeqCst);
-                    }
-                },
-            )
-        })
+                }
+                Ok(())
+            },
+            &mut |_| {
+                if signals.check_now() {
+                    cancel.store(true, Ordering::SeqCst);
+                }
+            },
+        )
     })?;
-    let done = done.map_err(|e| PdlError::new_err(format!("cannot start the worker threads: {e}")))?;
-    if let (Completion::Cancelled { .. }, Some(e)) = (done, interrupt) {
-        return Err(e);
-    }
+    // A cancelled study was cancelled by a signal, which `released` has raised already.
+    let _: Completion = done.map_err(|e| PdlError::new_err(e.to_string()))?;
     Ok(Columns {
         run,
         inputs,
@@ -642,7 +612,18 @@ fn sweep<'py>(
         grid.push(Axis { param, values });
     }
     let study = Study::new(&params.inner, scenario, Design::Sweep(Grid { axes: grid }), metrics).map_err(param_err)?;
-    run_columns(py, &study, jobs_of(n_jobs)?, runs)?.into_dict(py, &study)
+    let cols = run_columns(py, &study, jobs_of(n_jobs)?, runs)?;
+    let slopes = match cols.inputs.first() {
+        Some(x) => sweep_slopes(&study, x, &cols.values),
+        None => Vec::new(),
+    };
+    let out = cols.into_dict(py, &study)?;
+    let d = PyDict::new(py);
+    for s in slopes {
+        d.set_item(s.metric, s.slope)?;
+    }
+    out.set_item("_slopes", d)?;
+    Ok(out)
 }
 
 /// A Monte Carlo study: `tolerances` as the CLI writes them (`"valve.ks=norm:5%"`); `runs`
@@ -743,6 +724,25 @@ fn evaluate<'py>(
     Ok((arr.into_pyarray(py), cols.errors))
 }
 
+/// The vocabulary of a run kind, `(name, unit, meaning)`: `valve` and `braking` summaries,
+/// `valve_columns` and `braking_columns` trajectories.
+#[pyfunction]
+fn vocabulary(kind: &str) -> PyResult<Vec<(&'static str, &'static str, &'static str)>> {
+    fn keys<R>(t: &[pdl_core::metrics::keys::Key<R>]) -> Vec<(&'static str, &'static str, &'static str)> {
+        t.iter().map(|k| (k.name, k.unit, k.meaning)).collect()
+    }
+    let cols = |t: &[pdl_core::metrics::keys::Column]| t.iter().map(|k| (k.name, k.unit, k.meaning)).collect();
+    match kind {
+        "valve" => Ok(keys(&valve_run::SUMMARY)),
+        "braking" => Ok(keys(&braking_run::SUMMARY)),
+        "valve_columns" => Ok(cols(&pdl_core::trace::VALVE_COLUMNS)),
+        "braking_columns" => Ok(cols(&pdl_core::trace::BRAKING_COLUMNS)),
+        other => Err(ParamError::new_err(format!(
+            "kind = {other:?}: must be valve, braking, valve_columns or braking_columns"
+        ))),
+    }
+}
+
 /// The compiled module.
 #[pymodule]
 fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -753,10 +753,11 @@ fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let _ = Vec::<f64>::new().into_pyarray(py);
     m.add_class::<PyParams>()?;
     m.add_function(wrap_pyfunction!(simulate_valve, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_hil, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_braking, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(vocabulary, m)?)?;
     m.add("PdlError", py.get_type::<PdlError>())?;
     m.add("ParamError", py.get_type::<ParamError>())?;
     m.add("SolverError", py.get_type::<SolverError>())?;

@@ -94,7 +94,7 @@ PEDALS = [
     ("pedal-empty", "", "empty file"),
     ("pedal-not-a-number", "t_s,pm_mpa\n0,0\n1,x\n", "line 3: pm_mpa `x` is not a finite number"),
     ("pedal-time-not-increasing", "t_s,pm_mpa\n0,0\n1,2\n0.5,1\n", "line 4: t_s 0.5 must be after"),
-    ("pedal-missing-file", None, "No such file"),
+    ("pedal-missing-file", None, "no such pedal file"),
 ]
 
 

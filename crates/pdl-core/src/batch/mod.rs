@@ -154,6 +154,11 @@ pub struct Progress {
     pub elapsed_s: f64,
 }
 
+/// The worker threads of a study could not be started (the system refused them).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("cannot start the worker threads: {0}")]
+pub struct ThreadsError(pub String);
+
 /// Wall time a chunk aims at: long enough to amortise the hand-over, short enough for prompt
 /// progress and cancellation.
 const CHUNK_TARGET_S: f64 = 0.25;
@@ -171,11 +176,12 @@ pub fn execute<E>(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Completion, E>
 where
-    E: From<rayon::ThreadPoolBuildError>,
+    E: From<ThreadsError>,
 {
     let jobs = jobs.max(1);
     let pool = if jobs > 1 {
-        Some(rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?)
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build();
+        Some(pool.map_err(|e| ThreadsError(e.to_string()))?)
     } else {
         None
     };

@@ -1,154 +1,13 @@
-//! What one run of a study simulates, and the KPIs it reports (the same names as the CLI's JSON).
+//! What one run of a study simulates, and the KPIs it reports: the keys of the run kind's
+//! summary table that a study may report ([`crate::valve_run::SUMMARY`],
+//! [`crate::braking_run::SUMMARY`]), so a study's columns are the summary's names.
 
-use crate::braking_run::{self, BrakingRun};
+use crate::braking_run;
 use crate::error::{ParamError, PdlError};
+use crate::metrics::keys::{self, Key};
 use crate::params::{Params, Profile};
-use crate::scenario::{BrakingScenario, ValveScenario, pedal_time_s, with_pedal};
-use crate::valve_run::{self, ValveRun};
-
-/// A KPI a study can report, with its unit in the name.
-#[derive(Debug, Clone, Copy)]
-pub struct Metric<R> {
-    /// Column name, e.g. `dp_final_mpa`.
-    pub name: &'static str,
-    /// What it is.
-    pub doc: &'static str,
-    /// Its value in a finished run.
-    pub value: fn(&R) -> f64,
-}
-
-/// KPIs of a valve run.
-pub const VALVE_METRICS: [Metric<ValveRun>; 12] = [
-    Metric {
-        name: "dp_final_mpa",
-        doc: "limited Δp = p_m − p_w at the end",
-        value: |r| r.kpis.dp_final_pa * 1e-6,
-    },
-    Metric {
-        name: "pw_final_mpa",
-        doc: "wheel pressure at the end",
-        value: |r| r.kpis.pw_final_pa * 1e-6,
-    },
-    Metric {
-        name: "dp_lim_static_mpa",
-        doc: "static law eq 12 at the final current",
-        value: |r| r.kpis.dp_lim_static_pa * 1e-6,
-    },
-    Metric {
-        name: "settle_time_s",
-        doc: "Δp within ±2 % of its final value from",
-        value: |r| r.kpis.settle_time_s,
-    },
-    Metric {
-        name: "overshoot_mpa",
-        doc: "peak Δp after lift-off less the final",
-        value: |r| r.kpis.overshoot_pa * 1e-6,
-    },
-    Metric {
-        name: "openings",
-        doc: "valve openings (lift-offs)",
-        value: |r| r.kpis.openings as f64,
-    },
-    Metric {
-        name: "modulation_period_s",
-        doc: "mean time between openings (NaN with fewer than 2)",
-        value: |r| r.kpis.modulation_period_s,
-    },
-    Metric {
-        name: "x_min_mm",
-        doc: "smallest core position",
-        value: |r| r.kpis.x_min_m * 1e3,
-    },
-    Metric {
-        name: "x_max_mm",
-        doc: "largest core position",
-        value: |r| r.kpis.x_max_m * 1e3,
-    },
-    Metric {
-        name: "volume_error_rel",
-        doc: "fluid volume closure error",
-        value: |r| r.kpis.volume_error_rel,
-    },
-    Metric {
-        name: "steps",
-        doc: "accepted solver steps",
-        value: |r| r.stats.accepted as f64,
-    },
-    Metric {
-        name: "rhs_evals",
-        doc: "right-hand-side evaluations",
-        value: |r| r.stats.rhs_evals as f64,
-    },
-];
-
-/// KPIs of a braking (HIL) run.
-pub const BRAKING_METRICS: [Metric<BrakingRun>; 13] = [
-    Metric {
-        name: "rmse_mpa",
-        doc: "blending error, eq 32",
-        value: |r| r.kpis.rmse_mpa,
-    },
-    Metric {
-        name: "mean_decel_mps2",
-        doc: "mean deceleration, pedal to standstill",
-        value: |r| r.kpis.mean_decel_mps2,
-    },
-    Metric {
-        name: "mfdd_mps2",
-        doc: "mean fully developed deceleration (R13-H)",
-        value: |r| r.kpis.mfdd_mps2,
-    },
-    Metric {
-        name: "stop_distance_m",
-        doc: "distance from the pedal to standstill",
-        value: |r| r.kpis.stop_distance_m,
-    },
-    Metric {
-        name: "stop_time_s",
-        doc: "time from the pedal to standstill",
-        value: |r| r.kpis.stop_time_s,
-    },
-    Metric {
-        name: "energy_recovered_wh",
-        doc: "energy into the battery",
-        value: |r| r.kpis.energy_recovered_wh,
-    },
-    Metric {
-        name: "regen_share",
-        doc: "motor share of the braking work",
-        value: |r| r.kpis.regen_share,
-    },
-    Metric {
-        name: "pw_estimate_rmse_mpa",
-        doc: "error of the sensorless estimate p_m − p_regen",
-        value: |r| r.kpis.pw_estimate_rmse_mpa,
-    },
-    Metric {
-        name: "current_max_ma",
-        doc: "largest modulating inlet current",
-        value: |r| r.kpis.current_max_ma,
-    },
-    Metric {
-        name: "energy_balance_error_rel",
-        doc: "energy closure error",
-        value: |r| r.kpis.energy_balance_error_rel,
-    },
-    Metric {
-        name: "volume_error_rel",
-        doc: "fluid volume closure error",
-        value: |r| r.kpis.volume_error_rel,
-    },
-    Metric {
-        name: "stopped",
-        doc: "1 if the car came to rest",
-        value: |r| f64::from(u8::from(r.stopped)),
-    },
-    Metric {
-        name: "steps",
-        doc: "accepted solver steps",
-        value: |r| r.stats.accepted as f64,
-    },
-];
+use crate::scenario::{self, BrakingScenario, ValveScenario, pedal_time_s, with_pedal};
+use crate::valve_run;
 
 /// KPIs reported when the user names none.
 const VALVE_DEFAULT: [&str; 5] = [
@@ -194,16 +53,24 @@ impl StudyScenario {
     pub const NAMES: &'static str =
         "valve, fig7 (= fig7-3.5), fig7-1.5|2.5|3.5|4.5, fig9-130|150|170|190, mild, medium, dynamic";
 
-    /// A named scenario (pedal files are made with [`StudyScenario::Braking`] directly).
+    /// A scenario by name, or a braking event from a pedal file `NAME.csv` (the resolver every
+    /// surface uses: [`scenario::pedal`]).
     pub fn from_name(name: &str) -> Result<Self, ParamError> {
-        let bad = || ParamError::invalid("--scenario", name, format!("must be one of {}", Self::NAMES));
+        let bad = || {
+            ParamError::invalid(
+                "scenario",
+                name,
+                format!("must be one of {}, or a pedal file NAME.csv", Self::NAMES),
+            )
+        };
         if name == "valve" {
             return Ok(StudyScenario::Valve);
         }
-        if let Some(b) = BrakingScenario::from_name(name) {
+        if BrakingScenario::from_name(name).is_some() || scenario::is_pedal_file(name) {
+            let pedal = scenario::pedal(name)?;
             return Ok(StudyScenario::Braking {
-                name: name.to_string(),
-                pedal: b.pedal(),
+                name: pedal.label,
+                pedal: pedal.profile,
             });
         }
         let (fig, arg) = match name {
@@ -237,6 +104,26 @@ impl StudyScenario {
         }
     }
 
+    /// The nominal case in words, for a study's heading: the valve's current and inlet
+    /// plateau, or the braking event's start speed, peak pedal pressure and controller.
+    pub fn describe(&self, nominal: &Params) -> String {
+        let i = &nominal.inputs;
+        if self.is_braking() {
+            format!(
+                "braking from {} km/h, pedal to {} MPa, {} controller",
+                nominal.vehicle.v0_kmh,
+                i.pm_pa.max_value() * 1e-6,
+                nominal.control.controller.name()
+            )
+        } else {
+            format!(
+                "valve at {} mA, inlet to {} MPa",
+                i.current_a.max_value() * 1e3,
+                i.pm_pa.max_value() * 1e-6
+            )
+        }
+    }
+
     /// Whether runs simulate the braking system (else the valve alone).
     pub fn is_braking(&self) -> bool {
         matches!(self, StudyScenario::Braking { .. })
@@ -245,9 +132,18 @@ impl StudyScenario {
     /// Names of every KPI this scenario can report.
     pub fn metric_names(&self) -> Vec<&'static str> {
         if self.is_braking() {
-            BRAKING_METRICS.iter().map(|m| m.name).collect()
+            keys::study_names(&braking_run::SUMMARY)
         } else {
-            VALVE_METRICS.iter().map(|m| m.name).collect()
+            keys::study_names(&valve_run::SUMMARY)
+        }
+    }
+
+    /// Whether a sweep's slope of the KPI `name` means something (its key's `slope`).
+    pub fn has_slope(&self, name: &str) -> bool {
+        if self.is_braking() {
+            keys::find(&braking_run::SUMMARY, name).is_some_and(|k| k.slope)
+        } else {
+            keys::find(&valve_run::SUMMARY, name).is_some_and(|k| k.slope)
         }
     }
 
@@ -266,7 +162,7 @@ impl StudyScenario {
         for n in names {
             if !all.contains(&n.as_str()) {
                 return Err(ParamError::invalid(
-                    "--metric",
+                    "metric",
                     n,
                     format!("{} runs report {}", self.name(), all.join(", ")),
                 ));
@@ -293,18 +189,22 @@ impl StudyScenario {
 
     /// Simulate one parameter set and return the named KPIs, in order.
     pub fn run(&self, params: &Params, metrics: &[String]) -> Result<Vec<f64>, PdlError> {
-        fn pick<R>(table: &[Metric<R>], run: &R, names: &[String]) -> Vec<f64> {
+        fn pick<R>(table: &[Key<R>], run: &R, names: &[String]) -> Vec<f64> {
             names
                 .iter()
-                .map(|n| table.iter().find(|m| m.name == n).map_or(f64::NAN, |m| (m.value)(run)))
+                .map(|n| {
+                    keys::find(table, n)
+                        .and_then(|k| (k.value)(run).number())
+                        .unwrap_or(f64::NAN)
+                })
                 .collect()
         }
         if self.is_braking() {
             let run = braking_run::simulate(params, pedal_time_s(&params.inputs.pm_pa), &mut ())?;
-            Ok(pick(&BRAKING_METRICS, &run, metrics))
+            Ok(pick(&braking_run::SUMMARY, &run, metrics))
         } else {
             let run = valve_run::simulate(params, &mut ())?;
-            Ok(pick(&VALVE_METRICS, &run, metrics))
+            Ok(pick(&valve_run::SUMMARY, &run, metrics))
         }
     }
 }

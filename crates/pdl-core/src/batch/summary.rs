@@ -377,3 +377,68 @@ mod tests {
         }
     }
 }
+
+/// A sweep's sensitivity of one KPI to its one parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Slope {
+    /// The KPI.
+    pub metric: String,
+    /// The least-squares slope over the runs that gave a finite value (KPI unit per parameter
+    /// unit); NaN with fewer than two.
+    pub slope: f64,
+}
+
+/// The slopes of a one-parameter sweep: `x` the swept values, `kpis[k]` the values of
+/// `study.metrics[k]` (NaN where a run failed), one slope per KPI whose key says a slope means
+/// something ([`crate::metrics::keys::Key::slope`]: not a count, a flag, a closure error or a
+/// settling time). None for a grid of several parameters or a Monte Carlo study.
+pub fn sweep_slopes(study: &super::Study, x: &[f64], kpis: &[Vec<f64>]) -> Vec<Slope> {
+    if !matches!(study.design, super::Design::Sweep(_)) || study.design.params().len() != 1 {
+        return Vec::new();
+    }
+    study
+        .metrics
+        .iter()
+        .zip(kpis)
+        .filter(|(m, _)| study.scenario.has_slope(m))
+        .map(|(m, y)| Slope {
+            metric: m.clone(),
+            slope: least_squares_slope(x, y),
+        })
+        .collect()
+}
+
+/// Least-squares slope of `y` on `x` over the finite pairs; NaN with fewer than two.
+pub fn least_squares_slope(x: &[f64], y: &[f64]) -> f64 {
+    let pts: Vec<(f64, f64)> = x
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| (*a, *b))
+        .collect();
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return f64::NAN;
+    }
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+#[cfg(test)]
+mod slope_tests {
+    use super::*;
+
+    #[test]
+    fn slope_of_a_line_and_its_gaps() {
+        assert_eq!(least_squares_slope(&[0.0, 1.0, 2.0], &[1.0, 3.0, 5.0]), 2.0);
+        // A failed run (NaN) is left out, not counted as zero.
+        assert_eq!(least_squares_slope(&[0.0, 1.0, 2.0], &[1.0, f64::NAN, 5.0]), 2.0);
+        assert_eq!(least_squares_slope(&[0.0, 1.0], &[-1.0, -3.0]), -2.0);
+        assert!(least_squares_slope(&[1.0], &[1.0]).is_nan());
+    }
+}

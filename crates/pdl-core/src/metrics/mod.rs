@@ -2,6 +2,7 @@
 //! the vocabulary that names them for every surface.
 
 pub mod braking;
+pub mod keys;
 pub mod valve;
 
 pub use valve::{KPI_HISTORY, KpiTracker, ValveKpis};

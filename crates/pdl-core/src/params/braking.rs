@@ -424,6 +424,30 @@ pub enum ControllerKind {
     Pwm,
 }
 
+impl ControllerKind {
+    /// Every controller.
+    pub const ALL: [ControllerKind; 2] = [ControllerKind::Pdl, ControllerKind::Pwm];
+
+    /// The name used in TOML, on the command line and in Python.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Pdl => "pdl",
+            ControllerKind::Pwm => "pwm",
+        }
+    }
+}
+
+/// The one parser of a controller's name, for every surface.
+impl std::str::FromStr for ControllerKind {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| ParamError::invalid("controller", s, "must be pdl or pwm"))
+    }
+}
+
 /// The ECU: sampling, blending and the two valve controllers (MODEL.md §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

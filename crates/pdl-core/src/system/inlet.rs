@@ -19,6 +19,17 @@ pub enum Core {
     FullOpen,
 }
 
+impl Core {
+    /// The name every output uses (`seated`, `free`, `full_open`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Core::Seated => "seated",
+            Core::Free => "free",
+            Core::FullOpen => "full_open",
+        }
+    }
+}
+
 /// Smooth branch of the core position.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Zone {

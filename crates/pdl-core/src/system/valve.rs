@@ -41,11 +41,7 @@ pub struct ValveMode {
 impl ValveMode {
     /// The CSV/JSON name of the core mode.
     pub fn core_name(&self) -> &'static str {
-        match self.core {
-            Core::Seated => "seated",
-            Core::Free => "free",
-            Core::FullOpen => "full_open",
-        }
+        self.core.name()
     }
 }
 

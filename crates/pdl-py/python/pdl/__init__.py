@@ -24,9 +24,12 @@ __version__: str = _pdl.__version__
 __all__ = [
     "Params",
     "ValveResult",
+    "BrakingResult",
     "HilResult",
     "simulate_valve",
+    "simulate_braking",
     "simulate_hil",
+    "keys",
     "sweep",
     "monte_carlo",
     "evaluate",
@@ -162,23 +165,19 @@ class Params:
 
 
 class _Result:
-    """What a run returns: ``summary`` (the KPIs, the CLI's names) and ``stats``."""
-
-    _COUNTS = ("openings", "steps", "rhs_evals")
+    """What a run returns: ``summary``, every key of the CLI's ``--summary json`` with the same
+    value (a count is an int, a flag a bool, a value that does not exist ``None``), and
+    ``stats``, its solver keys (``steps``, ``rejected``, ..., ``events``). :func:`keys` says
+    what each key means and its unit."""
 
     def __init__(self, raw: Dict[str, Any]) -> None:
         # A failed run's partial result (``SolverError.partial``) has no summary or stats.
-        summary = dict(raw.get("summary", {}))
-        for key in self._COUNTS:
-            if key in summary:
-                summary[key] = int(summary[key])
-        if "stopped" in summary:
-            summary["stopped"] = bool(summary["stopped"])
-        self.summary: Dict[str, Any] = summary
+        self.summary: Dict[str, Any] = dict(raw.get("summary", {}))
         self.stats: Dict[str, Any] = dict(raw.get("stats", {}))
 
     def __repr__(self) -> str:
-        keys = ", ".join(f"{k}={v:.6g}" for k, v in list(self.summary.items())[:3])
+        shown = [(k, v) for k, v in self.summary.items() if isinstance(v, float)][:3]
+        keys = ", ".join(f"{k}={v:.6g}" for k, v in shown)
         return f"{type(self).__name__}({keys}, ...)"
 
 
@@ -233,7 +232,7 @@ class ValveResult(_Trace):
         return ax
 
 
-class HilResult(_Trace):
+class BrakingResult(_Trace):
     """A braking event at the ECU rate: ``t`` (s) and named arrays (``v_kmh``, ``pm_mpa``,
     ``pw_mpa``, ``p_regen_mpa``, ``p_equiv_mpa``, ``i_ma``, ...; the columns of ``pdl braking
     --out``), ``summary`` (the KPIs of ``pdl braking --summary json``) and ``stats``."""
@@ -283,13 +282,13 @@ def simulate_valve(
         raise
 
 
-def simulate_hil(
+def simulate_braking(
     scenario: str = "mild",
     controller: str = "pdl",
     params: Optional[Params] = None,
     *,
     max_trace_bytes: Optional[int] = None,
-) -> HilResult:
+) -> BrakingResult:
     """Simulate a braking event of the regenerative system from 80 km/h: ``scenario`` mild,
     medium, dynamic or a pedal file ``NAME.csv`` (a header ``t_s,pm_mpa``, then rows),
     ``controller`` pdl or pwm. A run the solver cannot finish raises :class:`SolverError`
@@ -298,10 +297,22 @@ def simulate_hil(
     if not isinstance(p, Params):
         raise ParamError(f"params must be a pdl.Params, not {type(p).__name__}")
     try:
-        return HilResult(_pdl.simulate_hil(p._inner, scenario, controller, max_trace_bytes))
+        return BrakingResult(_pdl.simulate_braking(p._inner, scenario, controller, max_trace_bytes))
     except SolverError as e:
-        _wrap_partial(e, HilResult)
+        _wrap_partial(e, BrakingResult)
         raise
+
+
+#: The earlier names of :func:`simulate_braking` and :class:`BrakingResult` (``pdl hil``).
+simulate_hil = simulate_braking
+HilResult = BrakingResult
+
+
+def keys(kind: str = "valve") -> List[Tuple[str, str, str]]:
+    """Every summary key of a run kind (``"valve"`` or ``"braking"``) and every trajectory
+    column (``"valve_columns"``, ``"braking_columns"``) as ``(name, unit, meaning)``: the
+    vocabulary the CLI and these results share (docs/keys.md)."""
+    return list(_pdl.vocabulary(kind))
 
 
 def _wrap_partial(e: SolverError, result: Any) -> None:
@@ -316,12 +327,18 @@ def _table(columns: Dict[str, Any]) -> Any:
     else the dict of NumPy arrays (``status`` and ``error`` as lists)."""
     lead = ["run", "stream"] if "stream" in columns else ["run"]
     order = [*lead, *columns["_params"], *columns["_metrics"], "status", "error"]
-    cols = {k: columns[k] if k in ("status", "error") else np.asarray(columns[k]) for k in order}
+    cols: Dict[str, Any] = {k: columns[k] if k in ("status", "error") else np.asarray(columns[k]) for k in order}
+    slopes = columns.get("_slopes")
     try:
         import pandas as pd
     except ImportError:
+        if slopes is not None:
+            cols["_slopes"] = dict(slopes)
         return cols
-    return pd.DataFrame(cols)
+    df = pd.DataFrame(cols)
+    if slopes is not None:
+        df.attrs["slopes"] = dict(slopes)
+    return df
 
 
 def _real(name: str, x: Any) -> float:
@@ -381,6 +398,9 @@ def sweep(
     from names to values (SI; ``None`` for the ±20 % default), the last varying fastest.
     Returns a tidy table: one row per run with ``run``, the parameters, the KPIs, ``status``
     and ``error`` (a pandas DataFrame if pandas is installed, else a dict of NumPy arrays).
+    A one-parameter sweep also gives the least-squares slope of each KPI where a slope means
+    something (as ``pdl sweep`` prints them): ``df.attrs["slopes"]``, or ``table["_slopes"]``
+    without pandas.
     """
     cols = _pdl.sweep(_params_of(params)._inner, _axes_spec(axes), scenario, _metric_list(metrics), n_jobs)
     return _table(cols)

@@ -13,9 +13,10 @@ __all__ = [
     "__version__",
     "evaluate",
     "monte_carlo",
-    "simulate_hil",
+    "simulate_braking",
     "simulate_valve",
     "sweep",
+    "vocabulary",
 ]
 
 class PdlError(Exception): ...
@@ -44,7 +45,8 @@ class _Params:
     def __eq__(self, value: object, /) -> bool: ...
 
 def simulate_valve(params: _Params, dt_out_s: Any = None, max_trace_bytes: Any = None) -> Dict[str, Any]: ...
-def simulate_hil(
+def vocabulary(kind: str) -> List[Tuple[str, str, str]]: ...
+def simulate_braking(
     params: _Params, scenario: str = "mild", controller: str = "pdl", max_trace_bytes: Any = None
 ) -> Dict[str, Any]: ...
 def sweep(
