@@ -1,4 +1,4 @@
-//! The paper's valve results (MODEL.md §10): the static law, fig 7 and fig 9.
+//! The paper's valve results (docs/model.md §7): the static law, fig 7 and fig 9.
 
 use pdl_core::params::{ContactModel, Params};
 use pdl_core::physics::inlet_valve::static_dp_limit_pa;
@@ -16,7 +16,7 @@ fn static_law_gives_model_md_values() {
         let dp = static_dp_limit_pa(&p.valve, i_ma * 1e-3) * 1e-6;
         assert!(
             (dp - expected).abs() <= 0.01,
-            "{i_ma} mA: {dp:.4} MPa, MODEL.md {expected}"
+            "{i_ma} mA: {dp:.4} MPa, expected {expected}"
         );
     }
 }
@@ -32,7 +32,7 @@ fn fig7_limits_dp_to_the_same_level_for_every_plateau() {
         .iter()
         .fold((f64::INFINITY, 0.0f64), |(l, h), &d| (l.min(d), h.max(d)));
     assert!((hi - lo) / hi <= 0.04, "fig7 final Δp spread {finals:?}");
-    // MODEL.md §10: outlet 0.3 / 1.3 / 2.3 / 3.3 MPa, each within 5 % of the static law in Δp.
+    // docs/model.md §7: outlet 0.3 / 1.3 / 2.3 / 3.3 MPa, each within 5 % of the static law in Δp.
     for ((c, k), pw_paper) in cases.iter().zip(&kpis).zip([0.3e6, 1.3e6, 2.3e6, 3.3e6]) {
         assert!(
             (k.dp_final_pa / dp_static - 1.0).abs() <= 0.05,
@@ -55,7 +55,7 @@ fn fig9_outlet_pressure_falls_linearly_with_current() {
     let base = Params::default();
     let cases = ValveScenario::Fig9.cases(&base);
     let pw: Vec<f64> = cases.iter().map(|c| run(&c.params).kpis.pw_final_pa).collect();
-    // MODEL.md §10: 2.1 → 0.7 MPa from 130 to 190 mA.
+    // docs/model.md §7: 2.1 → 0.7 MPa from 130 to 190 mA.
     assert!((pw[0] - 2.1e6).abs() <= 0.1e6, "130 mA: pw {}", pw[0]);
     assert!((pw[3] - 0.7e6).abs() <= 0.1e6, "190 mA: pw {}", pw[3]);
     for (c, pw) in cases.iter().zip(&pw) {
@@ -93,7 +93,7 @@ fn penalty_contact_agrees_with_event_contact_on_the_plateau() {
 
 #[test]
 fn fixed_step_penalty_run_matches_the_adaptive_event_run() {
-    // The real-time use of MODEL.md §2: penalty contact on a fixed 10 µs step.
+    // The real-time use of docs/model.md §2: penalty contact on a fixed 10 µs step.
     let p = Params::default();
     let event = run(&p).kpis;
     let mut fixed = p.clone();

@@ -45,7 +45,8 @@ enum Command {
     Mc(study_cmd::McArgs),
     /// Tune the PWM baseline by a grid search for its lowest mean RMSE over the three scenarios.
     TunePwm(tune_cmd::TuneArgs),
-    /// Print the parameter set as TOML: the defaults, or a file merged over them.
+    /// Print the parameter set as TOML, each field's meaning, unit, default and source in a
+    /// comment above it: the defaults, or a file and --set merged over them.
     Params {
         #[command(flatten)]
         model: ParamArgs,
@@ -133,7 +134,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Mc(args) => study_cmd::monte_carlo(&args),
         Command::Params { model } => {
             let p = model.load()?;
-            out!("{}", p.to_toml_string());
+            out!("{}", pdl_core::params::docs::annotated_toml(&p));
             Ok(())
         }
     }

@@ -1,4 +1,4 @@
-//! The paper's named valve scenarios (MODEL.md §6): each case is a parameter set and a label.
+//! The paper's named valve scenarios (docs/model.md §5): each case is a parameter set and a label.
 
 use crate::error::ParamError;
 use crate::params::{Params, Profile};
@@ -70,7 +70,7 @@ impl ValveScenario {
     }
 }
 
-/// The paper's vehicle-level braking scenarios (MODEL.md §6): from 80 km/h, pedal at 1.0 s.
+/// The paper's vehicle-level braking scenarios (docs/model.md §5): from 80 km/h, pedal at 1.0 s.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BrakingScenario {
     /// `p_m` 0 → 2.0 MPa over 1.0-2.5 s, then held.

@@ -83,7 +83,7 @@ fn pdl_err_with(py: Python<'_>, e: CorePdlError, partial: Option<Bound<'_, PyDic
     }
 }
 
-/// The whole parameter tree, with MODEL.md's defaults (SI units, unit in every name).
+/// The whole parameter tree, with the defaults of docs/model.md (SI units, unit in every name).
 #[pyclass(name = "_Params", module = "pdl._pdl", from_py_object)]
 #[derive(Clone)]
 pub struct PyParams {
@@ -319,6 +319,19 @@ impl PyParams {
     #[staticmethod]
     fn resolve(path: &str) -> PyResult<String> {
         paths::resolve(path).map(|p| p.path.to_string()).map_err(param_err)
+    }
+
+    /// What a parameter is: its field's doc (meaning, unit, default and source); a name
+    /// resolves as everywhere (a unique suffix will do).
+    #[staticmethod]
+    fn doc(path: &str) -> PyResult<String> {
+        let full = match Params::default().choice(path) {
+            Some(_) => path.to_string(),
+            None => paths::resolve(path).map_err(param_err)?.path.to_string(),
+        };
+        pdl_core::params::docs::of(&full)
+            .map(str::to_string)
+            .ok_or_else(|| ParamError::new_err(format!("parameter = {path}: has no description")))
     }
 
     /// Every scalar parameter path and its SI unit.

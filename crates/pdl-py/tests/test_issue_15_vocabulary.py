@@ -113,3 +113,26 @@ def test_a_missing_value_is_none_in_both():
     assert s["openings"] == 1
     assert s["modulation_period_s"] is None
     assert not math.isnan(s["dp_final_mpa"])
+
+
+def test_every_parameter_is_described():
+    for path, unit in pdl.Params.paths():
+        assert len(pdl.Params.doc(path)) > 10, path
+    assert "Default 340" in pdl.Params.doc("ks")
+    assert "Magnet force law" in pdl.Params.doc("valve.magnet")
+    with pytest.raises(pdl.ParamError, match="no such parameter"):
+        pdl.Params.doc("kss")
+
+
+def test_pdl_params_explains_every_field_and_reads_back(tmp_path):
+    exe = os.environ.get("PDL_CLI")
+    if not exe:
+        pytest.skip("PDL_CLI not set (scripts/test-all sets it)")
+    text = subprocess.run([exe, "params", "--set", "ks=320"], capture_output=True, text=True, check=True).stdout
+    lines = text.splitlines()
+    for k, line in enumerate(lines):
+        if " = " in line and not line.startswith("#"):
+            assert lines[k - 1].startswith("# "), line
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    assert pdl.Params.from_toml(str(path))["ks"] == 320.0

@@ -157,7 +157,7 @@ mod tests {
         let mut p = Params::default();
         p.control.prefill_pa = 0.0;
         let b = Blending::new(&p);
-        // MODEL.md §7: 351 N·m/MPa for the two front brakes.
+        // docs/model.md §10.1: 351 N·m/MPa for the two front brakes.
         assert!((b.k_brake * 1e6 - 351.1).abs() < 0.5, "{}", b.k_brake * 1e6);
         // 80 km/h: power-limited; the battery (34.2 kW electric) binds before the 45 kW motor.
         let c80 = b.capability_nm(&meas(80.0));

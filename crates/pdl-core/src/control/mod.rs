@@ -1,4 +1,4 @@
-//! Sampled controllers of the brake ECU (MODEL.md §8): regenerative blending, the PDL valve
+//! Sampled controllers of the brake ECU (docs/model.md §10.2): regenerative blending, the PDL valve
 //! controller and the PWM baseline. Each is called at the ECU rate with measurements and writes
 //! commands into a [`ControllerState`], which the braking system keeps in its mode so that a run
 //! stays a pure function of its inputs.

@@ -1,4 +1,4 @@
-//! The PWM baseline (MODEL.md §8): inlet and outlet valves switched fully open or shut by a PWM
+//! The PWM baseline (docs/model.md §10.2): inlet and outlet valves switched fully open or shut by a PWM
 //! signal at a fixed frequency, the duty from a PI controller on the measured wheel pressure.
 //!
 //! Each PWM period starts on an ECU sample: the error `e = p_w,target − p_w` (MPa) gives

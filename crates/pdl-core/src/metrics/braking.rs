@@ -1,4 +1,4 @@
-//! KPIs of a braking run (MODEL.md §9), computed at the ECU samples while the run goes.
+//! KPIs of a braking run (docs/model.md §9), computed at the ECU samples while the run goes.
 
 use crate::solver::Recorder;
 use crate::system::Vector;

@@ -125,7 +125,7 @@ pub fn markdown<R>(table: &[Key<R>]) -> String {
             "| `{}` | {} | {} | {} | {} |",
             k.name,
             k.unit,
-            k.meaning,
+            k.meaning.replace('|', "\\|"),
             yes(k.study),
             yes(k.slope)
         );
@@ -137,7 +137,7 @@ pub fn markdown<R>(table: &[Key<R>]) -> String {
 pub fn columns_markdown(columns: &[Column]) -> String {
     let mut s = String::from("| column | unit | meaning |\n|---|---|---|\n");
     for c in columns {
-        let _ = writeln!(s, "| `{}` | {} | {} |", c.name, c.unit, c.meaning);
+        let _ = writeln!(s, "| `{}` | {} | {} |", c.name, c.unit, c.meaning.replace('|', "\\|"));
     }
     s
 }

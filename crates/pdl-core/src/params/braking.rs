@@ -1,6 +1,6 @@
-//! Parameters of the regenerative braking system (MODEL.md §3, §4, §7, §8).
+//! Parameters of the regenerative braking system (docs/model.md §10).
 //!
-//! Defaults are MODEL.md's; where MODEL.md gives none the value is an engineering one, marked so.
+//! Each default states its source (the paper's Table 2, or docs/model.md); a value no source gives is an engineering one, marked so.
 
 use serde::{Deserialize, Serialize};
 
@@ -11,11 +11,11 @@ use crate::error::ParamError;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutletParams {
-    /// Bore diameter of the open valve (m). Default 0.6e-3 (MODEL.md §4).
+    /// Bore diameter of the open valve (m). Default 0.6e-3 (docs/model.md §10.1).
     pub d_bore: f64,
     /// Discharge coefficient (-). Default 0.62, as the inlet valve.
     pub cd: f64,
-    /// Delay from command to the valve actually switching (s). Default 3e-3 (MODEL.md §4).
+    /// Delay from command to the valve actually switching (s). Default 3e-3 (docs/model.md §10.1).
     pub delay_s: f64,
 }
 
@@ -42,11 +42,11 @@ impl OutletParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LpaParams {
-    /// Capacity (m³). Default 2.5e-6 (MODEL.md §4).
+    /// Capacity (m³). Default 2.5e-6 (docs/model.md §10.1).
     pub capacity_m3: f64,
     /// Spring preload pressure (Pa): the accumulator takes fluid only above it. Default 0.34e6.
     pub p_preload_pa: f64,
-    /// Pressure when full (Pa). Default 0.6e6 (engineering value; MODEL.md gives none).
+    /// Pressure when full (Pa). Default 0.6e6 (engineering value; the paper gives none).
     pub p_full_pa: f64,
 }
 
@@ -88,7 +88,7 @@ pub enum CoilModel {
     FirstOrder,
 }
 
-/// Inlet-valve coil (MODEL.md §3).
+/// Inlet-valve coil (docs/model.md §10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CoilParams {
@@ -142,7 +142,7 @@ impl CoilParams {
     }
 }
 
-/// Vehicle body (Table 2 and MODEL.md §7).
+/// Vehicle body (Table 2 and docs/model.md §10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleParams {
@@ -150,9 +150,9 @@ pub struct VehicleParams {
     pub mass: f64,
     /// Wheelbase (m). Default 2.50 (Table 2).
     pub wheelbase: f64,
-    /// Centre of gravity behind the front axle (m). Default 1.0 (MODEL.md §7).
+    /// Centre of gravity behind the front axle (m). Default 1.0 (docs/model.md §10.1).
     pub cg_to_front: f64,
-    /// Centre-of-gravity height (m). Default 0.55 (MODEL.md §7).
+    /// Centre-of-gravity height (m). Default 0.55 (docs/model.md §10.1).
     pub cg_height: f64,
     /// Frontal area (m²). Default 2.40 (Table 2).
     pub frontal_area: f64,
@@ -215,7 +215,7 @@ pub enum TyreModel {
     NoSlip,
 }
 
-/// Tyres and wheels (MODEL.md §7).
+/// Tyres and wheels (docs/model.md §10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TyreParams {
@@ -264,7 +264,7 @@ impl TyreParams {
     }
 }
 
-/// Friction brakes (MODEL.md §7).
+/// Friction brakes (docs/model.md §10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BrakeParams {
@@ -299,7 +299,7 @@ impl BrakeParams {
     }
 }
 
-/// Traction motor, used as a generator when braking (MODEL.md §7).
+/// Traction motor, used as a generator when braking (docs/model.md §10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MotorParams {
@@ -368,7 +368,7 @@ impl MotorParams {
     }
 }
 
-/// Traction battery (MODEL.md §7).
+/// Traction battery (docs/model.md §10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BatteryParams {
@@ -448,7 +448,7 @@ impl std::str::FromStr for ControllerKind {
     }
 }
 
-/// The ECU: sampling, blending and the two valve controllers (MODEL.md §8).
+/// The ECU: sampling, blending and the two valve controllers (docs/model.md §10.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlParams {

@@ -1,6 +1,6 @@
-//! Parameters: plain data with MODEL.md's defaults, TOML in and out, validation.
+//! Parameters: plain data with the defaults of docs/model.md, TOML in and out, validation.
 //!
-//! Every field is SI unless its name says otherwise (`phi_deg`). Names follow MODEL.md's symbols
+//! Every field is SI unless its name says otherwise (`phi_deg`). Names follow the symbols of docs/model.md
 //! in lower case (`ks`, `x0`, `rv`, ...). A TOML file may name any subset of fields: what it does
 //! not name keeps its default; a field the schema does not know is an error.
 
@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::ParamError;
 
 mod braking;
+pub mod docs;
 pub mod paths;
 pub mod units;
 
@@ -37,7 +38,7 @@ pub struct Params {
     pub lpa: LpaParams,
     /// Inlet-valve coil and its driver.
     pub coil: CoilParams,
-    /// Vehicle body (Table 2 of the paper and MODEL.md §7).
+    /// Vehicle body (Table 2 of the paper and docs/model.md §10.1).
     pub vehicle: VehicleParams,
     /// Tyres (Magic Formula) and wheel spin.
     pub tyre: TyreParams,
@@ -93,7 +94,7 @@ pub struct ValveParams {
     pub phi_deg: f64,
     /// Core and plug mass `m` (kg). Default 2.1e-3, Table 1.
     pub m: f64,
-    /// Viscous damping `B` (N·s/m). Default 1.5, engineering value (MODEL.md §2).
+    /// Viscous damping `B` (N·s/m). Default 1.5, engineering value (docs/model.md §2).
     pub b: f64,
     /// Orifice discharge coefficient `C_d` (-). Default 0.62, sharp-edged orifice.
     pub cd: f64,
@@ -206,7 +207,7 @@ impl Default for CaliperParams {
 pub enum Profile {
     /// The same value at all times.
     Constant {
-        /// The value.
+        /// The value, at every time.
         value: f64,
     },
     /// `from` until `t_start_s`, linear to `to` at `t_end_s`, then held.
@@ -258,7 +259,7 @@ impl Profile {
     }
 }
 
-/// Inputs and run length of a valve simulation (MODEL.md §6).
+/// Inputs and run length of a valve simulation (docs/model.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InputParams {

@@ -1,4 +1,4 @@
-//! Low-pressure accumulator: a spring-loaded piston behind the outlet valve (MODEL.md §4).
+//! Low-pressure accumulator: a spring-loaded piston behind the outlet valve (docs/model.md §10.1).
 
 use crate::params::LpaParams;
 

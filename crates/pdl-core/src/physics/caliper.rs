@@ -108,7 +108,7 @@ mod tests {
         let p = CaliperParams::default();
         let c = PvCurve::new(&p);
         let v_clear = p.aw * p.xwm;
-        // End of clearance: 0.1 MPa (MODEL.md §5).
+        // End of clearance: 0.1 MPa (docs/model.md §4).
         let (p_end, _) = c.pressure(v_clear, 1);
         assert!((p_end - 0.1005e6).abs() < 1e2, "{p_end}");
         // 0.05 mm into pad compression: k_wp x_wm + E/D · 0.05 mm.

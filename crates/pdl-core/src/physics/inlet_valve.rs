@@ -59,7 +59,7 @@ mod tests {
     #[test]
     fn geometry_matches_model_md() {
         let g = SeatGeometry::new(&ValveParams::default());
-        // MODEL.md §2: A_s = 0.5875 mm², cap reached at x ≈ 0.14 mm.
+        // docs/model.md §2: A_s = 0.5875 mm², cap reached at x ≈ 0.14 mm.
         assert!(
             (g.pressure_area_m2 * 1e6 - 0.5875).abs() < 5e-4,
             "{}",
@@ -77,7 +77,7 @@ mod tests {
             let back = current_for_dp_limit_a(&p, dp * 1e6) * 1e3;
             assert!((back - i_ma).abs() < 1e-9);
         }
-        // Slope 22.38 MPa/A and offset −1.968 MPa (MODEL.md §2).
+        // Slope 22.38 MPa/A and offset −1.968 MPa (docs/model.md §2).
         let slope = (static_dp_limit_pa(&p, 1.0) - static_dp_limit_pa(&p, 0.0)) * 1e-6;
         assert!((slope - 22.38).abs() < 0.02, "{slope}");
         assert!((static_dp_limit_pa(&p, 0.0) * 1e-6 + 1.968).abs() < 0.002);

@@ -1,4 +1,4 @@
-//! The regenerative braking system as one hybrid system (MODEL.md §3-8): the front brake circuit
+//! The regenerative braking system as one hybrid system (docs/model.md §10): the front brake circuit
 //! (inlet valve, wheel cylinder, outlet valve, accumulator), the coil, the vehicle with its axles
 //! and tyres, the motor and the battery, and the ECU sampled at `control.sample_hz`.
 //!

@@ -1,5 +1,5 @@
 //! The inlet valve's core as a hybrid component: forces, flow, stops, guards and resets
-//! (MODEL.md §2). Shared by the valve-only system and the braking system, which differ only in
+//! (docs/model.md §2). Shared by the valve-only system and the braking system, which differ only in
 //! what lies downstream of the valve.
 
 use super::Guards;

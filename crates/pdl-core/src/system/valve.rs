@@ -1,4 +1,4 @@
-//! The inlet valve and its wheel cylinder as a hybrid system (MODEL.md §2, §5).
+//! The inlet valve and its wheel cylinder as a hybrid system (docs/model.md §1-6).
 //!
 //! State `y = [x, v, V_w, V_in]`: core position (m, 0 = seated), core velocity (m/s), fluid volume
 //! in the wheel cylinder (m³) and fluid volume that has left the master cylinder (m³). The last two

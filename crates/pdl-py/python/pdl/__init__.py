@@ -70,7 +70,7 @@ class _Section:
 
 
 class Params:
-    """The full parameter tree with MODEL.md's defaults (SI units, unit in every name).
+    """The full parameter tree with the defaults of docs/model.md (SI units, unit in every name).
 
     Values are read and written by dotted path or a unique suffix of one (``p["valve.ks"]``,
     ``p["ks"]``) or as attributes (``p.valve.ks``). Every write is validated at once: an unknown
@@ -126,6 +126,12 @@ class Params:
     def paths() -> List[Tuple[str, str]]:
         """Every scalar parameter path with its SI unit."""
         return list(_pdl._Params.paths())
+
+    @staticmethod
+    def doc(name: str) -> str:
+        """What a parameter is: its meaning, unit, default and the default's source
+        (``Params.doc("ks")``), as ``pdl params`` and docs/model.md §11 say."""
+        return str(_pdl._Params.doc(name))
 
     @staticmethod
     def resolve(name: str) -> str:
