@@ -115,6 +115,39 @@ pub struct InletValve {
     pub(crate) nudge_m: f64,
 }
 
+/// The forces on the free core at one instant (eq 14), term by term, so the net force and its
+/// partial derivatives come from one law ([`InletValve::forces`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreForces {
+    /// The magnet's closing force and its partials.
+    pub magnet: crate::physics::magnet::MagnetForce,
+    /// Spring force `k_s (x_0 + x_m − x)` (N), opening.
+    pub spring_n: f64,
+    /// `A_s − 2 C_d² cos φ A_j(x)` (m²): the hydrostatic less the steady flow force per Pa.
+    pub pressure_coef_m2: f64,
+    /// The pressure drop it acts on (Pa).
+    pub dp_pa: f64,
+    /// Transient flow force `−ρ L q̇` (N).
+    pub transient_n: f64,
+    /// Penalty contact force (N) and its partials in `x` (N/m) and `v` (N·s/m).
+    pub contact_n: f64,
+    /// See `contact_n`.
+    pub contact_x: f64,
+    /// See `contact_n`.
+    pub contact_v: f64,
+    /// Viscous damping force `B v` (N), resisting.
+    pub damping_n: f64,
+}
+
+impl CoreForces {
+    /// Net force in `+x` (N): `−F_e + F_s + F_h − B v` (+ contact).
+    #[inline(always)]
+    pub fn net_n(&self) -> f64 {
+        -self.magnet.force_n + self.spring_n + self.pressure_coef_m2 * self.dp_pa + self.transient_n + self.contact_n
+            - self.damping_n
+    }
+}
+
 /// Flow through the valve and the net force on its core at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InletState {
@@ -245,12 +278,55 @@ impl InletValve {
         }
         let dp_dot = dp_dot_ext - dpw_dv * of.q;
         let q_dot = of.q_a * a_geom_x * v + of.q_dp * dp_dot;
-        let mag = self.magnet.force(current_a, x);
-        let f_static = (self.geometry.pressure_area_m2 - self.k_flow_force * a_geom) * dp;
-        let (f_contact, _, _) = self.contact_force(zone, x, v);
-        let force_n =
-            -mag.force_n + self.spring_at_seat_n - self.ks * x + f_static - self.rho_l * q_dot + f_contact - self.b * v;
+        let force_n = self.forces(x, v, zone, current_a, dp, a_geom, q_dot).net_n();
         InletState { q: of.q, force_n }
+    }
+
+    /// The terms of eq 14 on the free core at `(x, v)` on `zone` (the effective state), for coil
+    /// current `current_a` (A), pressure drop `dp` (Pa), geometric flow area `a_geom` (m²) and
+    /// flow rate of change `q_dot` (m³/s²): the one force law of the valve and the braking
+    /// systems (docs/model.md §2).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn forces(&self, x: f64, v: f64, zone: Zone, current_a: f64, dp: f64, a_geom: f64, q_dot: f64) -> CoreForces {
+        let (contact_n, contact_x, contact_v) = self.contact_force(zone, x, v);
+        CoreForces {
+            magnet: self.magnet.force(current_a, x),
+            spring_n: self.spring_at_seat_n - self.ks * x,
+            // Hydrostatic force opens, steady flow force closes (eq 20-22).
+            pressure_coef_m2: self.geometry.pressure_area_m2 - self.k_flow_force * a_geom,
+            dp_pa: dp,
+            transient_n: -self.rho_l * q_dot,
+            contact_n,
+            contact_x,
+            contact_v,
+            damping_n: self.b * v,
+        }
+    }
+
+    /// The partial derivatives of the net force of `f` (the terms at one instant), by the
+    /// chain rule through `q̇`: `a_geom_x = ∂A/∂x` (m), `dpw_dvw = p_w'(V_w)` (Pa/m³), `pm_dot`
+    /// (Pa/s), `current_dot` (A/s) and `qdot`, the partials of `q̇` in `x`, `v`, `V_w` and `t`.
+    /// For the valve system's analytic Jacobian.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn force_partials(
+        &self,
+        f: &CoreForces,
+        a_geom_x: f64,
+        dpw_dvw: f64,
+        pm_dot: f64,
+        current_dot: f64,
+        qdot: [f64; 4],
+    ) -> [f64; 4] {
+        let [qdot_x, qdot_v, qdot_vw, qdot_t] = qdot;
+        let dp = f.dp_pa;
+        [
+            -f.magnet.d_dx - self.ks - self.k_flow_force * a_geom_x * dp - self.rho_l * qdot_x + f.contact_x,
+            -self.rho_l * qdot_v + f.contact_v - self.b,
+            -f.pressure_coef_m2 * dpw_dvw - self.rho_l * qdot_vw,
+            -f.magnet.d_di * current_dot + f.pressure_coef_m2 * pm_dot - self.rho_l * qdot_t,
+        ]
     }
 
     /// Write the core's guards for `(core, zone, x)` into `g`. `held_force` is the net force the

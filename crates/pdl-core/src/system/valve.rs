@@ -168,14 +168,8 @@ impl ValveSystem {
         }
 
         let (current, current_dot) = self.current.eval(t);
-        let mag = iv.magnet.force(current, x);
-        let f_spring = iv.spring_at_seat_n - iv.ks * x;
-        let a_s = iv.geometry.pressure_area_m2;
-        // Hydrostatic force opens, steady flow force closes (eq 20-22).
-        let f_static = (a_s - iv.k_flow_force * a_geom) * dp;
-        let f_transient = -iv.rho_l * q_dot;
-        let (f_contact, contact_x, contact_v) = iv.contact_force(zone, x, vel);
-        let force = -mag.force_n + f_spring + f_static + f_transient + f_contact - iv.b * vel;
+        let forces = iv.forces(x, vel, zone, current, dp, a_geom, q_dot);
+        let force = forces.net_n();
         let inv_m = iv.inv_mass;
         f[X] = vel;
         f[V] = force * inv_m;
@@ -195,10 +189,14 @@ impl ValveSystem {
             let qdot_vw = -dpw_dvw * (of.q_adp * a_geom_x * vel + of.q_dpdp * dp_dot) + of.q_dp * dpdot_vw;
             let qdot_t = pm_dot * (of.q_adp * a_geom_x * vel + of.q_dpdp * dp_dot) + of.q_dp * dpdot_t;
 
-            let force_x = -mag.d_dx - iv.ks - iv.k_flow_force * a_geom_x * dp - iv.rho_l * qdot_x + contact_x;
-            let force_v = -iv.rho_l * qdot_v + contact_v - iv.b;
-            let force_vw = -(a_s - iv.k_flow_force * a_geom) * dpw_dvw - iv.rho_l * qdot_vw;
-            let force_t = -mag.d_di * current_dot + (a_s - iv.k_flow_force * a_geom) * pm_dot - iv.rho_l * qdot_t;
+            let [force_x, force_v, force_vw, force_t] = iv.force_partials(
+                &forces,
+                a_geom_x,
+                dpw_dvw,
+                pm_dot,
+                current_dot,
+                [qdot_x, qdot_v, qdot_vw, qdot_t],
+            );
 
             jac.fill(0.0);
             jac[(X, V)] = 1.0;
