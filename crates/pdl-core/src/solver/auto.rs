@@ -6,7 +6,7 @@
 //! `h·ρ(J)` that does not depend on units); back to explicit after 15 accepted steps below 2.5.
 //! The thresholds follow DOPRI5 and OrdinaryDiffEq's `AutoSwitch`.
 
-use super::explicit::Dp5;
+use super::dp5::Dp5;
 use super::rosenbrock::Rodas4;
 use super::{Attempt, DenseOutput, Stats, Stepper};
 use crate::error::SolverError;

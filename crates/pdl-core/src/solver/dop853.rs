@@ -6,13 +6,11 @@
 //! dense output of an accepted step. Order 8 against Tsit5's 5: at tight tolerances on a smooth
 //! stretch it takes a fraction of the steps, which pays for its 2.5× stages.
 //!
-//! The tableau is data (sparse rows of `(j, a_ij)`) rather than unrolled by hand as in the
-//! fifth-order methods: sixteen stages with up to nine terms each would be a page of arithmetic
-//! that no reader could check against the paper, and the loops over these constant rows are
-//! unrolled by the compiler (`cargo bench --bench valve -- step_cost` has the bare step).
+//! The tableau is data (sparse rows of `(j, a_ij)`), a [`Tableau`] of the one explicit stepper
+//! ([`super::erk`]), as every explicit method is.
 
-use super::{Attempt, DenseOutput, Stats, Stepper};
-use crate::error::SolverError;
+use super::Stats;
+use super::erk::{Erk, Row, Tableau};
 use crate::system::{HybridSystem, Vector};
 
 /// Stages of a step, the first-same-as-last one included (`k[12] = f(t + h, y₁)`).
@@ -227,155 +225,69 @@ const D: [&[(usize, f64)]; 4] = [
     ],
 ];
 
+/// The DOP853 tableau.
+pub struct Dop853Tableau;
+
 /// DOP853 with first-same-as-last reuse of `f(t₁, y₁)` and a dense output built only for
-/// accepted steps (in `Stepper::prepare_dense`).
-pub struct Dop853<const N: usize> {
-    f0_valid: bool,
-    t0: f64,
-    t1: f64,
-    h: f64,
-    y0: Vector<N>,
-    /// The sixteen stages of the last attempt (`k[13..16]` once its dense output is built).
-    k: [Vector<N>; 16],
-    /// The third-order error estimate of the last attempt (`Stepper::second_error`).
-    err3: Vector<N>,
-    /// The interpolant `F_0 … F_6`: `y(t₀ + θh) = y₀ + θ(F₀ + θ'(F₁ + θ(F₂ + θ'(F₃ + θ(F₄ +
-    /// θ'(F₅ + θ F₆))))))`, `θ' = 1 − θ`.
-    f: [Vector<N>; 7],
-}
+/// accepted steps (in `Stepper::prepare_dense`): sixteen stage vectors, the interpolant
+/// `F_0 … F_6`, `y(t₀ + θh) = y₀ + θ(F₀ + θ'(F₁ + θ(F₂ + θ'(F₃ + θ(F₄ + θ'(F₅ + θ F₆))))))`,
+/// `θ' = 1 − θ`.
+pub type Dop853<const N: usize> = Erk<Dop853Tableau, N, 16, 7>;
 
-impl<const N: usize> Dop853<N> {
-    /// `Σ_j a_j k_j` over a sparse, non-empty row.
-    #[inline(always)]
-    fn combine(&self, row: &[(usize, f64)]) -> Vector<N> {
-        let (&(j0, a0), rest) = row.split_first().expect("a tableau row has an entry");
-        let mut s = self.k[j0] * a0;
-        for &(j, a) in rest {
-            s += self.k[j] * a;
-        }
-        s
-    }
-}
-
-impl<const N: usize> DenseOutput<N> for Dop853<N> {
-    fn t0(&self) -> f64 {
-        self.t0
-    }
-    fn t1(&self) -> f64 {
-        self.t1
-    }
-    #[inline]
-    fn eval(&self, t: f64) -> Vector<N> {
-        let th = (t - self.t0) / self.h;
-        let th1 = 1.0 - th;
-        let f = &self.f;
-        let inner = f[4] + (f[5] + f[6] * th) * th1;
-        self.y0 + (f[0] + (f[1] + (f[2] + (f[3] + inner * th) * th1) * th) * th1) * th
-    }
-}
-
-impl<const N: usize> Stepper<N> for Dop853<N> {
-    #[inline(always)]
-    fn error_exponent(&self) -> u32 {
-        8
-    }
-
-    fn new() -> Self {
-        Dop853 {
-            f0_valid: false,
-            t0: 0.0,
-            t1: 0.0,
-            h: 1.0,
-            y0: Vector::zeros(),
-            k: [Vector::zeros(); 16],
-            err3: Vector::zeros(),
-            f: [Vector::zeros(); 7],
-        }
-    }
+impl Tableau for Dop853Tableau {
+    const ERROR_EXPONENT: u32 = 8;
+    const STAGES: usize = STAGES;
+    const C: &'static [f64] = &C;
+    const A: &'static [Row] = &A;
+    const E: Row = &E5;
+    const E2: Option<Row> = Some(&E3);
+    const ONE_TERM_H_FIRST: bool = false;
+    const DENSE: usize = 7;
 
     #[inline(always)]
-    fn attempt<S: HybridSystem<N>>(
-        &mut self,
-        sys: &S,
-        mode: &S::Mode,
-        t: f64,
-        y: &Vector<N>,
-        h: f64,
-        stats: &mut Stats,
-    ) -> Result<Attempt<N>, SolverError> {
-        if !self.f0_valid {
-            self.k[0] = sys.rhs(t, y, mode);
-            stats.rhs_evals += 1;
-            self.f0_valid = true;
-        }
-        // Spelled out per stage so each row is a constant and its loop unrolls (a runtime
-        // loop over the stages made the bare step 425 ns instead of 262).
-        macro_rules! stages {
-            ($($i:literal)*) => {$(
-                let yi = y + self.combine(A[$i]) * h;
-                self.k[$i] = sys.rhs(t + C[$i] * h, &yi, mode);
-            )*};
-        }
-        stages!(1 2 3 4 5 6 7 8 9 10 11);
-        let y1 = y + self.combine(A[STAGES - 1]) * h;
-        self.k[STAGES - 1] = sys.rhs(t + h, &y1, mode);
-        stats.rhs_evals += STAGES as u64 - 1;
-        let err = self.combine(&E5) * h;
-        self.err3 = self.combine(&E3) * h;
-        self.y0 = *y;
-        self.f[0] = y1 - y;
-        self.t0 = t;
-        self.t1 = t + h;
-        self.h = h;
-        Ok(Attempt { y1, err })
-    }
-
-    fn second_error(&self) -> Option<&Vector<N>> {
-        Some(&self.err3)
+    fn after_attempt<const N: usize, const K: usize, const F: usize>(s: &mut Erk<Self, N, K, F>) {
+        s.f[0] = s.y1 - s.y0;
     }
 
     /// Hairer's combination of the two estimates, `‖e₅‖² / √(‖e₅‖² + 0.01 ‖e₃‖²)`: of order 8
     /// as `h → 0` (the third-order estimate dominates the denominator), and never more
     /// pessimistic than the fifth-order one alone.
     #[inline(always)]
-    fn combine_error_norms(&self, e5: f64, e3: f64) -> f64 {
+    fn combine_error_norms(e5: f64, e3: f64) -> f64 {
         let denominator = (e5 * e5 + 0.01 * e3 * e3).sqrt();
         if denominator > 0.0 { e5 * e5 / denominator } else { 0.0 }
     }
 
-    fn prepare_dense<S: HybridSystem<N>>(&mut self, sys: &S, mode: &S::Mode, stats: &mut Stats) {
-        let (t, h) = (self.t0, self.h);
+    fn prepare_dense<S: HybridSystem<N>, const N: usize, const K: usize, const F: usize>(
+        s: &mut Erk<Self, N, K, F>,
+        sys: &S,
+        mode: &S::Mode,
+        stats: &mut Stats,
+    ) {
+        let (t, h) = (s.t0, s.h);
         macro_rules! stages {
             ($($i:literal)*) => {$(
-                let yi = self.y0 + self.combine(A[$i]) * h;
-                self.k[$i] = sys.rhs(t + C[$i] * h, &yi, mode);
+                let yi = s.y0 + s.combine_h(A[$i], h);
+                s.k[$i] = sys.rhs(t + C[$i] * h, &yi, mode);
             )*};
         }
         stages!(13 14 15);
         stats.rhs_evals += 16 - STAGES as u64;
-        let dy = self.f[0];
-        self.f[1] = self.k[0] * h - dy;
-        self.f[2] = dy * 2.0 - (self.k[STAGES - 1] + self.k[0]) * h;
-        self.f[3] = self.combine(D[0]) * h;
-        self.f[4] = self.combine(D[1]) * h;
-        self.f[5] = self.combine(D[2]) * h;
-        self.f[6] = self.combine(D[3]) * h;
+        let dy = s.f[0];
+        s.f[1] = s.k[0] * h - dy;
+        s.f[2] = dy * 2.0 - (s.k[STAGES - 1] + s.k[0]) * h;
+        s.f[3] = s.combine_h(D[0], h);
+        s.f[4] = s.combine_h(D[1], h);
+        s.f[5] = s.combine_h(D[2], h);
+        s.f[6] = s.combine_h(D[3], h);
     }
 
-    fn accepted(&mut self) {
-        self.k[0] = self.k[STAGES - 1];
-    }
-
-    fn invalidate(&mut self) {
-        self.f0_valid = false;
-    }
-
-    fn truncate(&mut self, t: f64) {
-        self.t1 = t;
-    }
-
-    fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
-        self.f0_valid.then_some(&mut self.k[0])
+    #[inline]
+    fn eval<const N: usize, const K: usize, const F: usize>(s: &Erk<Self, N, K, F>, th: f64) -> Vector<N> {
+        let th1 = 1.0 - th;
+        let f = &s.f;
+        let inner = f[4] + (f[5] + f[6] * th) * th1;
+        s.y0 + (f[0] + (f[1] + (f[2] + (f[3] + inner * th) * th1) * th) * th1) * th
     }
 }
 

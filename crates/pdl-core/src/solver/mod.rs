@@ -10,8 +10,9 @@
 mod auto;
 mod bs3;
 mod dop853;
+mod dp5;
+mod erk;
 mod events;
-mod explicit;
 pub mod lu;
 mod rosenbrock;
 mod tsit5;
@@ -23,7 +24,7 @@ use crate::system::{Guards, HybridSystem, MAX_EVENT_KINDS, MAX_GUARDS, Vector};
 pub use auto::Auto;
 pub use bs3::Bs3;
 pub use dop853::Dop853;
-pub use explicit::Dp5;
+pub use dp5::Dp5;
 pub use rosenbrock::{Rodas4, Rosenbrock23};
 pub use tsit5::Tsit5;
 

@@ -5,9 +5,8 @@
 //! new stages), smaller principal error coefficients, so fewer steps at a given accuracy on the
 //! valve. Coefficients as in OrdinaryDiffEq.jl's `Tsit5` (and diffsol's `tsit45`).
 
-use super::{Attempt, DenseOutput, Stats, Stepper};
-use crate::error::SolverError;
-use crate::system::{HybridSystem, Vector};
+use super::erk::{Erk, Row, Tableau};
+use crate::system::Vector;
 
 const C2: f64 = 0.161;
 const C3: f64 = 0.327;
@@ -76,104 +75,46 @@ const R: [[f64; 4]; 7] = [
     [0.0, 1.5, -4.0, 2.5],
 ];
 
-/// Tsitouras 5(4) with first-same-as-last reuse of the last stage.
-pub struct Tsit5<const N: usize> {
-    f0_valid: bool,
-    t0: f64,
-    t1: f64,
-    h: f64,
-    y0: Vector<N>,
-    /// The seven stages of the last attempt; `k[6]` is `f(t₁, y₁)`, the next step's first.
-    k: [Vector<N>; 7],
-}
+/// The Tsitouras 5(4) tableau.
+pub struct Tsit5Tableau;
 
-impl<const N: usize> DenseOutput<N> for Tsit5<N> {
-    fn t0(&self) -> f64 {
-        self.t0
-    }
-    fn t1(&self) -> f64 {
-        self.t1
-    }
+/// Tsitouras 5(4) with first-same-as-last reuse of the last stage; its dense output is read
+/// from the stages themselves.
+pub type Tsit5<const N: usize> = Erk<Tsit5Tableau, N, 7, 0>;
+
+impl Tableau for Tsit5Tableau {
+    const ERROR_EXPONENT: u32 = 5;
+    const STAGES: usize = 7;
+    const C: &'static [f64] = &[0.0, C2, C3, C4, C5, 1.0, 1.0];
+    const A: &'static [Row] = &[
+        &[],
+        &[(0, A21)],
+        &[(0, A31), (1, A32)],
+        &[(0, A41), (1, A42), (2, A43)],
+        &[(0, A51), (1, A52), (2, A53), (3, A54)],
+        &[(0, A61), (1, A62), (2, A63), (3, A64), (4, A65)],
+        &[(0, B1), (1, B2), (2, B3), (3, B4), (4, B5), (5, B6)],
+    ];
+    const E: Row = &[
+        (0, E[0]),
+        (1, E[1]),
+        (2, E[2]),
+        (3, E[3]),
+        (4, E[4]),
+        (5, E[5]),
+        (6, E[6]),
+    ];
+    const ONE_TERM_H_FIRST: bool = true;
+    const DENSE: usize = 0;
+
     #[inline]
-    fn eval(&self, t: f64) -> Vector<N> {
-        let th = (t - self.t0) / self.h;
-        let mut y = self.y0;
-        for (k, r) in self.k.iter().zip(&R) {
+    fn eval<const N: usize, const K: usize, const F: usize>(s: &Erk<Self, N, K, F>, th: f64) -> Vector<N> {
+        let mut y = s.y0;
+        for (k, r) in s.k.iter().zip(&R) {
             let b = th * (r[0] + th * (r[1] + th * (r[2] + th * r[3])));
-            y += k * (b * self.h);
+            y += k * (b * s.h);
         }
         y
-    }
-}
-
-impl<const N: usize> Stepper<N> for Tsit5<N> {
-    #[inline(always)]
-    fn error_exponent(&self) -> u32 {
-        5
-    }
-
-    fn new() -> Self {
-        Tsit5 {
-            f0_valid: false,
-            t0: 0.0,
-            t1: 0.0,
-            h: 1.0,
-            y0: Vector::zeros(),
-            k: [Vector::zeros(); 7],
-        }
-    }
-
-    #[inline(always)]
-    fn attempt<S: HybridSystem<N>>(
-        &mut self,
-        sys: &S,
-        mode: &S::Mode,
-        t: f64,
-        y: &Vector<N>,
-        h: f64,
-        stats: &mut Stats,
-    ) -> Result<Attempt<N>, SolverError> {
-        if !self.f0_valid {
-            self.k[0] = sys.rhs(t, y, mode);
-            stats.rhs_evals += 1;
-            self.f0_valid = true;
-        }
-        let k1 = self.k[0];
-        let k2 = sys.rhs(t + C2 * h, &(y + k1 * (A21 * h)), mode);
-        let k3 = sys.rhs(t + C3 * h, &(y + (k1 * A31 + k2 * A32) * h), mode);
-        let k4 = sys.rhs(t + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h), mode);
-        let k5 = sys.rhs(t + C5 * h, &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h), mode);
-        let k6 = sys.rhs(
-            t + h,
-            &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
-            mode,
-        );
-        let y1 = y + (k1 * B1 + k2 * B2 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * h;
-        let k7 = sys.rhs(t + h, &y1, mode);
-        stats.rhs_evals += 6;
-        let err = (k1 * E[0] + k2 * E[1] + k3 * E[2] + k4 * E[3] + k5 * E[4] + k6 * E[5] + k7 * E[6]) * h;
-        self.k = [k1, k2, k3, k4, k5, k6, k7];
-        self.y0 = *y;
-        self.t0 = t;
-        self.t1 = t + h;
-        self.h = h;
-        Ok(Attempt { y1, err })
-    }
-
-    fn accepted(&mut self) {
-        self.k[0] = self.k[6];
-    }
-
-    fn invalidate(&mut self) {
-        self.f0_valid = false;
-    }
-
-    fn truncate(&mut self, t: f64) {
-        self.t1 = t;
-    }
-
-    fn fsal_mut(&mut self) -> Option<&mut Vector<N>> {
-        self.f0_valid.then_some(&mut self.k[0])
     }
 }
 
