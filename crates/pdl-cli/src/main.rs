@@ -11,6 +11,7 @@ mod braking_cmd;
 mod csv_out;
 mod parquet_out;
 mod plot;
+mod progress;
 mod signals;
 mod study_cmd;
 mod summary_out;

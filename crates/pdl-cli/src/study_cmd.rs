@@ -7,32 +7,21 @@
 //! interrupted (what was done is kept).
 
 use std::fs::{File, OpenOptions};
-use std::io::{BufReader, IsTerminal, Write};
+use std::io::{BufReader, Write};
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
+
+use crate::progress::{ProgressMode, Reporter};
 use pdl_core::batch::design::{
     Axis, DEFAULT_STEPS, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, around, parse_value, spaced,
 };
 use pdl_core::batch::summary::{Collector, Slope, Spec, StudySummary, sweep_slopes};
-use pdl_core::batch::{Completion, Design, Progress, RunRecord, Sampling, Study, StudyScenario, execute, table};
+use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute, table};
 use pdl_core::params::paths;
 use serde_json::{Value, json};
 
 use crate::CliError;
-
-/// How progress is shown on stderr.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ProgressMode {
-    /// A bar when stderr is a terminal, else nothing (default).
-    Auto,
-    /// A progress bar.
-    Bar,
-    /// One JSON object per chunk: `{"done":…,"total":…,"failed":…,"elapsed_s":…}`.
-    Json,
-    /// Nothing.
-    Off,
-}
 
 /// Summary format on stdout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -372,57 +361,6 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
     Ok(Some(Output { file, path, start: 0 }))
 }
 
-enum Reporter {
-    Bar(indicatif::ProgressBar),
-    Json,
-    Off,
-}
-
-impl Reporter {
-    fn new(mode: ProgressMode, total: u64, start: u64) -> Reporter {
-        let mode = match mode {
-            ProgressMode::Auto if std::io::stderr().is_terminal() => ProgressMode::Bar,
-            ProgressMode::Auto => ProgressMode::Off,
-            m => m,
-        };
-        match mode {
-            ProgressMode::Bar => {
-                let bar = indicatif::ProgressBar::new(total);
-                bar.set_style(
-                    indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}  {msg}")
-                        .expect("a valid template"),
-                );
-                bar.set_position(start);
-                Reporter::Bar(bar)
-            }
-            ProgressMode::Json => Reporter::Json,
-            _ => Reporter::Off,
-        }
-    }
-
-    fn update(&self, p: Progress) {
-        match self {
-            Reporter::Bar(bar) => {
-                bar.set_position(p.done);
-                if p.failed > 0 {
-                    bar.set_message(format!("{} failed", p.failed));
-                }
-            }
-            Reporter::Json => errln!(
-                "{}",
-                json!({"done": p.done, "total": p.total, "failed": p.failed, "elapsed_s": p.elapsed_s})
-            ),
-            Reporter::Off => {}
-        }
-    }
-
-    fn finish(&self) {
-        if let Reporter::Bar(bar) = self {
-            bar.finish_and_clear();
-        }
-    }
-}
-
 /// Rows of a sweep kept for the printed table (a larger grid is summarised only).
 const SWEEP_TABLE_ROWS: u64 = 1000;
 
@@ -439,7 +377,7 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
     let mut output = open_output(study, c, &mut collector)?;
     let start = output.as_ref().map_or(0, |o| o.start);
     let stop = crate::signals::stop_flag();
-    let reporter = Reporter::new(c.progress, study.len(), start);
+    let reporter = Reporter::new(c.progress, study.len(), start, "runs");
     let keep = matches!(study.design, Design::Sweep(_)) && study.len() <= SWEEP_TABLE_ROWS;
     let mut kept: Vec<RunRecord> = Vec::new();
     let mut text = String::new();
@@ -465,7 +403,7 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
         Ok(())
     };
     let completion = execute(study, start..study.len(), jobs, stop, &mut sink, &mut |p| {
-        reporter.update(p)
+        reporter.update(&p)
     })?;
     reporter.finish();
     let summary = collector.summary();

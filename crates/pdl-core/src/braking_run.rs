@@ -51,129 +51,136 @@ impl solver_keys::Work for BrakingRun {
     }
 }
 
-/// A real that is a KPI of the braking event: a slope means something.
-const fn kpi(
-    name: &'static str,
-    unit: &'static str,
-    meaning: &'static str,
-    value: fn(&BrakingRun) -> Value,
-) -> Key<BrakingRun> {
-    real(name, unit, meaning, value, true)
-}
-
-/// A real reported and studied, but no sweep slope: a check, an end value or a count.
-const fn check(
-    name: &'static str,
-    unit: &'static str,
-    meaning: &'static str,
-    value: fn(&BrakingRun) -> Value,
-) -> Key<BrakingRun> {
-    real(name, unit, meaning, value, false)
-}
-
 /// The braking run's own keys, before the solver's.
 const BRAKING_KEYS: [Key<BrakingRun>; 19] = [
     shown("controller", "text", "valve modulation: pdl or pwm", |r| {
         Value::Text(r.controller.name().to_string())
     }),
-    kpi(
+    real(
         "rmse_mpa",
         "MPa",
         "blending error of eq 32: RMS of p_regen + p_w − p_m over the ECU samples from the pedal on",
         |r| Value::Real(r.kpis.rmse_mpa),
+        true,
     ),
-    kpi(
+    real(
         "mean_decel_mps2",
         "m/s²",
         "mean deceleration from the pedal to standstill",
         |r| Value::Real(r.kpis.mean_decel_mps2),
+        true,
     ),
-    kpi(
+    real(
         "mfdd_mps2",
         "m/s²",
         "mean fully developed deceleration, UN ECE R13-H (between 80 % and 10 % of the speed at the pedal)",
         |r| Value::Real(r.kpis.mfdd_mps2),
+        true,
     ),
-    kpi("stop_distance_m", "m", "distance from the pedal to standstill", |r| {
-        Value::Real(r.kpis.stop_distance_m)
-    }),
-    kpi(
+    real(
+        "stop_distance_m",
+        "m",
+        "distance from the pedal to standstill",
+        |r| Value::Real(r.kpis.stop_distance_m),
+        true,
+    ),
+    real(
         "stop_time_s",
         "s",
         "time from the pedal (not from t = 0) to standstill",
         |r| Value::Real(r.kpis.stop_time_s),
+        true,
     ),
-    check("v_pedal_kmh", "km/h", "speed when the pedal is pressed", |r| {
-        Value::Real(r.kpis.v_pedal_kmh)
-    }),
-    kpi(
+    real(
+        "v_pedal_kmh",
+        "km/h",
+        "speed when the pedal is pressed",
+        |r| Value::Real(r.kpis.v_pedal_kmh),
+        false,
+    ),
+    real(
         "energy_recovered_wh",
         "Wh",
         "energy into the battery, ∫ V_oc I dt",
         |r| Value::Real(r.kpis.energy_recovered_wh),
+        true,
     ),
-    kpi(
+    real(
         "regen_share",
         "-",
         "motor share of the braking work (motor + friction brakes)",
         |r| Value::Real(r.kpis.regen_share),
+        true,
     ),
-    kpi(
+    real(
         "pw_estimate_rmse_mpa",
         "MPa",
         "RMS error of the paper's sensorless estimate p_m − p_regen against p_w",
         |r| Value::Real(r.kpis.pw_estimate_rmse_mpa),
+        true,
     ),
-    kpi(
+    real(
         "pw_model_estimate_rmse_mpa",
         "MPa",
         "RMS error of the PDL controller's model estimate of p_w",
         |r| Value::Real(r.kpis.pw_model_estimate_rmse_mpa),
+        true,
     ),
-    check(
+    real(
         "energy_balance_error_rel",
         "-",
         "|KE_0 − KE_end − Σ losses − E_battery| / KE_0: energy closure, a check of the integration",
         |r| Value::Real(r.kpis.energy_balance_error_rel),
+        false,
     ),
-    check(
+    real(
         "volume_error_rel",
         "-",
         "|V_in − V_w − V_lpa| / V_in at the end: fluid conservation",
         |r| Value::Real(r.kpis.volume_error_rel),
+        false,
     ),
-    kpi(
+    real(
         "current_min_ma",
         "mA",
         "smallest inlet current while the motor regenerates and the inlet modulates",
         |r| Value::Real(r.kpis.current_min_ma),
+        true,
     ),
-    kpi(
+    real(
         "current_max_ma",
         "mA",
         "largest inlet current while the motor regenerates and the inlet modulates",
         |r| Value::Real(r.kpis.current_max_ma),
+        true,
     ),
-    kpi(
+    real(
         "regen_end_s",
         "s",
         "last ECU sample with regenerative torque, from t = 0 (the pedal is at 1 s in the paper's scenarios)",
         |r| Value::Real(r.kpis.regen_end_s),
+        true,
     ),
-    check("current_final_ma", "mA", "inlet current command at the end", |r| {
-        Value::Real(r.kpis.current_final_ma)
-    }),
-    check(
+    real(
+        "current_final_ma",
+        "mA",
+        "inlet current command at the end",
+        |r| Value::Real(r.kpis.current_final_ma),
+        false,
+    ),
+    real(
         "lpa_volume_cm3",
         "cm³",
         "fluid in the low-pressure accumulator at the end",
         |r| Value::Real(r.kpis.lpa_volume_cm3),
+        false,
     ),
-    check(
+    real(
         "stopped",
         "flag",
         "the car came to rest (else the run hit its time limit); 1 or 0 in a study",
         |r| Value::Flag(r.stopped),
+        false,
     ),
 ];
 
@@ -183,10 +190,7 @@ pub const SUMMARY: [Key<BrakingRun>; 29] = join(BRAKING_KEYS, solver_keys::table
 
 /// The summary of `run` of the scenario `scenario` (its name or pedal file), which comes first.
 pub fn summary(run: &BrakingRun, scenario: &str) -> Summary {
-    let mut s = Summary::with_capacity(SUMMARY.len() + 1);
-    s.push(("scenario", Value::Text(scenario.to_string())));
-    s.extend(keys::summarise(&SUMMARY, run));
-    s
+    keys::summarise(Some(("scenario", scenario)), &SUMMARY, run)
 }
 
 /// A braking run with its trajectory at the ECU rate.

@@ -155,12 +155,7 @@ pub const SUMMARY: [Key<ValveRun>; 24] = join(VALVE_KEYS, solver_keys::table());
 
 /// The summary of `run`; `case` (a scenario's label, e.g. `pm 3.5 MPa`) first when given.
 pub fn summary(run: &ValveRun, case: Option<&str>) -> Summary {
-    let mut s = Summary::with_capacity(SUMMARY.len() + 1);
-    if let Some(label) = case {
-        s.push(("case", Value::Text(label.to_string())));
-    }
-    s.extend(keys::summarise(&SUMMARY, run));
-    s
+    keys::summarise(case.map(|c| ("case", c)), &SUMMARY, run)
 }
 
 /// A valve run with its trajectory.

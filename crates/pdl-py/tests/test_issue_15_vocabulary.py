@@ -2,27 +2,20 @@
 same order, with the same values, for every run kind and scenario; the names come from the
 core's tables, which `pdl.keys` shows."""
 
-import json
 import math
-import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import pdl
+import pdl_cli
 
 ROOT = Path(__file__).resolve().parents[3]
 PEDAL = str(ROOT / "docs" / "pedal_example.csv")
 
 
-def cli_json(*args):
-    exe = os.environ.get("PDL_CLI")
-    if not exe:
-        pytest.skip("PDL_CLI not set (scripts/test-all sets it)")
-    out = subprocess.run([exe, *args], capture_output=True, text=True, check=True)
-    return json.loads(out.stdout)
+cli_json = pdl_cli.json_out
 
 
 def assert_same_summary(python, cli):
@@ -125,10 +118,7 @@ def test_every_parameter_is_described():
 
 
 def test_pdl_params_explains_every_field_and_reads_back(tmp_path):
-    exe = os.environ.get("PDL_CLI")
-    if not exe:
-        pytest.skip("PDL_CLI not set (scripts/test-all sets it)")
-    text = subprocess.run([exe, "params", "--set", "ks=320"], capture_output=True, text=True, check=True).stdout
+    text = pdl_cli.run("params", "--set", "ks=320").stdout
     lines = text.splitlines()
     for k, line in enumerate(lines):
         if " = " in line and not line.startswith("#"):

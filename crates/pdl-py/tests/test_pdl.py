@@ -1,23 +1,16 @@
 """The Python API against the engine and the CLI: results, parameters, and bad input."""
 
-import json
 import math
 import os
-import subprocess
 
 import numpy as np
 import pytest
 
 import pdl
+import pdl_cli
 
 
-def cli(*args):
-    """Run the `pdl` binary the test command built (PDL_CLI), or skip if none is given."""
-    exe = os.environ.get("PDL_CLI")
-    if not exe:
-        pytest.skip("PDL_CLI not set (scripts/test-all sets it)")
-    out = subprocess.run([exe, *args], capture_output=True, text=True, check=True)
-    return json.loads(out.stdout)
+cli = pdl_cli.json_out
 
 
 def test_default_valve_run_limits_dp_by_the_static_law():
@@ -140,11 +133,7 @@ def test_hil_run_summary_matches_table3_in_kind():
     assert math.isclose(pdl_run["mean_decel_mps2"], 2.33, rel_tol=0.1)
 
 
-def cli_text(*args):
-    exe = os.environ.get("PDL_CLI")
-    if not exe:
-        pytest.skip("PDL_CLI not set (scripts/test-all sets it)")
-    return subprocess.run([exe, *args], capture_output=True, text=True)
+cli_text = pdl_cli.run
 
 
 def test_sweep_equals_the_cli_sweep():

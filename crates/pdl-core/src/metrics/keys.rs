@@ -100,9 +100,15 @@ pub struct Column {
 /// A finished run's summary: `(key, value)` in table order.
 pub type Summary = Vec<(&'static str, Value)>;
 
-/// Every key of `table` with its value in `run`.
-pub fn summarise<R>(table: &[Key<R>], run: &R) -> Summary {
-    table.iter().map(|k| (k.name, (k.value)(run))).collect()
+/// Every key of `table` with its value in `run`, after the label `(key, text)` if given (a
+/// valve scenario's `case`, a braking run's `scenario`).
+pub fn summarise<R>(label: Option<(&'static str, &str)>, table: &[Key<R>], run: &R) -> Summary {
+    let mut s = Summary::with_capacity(table.len() + 1);
+    if let Some((key, text)) = label {
+        s.push((key, Value::Text(text.to_string())));
+    }
+    s.extend(table.iter().map(|k| (k.name, (k.value)(run))));
+    s
 }
 
 /// The key of `table` called `name`.
@@ -142,7 +148,7 @@ pub fn columns_markdown(columns: &[Column]) -> String {
     s
 }
 
-/// A key whose value is a real number in a run `R`.
+/// A key a study may report (a number), with a sweep slope if `slope`.
 pub(crate) const fn real<R>(
     name: &'static str,
     unit: &'static str,
@@ -151,12 +157,9 @@ pub(crate) const fn real<R>(
     slope: bool,
 ) -> Key<R> {
     Key {
-        name,
-        unit,
-        meaning,
-        value,
         study: true,
         slope,
+        ..shown(name, unit, meaning, value)
     }
 }
 
