@@ -98,45 +98,41 @@ fn param_err(e: ParamError) -> CliError {
     CliError::Input(e.to_string())
 }
 
-/// The paper's Figure 14-16 panels.
+/// The paper's Figure 14-16 panels, each curve named by its trajectory column's meaning.
 fn panels(c: &BrakingColumns) -> Vec<crate::plot::Panel> {
-    use crate::plot::{Panel, Series};
-    use plotters::style::RGBColor;
-    let blue = RGBColor(31, 119, 180);
-    let orange = RGBColor(230, 120, 20);
-    let green = RGBColor(40, 150, 60);
-    let red = RGBColor(200, 40, 40);
+    use crate::plot::{PALETTE, Panel, Series, Style};
     let pts = |ys: &[f64]| c.t_s.iter().copied().zip(ys.iter().copied()).collect::<Vec<_>>();
-    let one = |name, color, points| Series { name, color, points };
+    let one = |name: &str, k: usize, ys: &[f64]| Series {
+        name: name.to_string(),
+        color: PALETTE[k],
+        points: pts(ys),
+        style: Style::Line,
+    };
+    let t = "time (s)";
     vec![
-        Panel {
-            title: "Vehicle speed".into(),
-            y_label: "speed (km/h)",
-            series: vec![one("v", blue, pts(&c.v_kmh))],
-        },
-        Panel {
-            title: "Driver demand and equivalent pressure".into(),
-            y_label: "pressure (MPa)",
-            series: vec![
-                one("p_m (demand)", blue, pts(&c.pm_mpa)),
-                one("p_equiv = p_regen + p_w", red, pts(&c.p_equiv_mpa)),
+        Panel::curves("Vehicle speed", t, "speed (km/h)", vec![one("v", 0, &c.v_kmh)]),
+        Panel::curves(
+            "Driver demand and equivalent pressure",
+            t,
+            "pressure (MPa)",
+            vec![
+                one("p_m (demand)", 0, &c.pm_mpa),
+                one("p_equiv = p_regen + p_w", 3, &c.p_equiv_mpa),
             ],
-        },
-        Panel {
-            title: "Master and wheel cylinder".into(),
-            y_label: "pressure (MPa)",
-            series: vec![one("p_m", blue, pts(&c.pm_mpa)), one("p_w", orange, pts(&c.pw_mpa))],
-        },
-        Panel {
-            title: "Regenerative braking, equivalent pressure".into(),
-            y_label: "pressure (MPa)",
-            series: vec![one("p_regen", green, pts(&c.p_regen_mpa))],
-        },
-        Panel {
-            title: "Inlet coil current".into(),
-            y_label: "current (mA)",
-            series: vec![one("I", red, pts(&c.i_ma))],
-        },
+        ),
+        Panel::curves(
+            "Master and wheel cylinder",
+            t,
+            "pressure (MPa)",
+            vec![one("p_m", 0, &c.pm_mpa), one("p_w", 1, &c.pw_mpa)],
+        ),
+        Panel::curves(
+            "Regenerative braking, equivalent pressure",
+            t,
+            "pressure (MPa)",
+            vec![one("p_regen", 2, &c.p_regen_mpa)],
+        ),
+        Panel::curves("Inlet coil current", t, "current (mA)", vec![one("I", 3, &c.i_ma)]),
     ]
 }
 

@@ -14,6 +14,7 @@ mod plot;
 mod progress;
 mod signals;
 mod study_cmd;
+mod study_plot;
 mod summary_out;
 mod tune_cmd;
 mod valve_cmd;

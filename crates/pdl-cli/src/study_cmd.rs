@@ -64,6 +64,10 @@ pub struct CommonArgs {
     /// Summary format on stdout.
     #[arg(long, value_enum, default_value_t = StudyFormat::Table)]
     summary: StudyFormat,
+    /// Draw the study as a PNG: a sweep's KPIs against its parameter (a heat map for two), a
+    /// Monte Carlo study's histograms with P5 / P50 / P95 and the --spec limits.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
     /// Largest summary held in memory (bytes; 8 per run and KPI, for exact percentiles); a
     /// larger study is refused before it starts [default: 8 GiB].
     #[arg(long, value_name = "BYTES", default_value_t = pdl_core::limits::MAX_SUMMARY_BYTES)]
@@ -373,12 +377,17 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
         "fewer runs or --metric, or --max-summary-bytes",
     )
     .map_err(input)?;
+    if let Some(p) = &c.plot {
+        crate::study_plot::check(study, p, c.resume)?;
+    }
     let mut collector = Collector::new(&study.metrics, spec);
     let mut output = open_output(study, c, &mut collector)?;
     let start = output.as_ref().map_or(0, |o| o.start);
     let stop = crate::signals::stop_flag();
     let reporter = Reporter::new(c.progress, study.len(), start, "runs");
-    let keep = matches!(study.design, Design::Sweep(_)) && study.len() <= SWEEP_TABLE_ROWS;
+    let is_sweep = matches!(study.design, Design::Sweep(_));
+    let plot_sweep = is_sweep && c.plot.is_some();
+    let keep = is_sweep && (study.len() <= SWEEP_TABLE_ROWS || plot_sweep);
     let mut kept: Vec<RunRecord> = Vec::new();
     let mut text = String::new();
     let mut sink = |records: &[RunRecord]| -> Result<(), CliError> {
@@ -407,7 +416,19 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
     })?;
     reporter.finish();
     let summary = collector.summary();
-    print_summary(study, &summary, &kept, c.summary);
+    let table_rows = if kept.len() as u64 <= SWEEP_TABLE_ROWS {
+        &kept[..]
+    } else {
+        &[]
+    };
+    print_summary(study, &summary, table_rows, c.summary);
+    if let (Some(path), Completion::Finished) = (&c.plot, &completion) {
+        if is_sweep {
+            crate::study_plot::sweep(study, &kept, path)?;
+        } else {
+            crate::study_plot::monte_carlo(study, &collector, &summary, path)?;
+        }
+    }
     if let Completion::Cancelled { next } = completion {
         return Err(CliError::Interrupted(format!(
             "stopped by {} after {next} of {} runs{}",

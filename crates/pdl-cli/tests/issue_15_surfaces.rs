@@ -148,3 +148,15 @@ fn a_setting_the_solver_cannot_run_is_a_simulation_failure_not_bad_input() {
     let err = text(&out.stderr);
     assert!(err.contains("mild: 250 Hz") && err.contains("steps"), "{err}");
 }
+
+#[test]
+fn a_choice_field_resolves_by_its_suffix_as_numbers_do() {
+    let by_suffix = json(&pdl(&["valve", "--set", "contact=penalty", "--summary", "json"]));
+    let by_path = json(&pdl(&["valve", "--set", "valve.contact=penalty", "--summary", "json"]));
+    assert_eq!(by_suffix["dp_final_mpa"], by_path["dp_final_mpa"]);
+    assert_ne!(by_suffix["steps"], json(&pdl(&["valve", "--summary", "json"]))["steps"]);
+    // `method` is a unique suffix too (solver.method); a wrong option names the field.
+    let bad = pdl(&["valve", "--set", "method=euler"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(text(&bad.stderr).contains("solver.method"), "{}", text(&bad.stderr));
+}

@@ -209,6 +209,12 @@ impl Collector {
         }
     }
 
+    /// The values of KPI `k` (the study's order) counted so far: the successful runs', in the
+    /// order they were counted (NaN where a run gave none).
+    pub fn values(&self, k: usize) -> &[f64] {
+        &self.values[k]
+    }
+
     /// The summary of everything counted so far.
     pub fn summary(&self) -> StudySummary {
         let ok = self
@@ -440,5 +446,54 @@ mod slope_tests {
         assert_eq!(least_squares_slope(&[0.0, 1.0, 2.0], &[1.0, f64::NAN, 5.0]), 2.0);
         assert_eq!(least_squares_slope(&[0.0, 1.0], &[-1.0, -3.0]), -2.0);
         assert!(least_squares_slope(&[1.0], &[1.0]).is_nan());
+    }
+}
+
+/// A histogram of the finite `values`: `(bin centre, count)` over `bins` equal bins spanning
+/// their range (one bin if they are all equal); the square-root rule, 10 to 60 bins, when
+/// `bins` is `None`.
+pub fn histogram(values: &[f64], bins: Option<usize>) -> Vec<(f64, u64)> {
+    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    let (lo, hi) = finite
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    if finite.is_empty() {
+        return Vec::new();
+    }
+    if hi <= lo {
+        return vec![(lo, finite.len() as u64)];
+    }
+    let n = bins
+        .unwrap_or_else(|| ((finite.len() as f64).sqrt().round() as usize).clamp(10, 60))
+        .max(1);
+    let width = (hi - lo) / n as f64;
+    let mut counts = vec![0u64; n];
+    for v in finite {
+        counts[(((v - lo) / width) as usize).min(n - 1)] += 1;
+    }
+    counts
+        .into_iter()
+        .enumerate()
+        .map(|(i, c)| (lo + (i as f64 + 0.5) * width, c))
+        .collect()
+}
+
+#[cfg(test)]
+mod histogram_tests {
+    use super::*;
+
+    #[test]
+    fn bins_count_every_finite_value_once() {
+        let v: Vec<f64> = (0..100).map(f64::from).chain([f64::NAN]).collect();
+        let h = histogram(&v, Some(10));
+        assert_eq!(h.len(), 10);
+        assert_eq!(h.iter().map(|b| b.1).sum::<u64>(), 100);
+        assert!(h.iter().all(|b| b.1 == 10), "{h:?}");
+        assert!((h[0].0 - 4.95).abs() < 1e-12);
+        assert_eq!(histogram(&[2.0, 2.0], None), vec![(2.0, 2)]);
+        assert!(histogram(&[f64::NAN], None).is_empty());
+        // The square-root rule: 400 values, 20 bins.
+        let w: Vec<f64> = (0..400).map(|i| f64::from(i) * 0.5).collect();
+        assert_eq!(histogram(&w, None).len(), 20);
     }
 }

@@ -408,9 +408,42 @@ impl Params {
     /// The text value of a choice field (`valve.magnet`, `solver.method`, `control.controller`,
     /// …): the fields that are named options rather than numbers ([`paths`] holds the numbers).
     pub fn choice(&self, path: &str) -> Option<String> {
+        let path = self.choice_path(path)?;
         let tree = toml::Value::try_from(self).ok()?;
         let leaf = path.split('.').try_fold(&tree, |node, key| node.get(key))?;
         leaf.as_str().map(str::to_string)
+    }
+
+    /// The full path of a choice field named by its path or a unique suffix of it on a dot
+    /// boundary (`contact` → `valve.contact`), as numeric paths resolve.
+    pub fn choice_path(&self, name: &str) -> Option<String> {
+        fn walk(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
+            if let toml::Value::Table(t) = v {
+                for (k, v) in t {
+                    let path = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    match v {
+                        toml::Value::String(_) => out.push(path),
+                        _ => walk(v, &path, out),
+                    }
+                }
+            }
+        }
+        let tree = toml::Value::try_from(self).ok()?;
+        let mut all = Vec::new();
+        walk(&tree, "", &mut all);
+        if all.iter().any(|p| p == name) {
+            return Some(name.to_string());
+        }
+        let tail = format!(".{name}");
+        let mut hits = all.into_iter().filter(|p| p.ends_with(&tail));
+        match (hits.next(), hits.next()) {
+            (Some(one), None) => Some(one),
+            _ => None,
+        }
     }
 
     /// Set a choice field to `value`, validated (the parameters are unchanged on error).
@@ -424,9 +457,10 @@ impl Params {
     /// These parameters with the choice field `path` set to `value`, not yet validated (a
     /// caller setting several fields validates once, after the last).
     pub fn with_choice(&self, path: &str, value: &str) -> Result<Params, ParamError> {
-        if self.choice(path).is_none() {
+        let Some(path) = self.choice_path(path) else {
             return Err(ParamError::invalid("parameter", path, "no such choice field"));
-        }
+        };
+        let path = path.as_str();
         let mut tree = toml::Value::try_from(self).expect("parameters always serialise");
         let keys: Vec<&str> = path.split('.').collect();
         let (last, parents) = keys.split_last().expect("a path has a key");
