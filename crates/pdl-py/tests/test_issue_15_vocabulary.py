@@ -126,3 +126,23 @@ def test_pdl_params_explains_every_field_and_reads_back(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text(text)
     assert pdl.Params.from_toml(str(path))["ks"] == 320.0
+
+
+def test_pictures_are_titled_with_units():
+    mpl = pytest.importorskip("matplotlib")
+    mpl.use("Agg")
+    fig = pdl.simulate_valve().plot()
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles == ["Pressures", "Core position (0 on the seat)"]
+    assert fig.axes[1].get_ylabel() == "x (mm)" and "140 mA" in fig._suptitle.get_text()
+    fig = pdl.simulate_braking("mild").plot()
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 5 and all(ax.get_title() for ax in shown)
+    # A legend only where a panel has more than one curve.
+    assert [ax.get_legend() is not None for ax in shown] == [False, True, True, False, False]
+    sweep = pdl.sweep({"ks": [320.0, 340.0, 360.0]}, scenario="fig7")
+    fig = pdl.plot_study(sweep)
+    assert "dp_final_mpa" in [ax.get_title() for ax in fig.axes]
+    mc = pdl.monte_carlo({"ks": "norm:5%"}, samples=200, scenario="fig7")
+    fig = pdl.plot_study(mc, spec=("dp_final_mpa", 1.05, 1.3))
+    assert "yield dp_final_mpa" in fig._suptitle.get_text()

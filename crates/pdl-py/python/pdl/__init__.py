@@ -30,6 +30,7 @@ __all__ = [
     "simulate_braking",
     "simulate_hil",
     "keys",
+    "plot_study",
     "sweep",
     "monte_carlo",
     "evaluate",
@@ -222,20 +223,41 @@ class ValveResult(_Trace):
             by_kind.setdefault(kind, []).append(t)
         self.t_events: Dict[str, np.ndarray] = {k: np.asarray(v) for k, v in by_kind.items()}
 
-    def plot(self, ax: Any = None) -> Any:
-        """Plot Δp, p_m and p_w against time with matplotlib (needs ``pip install matplotlib``)."""
-        try:
-            import matplotlib.pyplot as plt
-        except ImportError:
-            raise ImportError("plot needs matplotlib: pip install matplotlib") from None
-        if ax is None:
-            _, ax = plt.subplots()
-        for name in ("pm_mpa", "pw_mpa", "dp_mpa"):
-            ax.plot(self.t, self.arrays[name], label=name)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("pressure (MPa)")
-        ax.legend()
-        return ax
+    def plot(self) -> Any:
+        """The run as two titled panels with units: the pressures (p_m, p_w and Δp with the
+        static law of eq 12) and the core's position; returns the matplotlib figure (needs
+        ``pip install matplotlib``)."""
+        plt = _pyplot()
+        fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+        a = self.arrays
+        top.plot(self.t, a["pm_mpa"], label="p_m, inlet")
+        top.plot(self.t, a["pw_mpa"], label="p_w, wheel cylinder")
+        top.plot(self.t, a["dp_mpa"], label="Δp = p_m − p_w")
+        law = self.summary.get("dp_lim_static_mpa")
+        if law is not None:
+            top.axhline(law, color="grey", linestyle="--", label=f"static law {law:.3f} MPa")
+        top.set_title("Pressures")
+        top.set_ylabel("pressure (MPa)")
+        top.legend()
+        bottom.plot(self.t, a["x_mm"], color="C3")
+        bottom.set_title("Core position (0 on the seat)")
+        bottom.set_ylabel("x (mm)")
+        bottom.set_xlabel("time (s)")
+        s = self.summary
+        fig.suptitle(
+            f"Valve at {s.get('current_ma', float('nan')):.0f} mA, inlet to {s.get('pm_plateau_mpa', float('nan')):.2f} MPa: "
+            f"Δp {s.get('dp_final_mpa', float('nan')):.3f} MPa, {s.get('openings', '?')} openings"
+        )
+        fig.tight_layout()
+        return fig
+
+
+def _pyplot() -> Any:
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ImportError("plot needs matplotlib: pip install matplotlib") from None
+    return plt
 
 
 class BrakingResult(_Trace):
@@ -244,28 +266,36 @@ class BrakingResult(_Trace):
     --out``), ``summary`` (the KPIs of ``pdl braking --summary json``) and ``stats``."""
 
     def plot(self) -> Any:
-        """The paper's Figure 14-16 panels with matplotlib (needs ``pip install matplotlib``)."""
-        try:
-            import matplotlib.pyplot as plt
-        except ImportError:
-            raise ImportError("plot needs matplotlib: pip install matplotlib") from None
-        fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+        """The paper's Figure 14-16 panels, as ``pdl braking --plot`` draws them: titled, with
+        units, a legend where a panel has more than one curve; returns the matplotlib figure
+        (needs ``pip install matplotlib``)."""
+        plt = _pyplot()
+        fig, axes = plt.subplots(3, 2, figsize=(12, 10), sharex=True)
         a = self.arrays
         panels = [
-            ("speed (km/h)", [("v", a["v_kmh"])]),
-            ("pressure (MPa)", [("p_m", a["pm_mpa"]), ("p_equiv", a["p_equiv_mpa"])]),
-            ("pressure (MPa)", [("p_m", a["pm_mpa"]), ("p_w", a["pw_mpa"])]),
-            ("pressure (MPa)", [("p_regen", a["p_regen_mpa"])]),
-            ("current (mA)", [("I", a["i_ma"])]),
+            ("Vehicle speed", "speed (km/h)", [("v", a["v_kmh"])]),
+            ("Driver demand and equivalent pressure", "pressure (MPa)",
+             [("p_m (demand)", a["pm_mpa"]), ("p_equiv = p_regen + p_w", a["p_equiv_mpa"])]),
+            ("Master and wheel cylinder", "pressure (MPa)", [("p_m", a["pm_mpa"]), ("p_w", a["pw_mpa"])]),
+            ("Regenerative braking, equivalent pressure", "pressure (MPa)", [("p_regen", a["p_regen_mpa"])]),
+            ("Inlet coil current", "current (mA)", [("I", a["i_ma"])]),
         ]
-        for ax, (label, series) in zip(axes.flat, panels):
+        for ax, (title, label, series) in zip(axes.flat, panels):
             for name, y in series:
                 ax.plot(self.t, y, label=name)
+            ax.set_title(title)
             ax.set_ylabel(label)
-            ax.legend()
+            if len(series) > 1:
+                ax.legend()
         axes.flat[-1].set_visible(False)
         for ax in axes[-1]:
-            ax.set_xlabel("t (s)")
+            ax.set_xlabel("time (s)")
+        s = self.summary
+        fig.suptitle(
+            f"{s.get('scenario', '')} braking, {str(s.get('controller', '')).upper()}: RMSE "
+            f"{s.get('rmse_mpa', float('nan')):.2e} MPa, mean deceleration {s.get('mean_decel_mps2') or float('nan'):.2f} m/s²"
+        )
+        fig.tight_layout()
         return fig
 
 
@@ -435,6 +465,68 @@ def monte_carlo(
         _params_of(params)._inner, specs, samples, seed, sampling, scenario, _metric_list(metrics), n_jobs
     )
     return _table(cols)
+
+
+def plot_study(table: Any, spec: Optional[Tuple[str, float, float]] = None) -> Any:
+    """A study's table as ``pdl sweep|mc --plot`` draws it: a one-parameter sweep as each KPI
+    against the parameter (the simulated Δp beside the static law), a two-parameter one as a
+    heat map per KPI, a Monte Carlo study (its table has ``stream``) as a histogram per KPI with
+    P5 / P50 / P95 and, if given, the spec ``(kpi, low, high)`` and its yield. Returns the
+    matplotlib figure (needs ``pip install matplotlib``)."""
+    plt = _pyplot()
+    cols = {k: np.asarray(table[k]) for k in (table.columns if hasattr(table, "columns") else table) if not str(k).startswith("_")}
+    names = [k for k in cols if k not in ("run", "stream", "status", "error")]
+    params = [k for k in names if "." in k]
+    kpis = [k for k in names if "." not in k]
+    monte_carlo = "stream" in cols
+    if not monte_carlo and len(params) == 1 and "dp_final_mpa" in kpis and "dp_lim_static_mpa" in kpis:
+        kpis.remove("dp_lim_static_mpa")
+    n = len(kpis)
+    rows = (n + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(12, 4 * rows), squeeze=False)
+    for ax, kpi in zip(axes.flat, kpis):
+        y = cols[kpi].astype(float)
+        if monte_carlo:
+            finite = y[np.isfinite(y)]
+            ax.hist(finite, bins=int(np.clip(round(np.sqrt(len(finite))), 10, 60)), color="C0", alpha=0.7,
+                    label=f"{len(finite)} runs")
+            for q in (5, 50, 95):
+                v = float(np.percentile(finite, q)) if len(finite) else float("nan")
+                ax.axvline(v, color="C1", label=f"P{q} {v:.4g}")
+            if spec is not None and spec[0] == kpi:
+                for v, side in ((spec[1], "spec low"), (spec[2], "spec high")):
+                    ax.axvline(v, color="C3", label=f"{side} {v:g}")
+            ax.set_xlabel(kpi)
+            ax.set_ylabel("runs")
+            ax.legend()
+        elif len(params) == 1:
+            x = cols[params[0]]
+            ax.plot(x, y, "o-", label=kpi)
+            if kpi == "dp_final_mpa" and "dp_lim_static_mpa" in cols:
+                ax.plot(x, cols["dp_lim_static_mpa"], "o-", color="C3", label="static law, eq 12")
+                ax.legend()
+            ax.set_xlabel(f"{params[0]} ({dict(Params.paths()).get(params[0], '')})")
+            ax.set_ylabel(kpi)
+        elif len(params) == 2:
+            xs, ys = np.unique(cols[params[1]]), np.unique(cols[params[0]])
+            z = y.reshape(len(ys), len(xs))
+            im = ax.pcolormesh(xs, ys, z, shading="nearest", cmap="coolwarm")
+            fig.colorbar(im, ax=ax, label=kpi)
+            ax.set_xlabel(params[1])
+            ax.set_ylabel(params[0])
+        else:
+            raise ParamError("plot_study draws a sweep of one or two parameters, or a Monte Carlo study")
+        ax.set_title(kpi)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    title = ("Monte Carlo" if monte_carlo else "Sweep of " + " × ".join(params)) + f", {len(cols['run'])} runs"
+    if monte_carlo and spec is not None and spec[0] in cols:
+        judged = cols[spec[0]].astype(float)
+        inside = float(np.mean((judged >= spec[1]) & (judged <= spec[2])))
+        title += f"; yield {spec[0]} in [{spec[1]:g}, {spec[2]:g}]: {100.0 * inside:.2f} %"
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
 
 
 def evaluate(
