@@ -68,3 +68,82 @@ fn model_md_lists_every_parameter() {
     let want = pdl_core::params::docs::markdown();
     check("docs/model.md", have, &want, &format!("{head}{BEGIN}{want}{END}{tail}"));
 }
+
+/// The modules of `pdl-core` as ARCHITECTURE.md numbers them, in its order.
+fn architecture_order() -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(repo("ARCHITECTURE.md")).unwrap();
+    let section = text
+        .split_once("## Modules of `pdl-core`, in dependency order")
+        .expect("ARCHITECTURE.md has the module list")
+        .1;
+    let section = section.split("\n## ").next().unwrap();
+    section
+        .lines()
+        .filter_map(|l| {
+            let (num, rest) = l.split_once(". ")?;
+            num.trim().parse::<u32>().ok()?;
+            let names = rest.split(" — ").next()?;
+            Some(names.split(", ").map(|n| n.trim_matches('`').to_string()).collect())
+        })
+        .collect()
+}
+
+/// The top-level modules a module's sources import (`crate::x`, outside comments).
+fn imports(module: &str) -> std::collections::BTreeSet<String> {
+    let src = repo("crates/pdl-core/src");
+    let dir = src.join(module);
+    let files: Vec<PathBuf> = if dir.is_dir() {
+        std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "rs"))
+            .collect()
+    } else {
+        vec![src.join(format!("{module}.rs"))]
+    };
+    let mut out = std::collections::BTreeSet::new();
+    for f in files {
+        for line in std::fs::read_to_string(&f).unwrap().lines() {
+            let code = line.split("//").next().unwrap();
+            for part in code.split("crate::").skip(1) {
+                let name: String = part.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+                if name != module && !name.is_empty() {
+                    out.insert(name);
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn architecture_lists_the_modules_in_the_order_the_imports_have() {
+    let order = architecture_order();
+    let listed: Vec<&String> = order.iter().flatten().collect();
+    // Every module of lib.rs is listed once.
+    let lib = std::fs::read_to_string(repo("crates/pdl-core/src/lib.rs")).unwrap();
+    let mut modules: Vec<String> = lib
+        .lines()
+        .filter_map(|l| l.strip_prefix("pub mod ").map(|m| m.trim_end_matches(';').to_string()))
+        .collect();
+    modules.sort();
+    let mut sorted: Vec<String> = listed.iter().map(|s| s.to_string()).collect();
+    sorted.sort();
+    assert_eq!(
+        sorted, modules,
+        "ARCHITECTURE.md must list every module of pdl-core once"
+    );
+    // No module imports one listed at its level or below it.
+    for (level, names) in order.iter().enumerate() {
+        let later: Vec<&String> = order[level..].iter().flatten().collect();
+        for m in names {
+            for dep in imports(m) {
+                assert!(
+                    !later.contains(&&dep),
+                    "`{m}` (level {}) imports `{dep}`, which ARCHITECTURE.md lists at or after it",
+                    level + 1
+                );
+            }
+        }
+    }
+}

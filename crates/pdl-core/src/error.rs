@@ -51,7 +51,7 @@ fn shown_value(text: &str) -> String {
             };
             if long { format!("{x:e}") } else { text.to_string() }
         }
-        _ => crate::limits::echo(text),
+        _ => echo(text),
     }
 }
 
@@ -175,4 +175,33 @@ pub enum PdlError {
     /// The solver could not finish the run.
     #[error(transparent)]
     Solver(#[from] SolverError),
+}
+
+/// Longest piece of user input quoted in a message (characters); longer is cut with `…`.
+pub const MAX_ECHO_CHARS: usize = 80;
+
+/// `text` as it may be quoted in a message: at most [`MAX_ECHO_CHARS`] characters, control
+/// characters escaped, a longer text cut with `…` and its length.
+pub fn echo(text: &str) -> String {
+    cut(text, MAX_ECHO_CHARS)
+}
+
+/// [`echo`] with another length.
+pub fn cut(text: &str, max_chars: usize) -> String {
+    let n = text.chars().count();
+    let mut out: String = text
+        .chars()
+        .take(max_chars)
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect();
+    if n > max_chars {
+        out.push_str(&format!("… ({n} characters)"));
+    }
+    out
 }

@@ -1,8 +1,11 @@
 //! `pdl-core`: simulation of pressure-difference-limiting (PDL) brake valves.
 //!
-//! Layers, each depending only on those above it: [`params`] (plain data) → [`physics`]
-//! (component laws) → [`system`] (hybrid ODE systems) → [`solver`] (the integrator) →
-//! [`scenario`] (named runs) → [`metrics`] (KPIs). See `ARCHITECTURE.md` and `docs/model.md`.
+//! Layers, each depending only on those before it: [`error`], [`limits`], [`params`] (plain
+//! data) → [`physics`] (component laws), [`input`] → [`control`] (the ECU) → [`system`] (hybrid
+//! ODE systems) → [`solver`] (the integrator) → [`metrics`] (KPIs and their vocabulary) →
+//! [`trace`] → [`scenario`] → [`valve_run`], [`braking_run`] (runs and their summary tables) →
+//! [`batch`] (studies). See `ARCHITECTURE.md` (the order, checked against the imports) and
+//! `docs/model.md` (the specification).
 //!
 //! ```
 //! let params = pdl_core::params::Params::default();

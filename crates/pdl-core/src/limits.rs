@@ -73,8 +73,7 @@ pub const MAX_JOBS_PER_CORE: usize = 4;
 /// Largest input file read (parameters, pedal, tolerances): 64 MiB, a pedal of 4 million rows.
 pub const MAX_INPUT_BYTES: u64 = 64 << 20;
 
-/// Longest piece of user input quoted in a message (characters); longer is cut with `…`.
-pub const MAX_ECHO_CHARS: usize = 80;
+pub use crate::error::{MAX_ECHO_CHARS, cut, echo};
 
 /// Cores of this machine (1 if unknown).
 pub fn cores() -> usize {
@@ -182,32 +181,6 @@ pub fn read_input(path: &Path, field: &str) -> Result<String, ParamError> {
             e.utf8_error().valid_up_to()
         ))
     })
-}
-
-/// `text` as it may be quoted in a message: at most [`MAX_ECHO_CHARS`] characters, control
-/// characters escaped, a longer text cut with `…` and its length.
-pub fn echo(text: &str) -> String {
-    cut(text, MAX_ECHO_CHARS)
-}
-
-/// [`echo`] with another length.
-pub fn cut(text: &str, max_chars: usize) -> String {
-    let n = text.chars().count();
-    let mut out: String = text
-        .chars()
-        .take(max_chars)
-        .flat_map(|c| {
-            if c.is_control() {
-                c.escape_default().collect::<Vec<_>>()
-            } else {
-                vec![c]
-            }
-        })
-        .collect();
-    if n > max_chars {
-        out.push_str(&format!("… ({n} characters)"));
-    }
-    out
 }
 
 /// A byte count for people: `1.5 GiB`.
