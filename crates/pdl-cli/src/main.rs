@@ -117,8 +117,16 @@ fn load_params(path: Option<&std::path::Path>, sets: &[String]) -> Result<pdl_co
         }
     };
     for spec in sets {
-        pdl_core::params::paths::assign(&mut p, spec)
-            .map_err(|e| CliError::Input(format!("--set {}: {e}", pdl_core::limits::echo(spec))))?;
+        pdl_core::params::paths::assign(&mut p, spec).map_err(|e| {
+            let spec = pdl_core::limits::echo(spec);
+            match e {
+                // The name itself is unknown: the assignment says which.
+                pdl_core::ParamError::Invalid { path, allowed, .. } if path == "parameter" => {
+                    CliError::Input(format!("--set {spec}: {allowed}"))
+                }
+                other => CliError::Input(format!("--set {spec}: {other}")),
+            }
+        })?;
     }
     if !sets.is_empty() {
         p.validate().map_err(|e| CliError::Input(format!("--set ({e})")))?;

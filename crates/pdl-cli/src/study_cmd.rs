@@ -134,14 +134,14 @@ fn input(e: impl std::fmt::Display) -> CliError {
 
 /// The words the core uses for a name it cannot resolve (`parameter = kss: …`), where the CLI
 /// puts its flag instead.
-const CONCEPTS: [&str; 4] = ["parameter", "tolerance", "scenario", "metric"];
+const CONCEPTS: [&str; 5] = ["parameter", "tolerance", "scenario", "metric", "spec"];
 
 /// A core error about user text given to `flag`: the core names the parameter (or says
 /// `parameter` / `tolerance` when the name itself is wrong); the message names the flag.
 fn flag_error(e: pdl_core::ParamError, flag: &str) -> CliError {
     match e {
         pdl_core::ParamError::Invalid { path, value, allowed } if CONCEPTS.contains(&path.as_str()) => {
-            CliError::Input(format!("{flag} = {value}: {allowed}"))
+            CliError::Input(format!("{flag} {value}: {allowed}"))
         }
         pdl_core::ParamError::Invalid { path, value, allowed } => {
             CliError::Input(format!("{flag} {path} = {value}: {allowed}"))
@@ -176,7 +176,7 @@ fn axis(spec: &str, single: Option<&SweepArgs>, nominal: &pdl_core::Params) -> R
         }
         return Axis::parse(spec, nominal).map_err(|e| match e {
             pdl_core::ParamError::Invalid { ref path, .. } if path == "parameter" => flag_error(e, "--param"),
-            other => input(other),
+            other => CliError::Input(format!("--param {other}")),
         });
     };
     let param = paths::resolve(spec.trim()).map_err(|e| flag_error(e, "--param"))?;
@@ -254,7 +254,7 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
         .as_deref()
         .map(|s| Spec::parse(s, &study.metrics))
         .transpose()
-        .map_err(input)?;
+        .map_err(|e| flag_error(e, "--spec"))?;
     run_study(&study, c, spec)
 }
 

@@ -445,7 +445,7 @@ const CASES: &[Case] = &[
         id: "set-unknown-name",
         files: &[],
         args: "valve --set kss=3 --out o.csv",
-        needle: "--set kss=3: parameter = kss: no such parameter; closest: valve.ks",
+        needle: "--set kss=3: no such parameter; closest: valve.ks",
     },
     Case {
         id: "set-wrong-unit",

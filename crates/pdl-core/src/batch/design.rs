@@ -30,7 +30,8 @@ impl Axis {
             None => (spec.trim(), None),
         };
         let param = paths::resolve(name)?;
-        let field = format!("--param {}", param.path);
+        // Errors name the parameter; a surface adds how the user gave it (`--param`).
+        let field = param.path.to_string();
         let value = |t: &str| parse_value(t, param, &field);
         let values = match values {
             Some(v) if v.contains(':') => {
@@ -114,7 +115,7 @@ pub fn spaced(name: &str, from: f64, to: f64, steps: usize, log: bool) -> Result
         return Err(ParamError::invalid(
             name,
             format!("{from}..{to}"),
-            "--log needs bounds > 0",
+            "a logarithmic range needs bounds > 0",
         ));
     }
     if steps == 1 {

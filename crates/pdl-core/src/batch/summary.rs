@@ -27,7 +27,7 @@ pub struct Spec {
 impl Spec {
     /// Parse `dp_final_mpa in [1.1,1.3]` (either bound may be `-inf`/`inf`).
     pub fn parse(text: &str, metrics: &[String]) -> Result<Spec, ParamError> {
-        let bad = |why: &str| ParamError::invalid("--spec", crate::limits::echo(text), why.to_string());
+        let bad = |why: &str| ParamError::invalid("spec", crate::limits::echo(text), why.to_string());
         let (name, range) = text
             .split_once(" in ")
             .ok_or_else(|| bad("expected `METRIC in [LO,HI]`"))?;
