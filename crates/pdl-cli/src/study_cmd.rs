@@ -6,9 +6,9 @@
 //! succeeded, 1 some runs failed (recorded, counted), 2 bad input (nothing written), 130
 //! interrupted (what was done is kept).
 
-use std::fs::{File, OpenOptions};
-use std::io::{BufReader, Write};
-use std::path::{Path, PathBuf};
+use std::fs::File;
+use std::io::Write;
+use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
@@ -265,27 +265,6 @@ struct Output {
     start: u64,
 }
 
-fn sidecar(out: &Path) -> PathBuf {
-    let mut s = out.as_os_str().to_owned();
-    s.push(".study.toml");
-    PathBuf::from(s)
-}
-
-/// Where a study's rows go: the CSV itself, or the journal of a Parquet file.
-fn table_path(out: &Path) -> PathBuf {
-    if is_parquet(out) {
-        let mut s = out.as_os_str().to_owned();
-        s.push(".partial.csv");
-        PathBuf::from(s)
-    } else {
-        out.to_path_buf()
-    }
-}
-
-fn is_parquet(out: &Path) -> bool {
-    out.extension().and_then(|e| e.to_str()) == Some("parquet")
-}
-
 /// Open `--out` for this study: fresh (refusing to clobber without `--force`) or resumed.
 fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Result<Option<Output>, CliError> {
     let Some(out) = &c.out else { return Ok(None) };
@@ -294,10 +273,9 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
         return Err(bad("must end in .csv or .parquet".into()));
     }
     crate::atomic_file::check_target(out, "--out")?;
-    let path = table_path(out);
-    let fingerprint = table::fingerprint(study);
-    let side = sidecar(out);
-    if is_parquet(out) && out.exists() && !c.force {
+    let path = table::rows_path(out);
+    let side = table::definition_path(out);
+    if table::is_parquet(out) && out.exists() && !c.force {
         return Err(bad(if c.resume && !path.exists() {
             "is complete; nothing to resume (--force starts over)".into()
         } else {
@@ -311,29 +289,10 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
                 side.display()
             ))
         })?;
-        if on_disk != fingerprint {
-            let diff = on_disk
-                .lines()
-                .zip(fingerprint.lines())
-                .find(|(a, b)| a != b)
-                .map_or_else(
-                    || "its length".to_string(),
-                    |(a, b)| format!("`{a}` on disk, `{b}` now"),
-                );
-            return Err(bad(format!("cannot resume: a different study ({diff})")));
-        }
-        let reader = BufReader::new(File::open(&path).map_err(|e| bad(e.to_string()))?);
-        let existing = table::scan(study, reader, &mut |o| collector.add_outcome(o))
+        table::check_definition(&on_disk, study)
+            .map_err(|diff| bad(format!("cannot resume: a different study ({diff})")))?;
+        let (file, existing) = table::resume(study, &path, &mut |o| collector.add_outcome(o))
             .map_err(|e| bad(format!("cannot resume: {e}")))?;
-        let file = OpenOptions::new()
-            .write(true)
-            .open(&path)
-            .map_err(|e| bad(e.to_string()))?;
-        file.set_len(existing.good_len).map_err(|e| bad(e.to_string()))?;
-        let file = OpenOptions::new()
-            .append(true)
-            .open(&path)
-            .map_err(|e| bad(e.to_string()))?;
         if existing.torn {
             errln!("note: dropped a torn last line of {}", path.display());
         }
@@ -357,11 +316,10 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
     // The definition first, whole (temporary file renamed), then the table's header.
     let mut def = crate::atomic_file::AtomicFile::create(&side)?;
     def.writer()
-        .write_all(fingerprint.as_bytes())
+        .write_all(table::fingerprint(study).as_bytes())
         .map_err(|e| bad(e.to_string()))?;
     def.commit()?;
-    let mut file = File::create(&path).map_err(|e| bad(e.to_string()))?;
-    table::append(&mut file, &format!("{}\n", table::header(study))).map_err(|e| bad(e.to_string()))?;
+    let file = table::start(study, &path).map_err(|e| bad(e.to_string()))?;
     Ok(Some(Output { file, path, start: 0 }))
 }
 
@@ -441,7 +399,7 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
         )));
     }
     if let (Some(out), Some(o)) = (&c.out, &output) {
-        if is_parquet(out) {
+        if table::is_parquet(out) {
             // The journal stays until the Parquet file is whole: a failure here (a full disk)
             // loses nothing, and --resume finds every run done and only converts.
             crate::parquet_out::convert(study, &o.path, out).map_err(|e| {

@@ -306,3 +306,68 @@ pub fn append(out: &mut impl Write, text: &str) -> std::io::Result<()> {
     out.write_all(text.as_bytes())?;
     out.flush()
 }
+
+/// Where a study's definition is kept beside its results: `FILE.study.toml` (the
+/// [`fingerprint`]), so a resumed study can be checked to be the same one.
+pub fn definition_path(out: &std::path::Path) -> std::path::PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".study.toml");
+    std::path::PathBuf::from(s)
+}
+
+/// Where the rows go while a study runs: the CSV itself, or for a Parquet file its journal
+/// `FILE.parquet.partial.csv` (converted once the study is done).
+pub fn rows_path(out: &std::path::Path) -> std::path::PathBuf {
+    if is_parquet(out) {
+        let mut s = out.as_os_str().to_owned();
+        s.push(".partial.csv");
+        std::path::PathBuf::from(s)
+    } else {
+        out.to_path_buf()
+    }
+}
+
+/// Whether the results file is Parquet (else CSV).
+pub fn is_parquet(out: &std::path::Path) -> bool {
+    out.extension().and_then(|e| e.to_str()) == Some("parquet")
+}
+
+/// Check the definition kept on disk against this study's: `Err` says the first line that
+/// differs (`` `a` on disk, `b` now ``), or that the lengths do.
+pub fn check_definition(on_disk: &str, study: &Study) -> Result<(), String> {
+    let now = fingerprint(study);
+    if on_disk == now {
+        return Ok(());
+    }
+    Err(on_disk.lines().zip(now.lines()).find(|(a, b)| a != b).map_or_else(
+        || "its length".to_string(),
+        |(a, b)| format!("`{a}` on disk, `{b}` now"),
+    ))
+}
+
+/// Open the rows file `path` of `study` to continue it: check every row ([`scan`], feeding
+/// each outcome to `row`), cut a torn last line, and return the file positioned to append
+/// after the last complete row, with what it holds.
+pub fn resume(
+    study: &Study,
+    path: &std::path::Path,
+    row: &mut dyn FnMut(RowOutcome<'_>),
+) -> Result<(std::fs::File, Existing), ResumeError> {
+    use std::fs::{File, OpenOptions};
+    let io = |e: std::io::Error| ResumeError::Io(e.to_string());
+    let existing = scan(study, std::io::BufReader::new(File::open(path).map_err(io)?), row)?;
+    OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_len(existing.good_len))
+        .map_err(io)?;
+    let file = OpenOptions::new().append(true).open(path).map_err(io)?;
+    Ok((file, existing))
+}
+
+/// Start the rows file `path` of `study`: created (truncated), its header written and flushed.
+pub fn start(study: &Study, path: &std::path::Path) -> std::io::Result<std::fs::File> {
+    let mut file = std::fs::File::create(path)?;
+    append(&mut file, &format!("{}\n", header(study)))?;
+    Ok(file)
+}
