@@ -18,6 +18,7 @@ mod study_plot;
 mod summary_out;
 mod tune_cmd;
 mod valve_cmd;
+mod valve_plot;
 
 use std::process::ExitCode;
 

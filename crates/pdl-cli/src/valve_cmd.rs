@@ -67,7 +67,11 @@ pub struct ValveArgs {
     /// Write the trajectory as CSV (a `case` column is added for a scenario).
     #[arg(long, value_name = "FILE.csv")]
     out: Option<PathBuf>,
-    /// Output sampling interval of the CSV (s).
+    /// Draw the run as a PNG: core position, Δp and p_w with the static law, flow, and the
+    /// core's forces against time (a scenario: its four cases in one figure, as Figs 7-10).
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+    /// Output sampling interval of the CSV and the picture (s).
     #[arg(long, value_name = "S", default_value_t = 1e-4, allow_hyphen_values = true)]
     dt_out_s: f64,
     /// Summary format.
@@ -192,7 +196,13 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         Some(ScenarioName::Fig9) => ValveScenario::Fig9.cases(&params),
     };
     let multi = args.scenario.is_some();
-    if args.out.is_some() {
+    if let Some(p) = &args.plot
+        && p.extension().and_then(|e| e.to_str()) != Some("png")
+    {
+        return Err(CliError::Input(format!("--plot {}: must end in .png", p.display())));
+    }
+    let traced = args.out.is_some() || args.plot.is_some();
+    if traced {
         for case in &cases {
             ValveTrace::check_size(
                 args.dt_out_s,
@@ -213,17 +223,21 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
     }
 
     let mut summaries = Vec::with_capacity(cases.len());
+    let mut pictures = Vec::new();
     for case in &cases {
-        let result = match out.as_mut() {
-            Some(f) => {
-                let traced = valve_run::simulate_traced(&case.params, args.dt_out_s, &mut stop_on_flag(stop));
-                if crate::signals::received().is_none() {
-                    csv_out::write_valve(&traced.columns, f.writer(), multi.then_some(case.label.as_str()))
-                        .map_err(io_err)?;
-                }
-                traced.run
+        let result = if traced {
+            let t = valve_run::simulate_traced(&case.params, args.dt_out_s, &mut stop_on_flag(stop));
+            if let Some(f) = out.as_mut()
+                && crate::signals::received().is_none()
+            {
+                csv_out::write_valve(&t.columns, f.writer(), multi.then_some(case.label.as_str())).map_err(io_err)?;
             }
-            None => valve_run::simulate(&case.params, &mut stop_on_flag(stop)),
+            if args.plot.is_some() {
+                pictures.push(t.columns);
+            }
+            t.run
+        } else {
+            valve_run::simulate(&case.params, &mut stop_on_flag(stop))
         };
         if let Some(sig) = crate::signals::received() {
             // The temporary file goes with `out` when this returns: nothing is left behind.
@@ -252,6 +266,10 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
     }
     if let Some(f) = out {
         f.commit()?;
+    }
+    if let Some(path) = &args.plot {
+        let labels: Vec<&str> = cases.iter().map(|c| c.label.as_str()).collect();
+        crate::valve_plot::draw(path, &labels, &pictures, &summaries)?;
     }
 
     match (args.summary, multi) {

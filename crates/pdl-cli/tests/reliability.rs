@@ -384,7 +384,7 @@ const CASES: &[Case] = &[
         id: "trace-too-large",
         files: &[],
         args: "valve --dt-out-s 1e-12 --out o.csv",
-        needle: "--dt-out-s = 1e-12: the trajectory would hold 1.500e12 rows, 185.5 TiB in memory",
+        needle: "--dt-out-s = 1e-12: the trajectory would hold 1.500e12 rows, 218.3 TiB in memory",
     },
     Case {
         id: "hil-trace-too-large",

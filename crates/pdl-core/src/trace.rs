@@ -39,13 +39,19 @@ pub struct ValveColumns {
     pub q_cm3_s: Vec<f64>,
     /// Coil current (mA).
     pub i_ma: Vec<f64>,
+    /// Magnet force, closing (N).
+    pub f_magnet_n: Vec<f64>,
+    /// Spring force, opening (N).
+    pub f_spring_n: Vec<f64>,
+    /// Hydraulic force: pressure less the steady and transient flow forces, opening (N).
+    pub f_hydraulic_n: Vec<f64>,
     /// Core mode (`seated`, `free`, `full_open`).
     pub mode: Vec<&'static str>,
 }
 
 /// The columns of a valve trajectory, in the order of `pdl valve --out` and
 /// `pdl.simulate_valve().arrays` (docs/keys.md).
-pub const VALVE_COLUMNS: [Column; 9] = [
+pub const VALVE_COLUMNS: [Column; 12] = [
     col("t_s", "s", "time from the start of the run"),
     col("x_mm", "mm", "core position, 0 on the seat"),
     col("v_mm_s", "mm/s", "core velocity, + opening"),
@@ -54,6 +60,13 @@ pub const VALVE_COLUMNS: [Column; 9] = [
     col("dp_mpa", "MPa", "Δp = p_m − p_w across the inlet valve"),
     col("q_cm3_s", "cm³/s", "flow into the wheel cylinder"),
     col("i_ma", "mA", "coil current"),
+    col("f_magnet_n", "N", "magnet force on the core, closing (eq 4-5)"),
+    col("f_spring_n", "N", "spring force on the core, opening (eq 6)"),
+    col(
+        "f_hydraulic_n",
+        "N",
+        "hydraulic force on the core, opening: A_s Δp less the steady and transient flow forces (eq 20-22)",
+    ),
     col("mode", "text", "core mode: seated, free or full_open"),
 ];
 
@@ -72,7 +85,7 @@ pub enum ColumnValues<'a> {
 
 impl ValveColumns {
     /// Each column with its values, in the order of [`VALVE_COLUMNS`].
-    pub fn named(&self) -> [(&'static Column, ColumnValues<'_>); 9] {
+    pub fn named(&self) -> [(&'static Column, ColumnValues<'_>); 12] {
         use ColumnValues::{Real, Text};
         let c = &VALVE_COLUMNS;
         [
@@ -84,7 +97,10 @@ impl ValveColumns {
             (&c[5], Real(&self.dp_mpa)),
             (&c[6], Real(&self.q_cm3_s)),
             (&c[7], Real(&self.i_ma)),
-            (&c[8], Text(&self.mode)),
+            (&c[8], Real(&self.f_magnet_n)),
+            (&c[9], Real(&self.f_spring_n)),
+            (&c[10], Real(&self.f_hydraulic_n)),
+            (&c[11], Text(&self.mode)),
         ]
     }
 
@@ -112,9 +128,9 @@ impl ValveTrace {
         }
     }
 
-    /// Memory one row costs (bytes): the recorded state and its nine output columns.
+    /// Memory one row costs (bytes): the recorded state and its twelve output columns.
     pub const ROW_BYTES: usize = std::mem::size_of::<(f64, Vector<4>, ValveMode)>()
-        + 8 * std::mem::size_of::<f64>()
+        + 11 * std::mem::size_of::<f64>()
         + std::mem::size_of::<&str>();
 
     /// Refuse, before the run, a grid whose trajectory would exceed `limit_bytes` in memory
@@ -144,6 +160,10 @@ impl ValveTrace {
             c.dp_mpa.push((pm - pw) * 1e-6);
             c.q_cm3_s.push(sys.flow_m3_s(t, y, mode) * 1e6);
             c.i_ma.push(sys.current_a(t) * 1e3);
+            let f = sys.core_forces(t, y, mode);
+            c.f_magnet_n.push(f.magnet.force_n);
+            c.f_spring_n.push(f.spring_n);
+            c.f_hydraulic_n.push(f.pressure_coef_m2 * f.dp_pa + f.transient_n);
             c.mode.push(mode.core_name());
         }
         c

@@ -54,7 +54,7 @@ impl solver_keys::Work for ValveRun {
 const MPA: f64 = 1e-6;
 
 /// The valve's own keys, before the solver's.
-const VALVE_KEYS: [Key<ValveRun>; 14] = [
+const VALVE_KEYS: [Key<ValveRun>; 19] = [
     shown(
         "pm_plateau_mpa",
         "MPa",
@@ -109,15 +109,50 @@ const VALVE_KEYS: [Key<ValveRun>; 14] = [
     real(
         "openings",
         "count",
-        "lift-offs of the core from the seat",
+        "departures of the core from the seat by more than 1 % of the stroke, held there or not",
         |r| Value::Count(r.kpis.openings),
+        false,
+    ),
+    real(
+        "seat_contacts",
+        "count",
+        "contacts of the core with the seat, latched or bouncing",
+        |r| Value::Count(r.kpis.seat_contacts),
         false,
     ),
     real(
         "modulation_period_s",
         "s",
-        "mean time between successive openings; none with fewer than two",
+        "median time between successive openings, the dominant modulation period; none with fewer than two",
         |r| Value::Real(r.kpis.modulation_period_s),
+        false,
+    ),
+    real(
+        "modulation_hz",
+        "Hz",
+        "1 / modulation_period_s; none with fewer than two openings",
+        |r| Value::Real(1.0 / r.kpis.modulation_period_s),
+        false,
+    ),
+    real(
+        "full_open_time_s",
+        "s",
+        "time at the open stop (within 1 % of the stroke) after the core first reached the seat",
+        |r| Value::Real(r.kpis.full_open_time_s),
+        false,
+    ),
+    real(
+        "throttle_time_s",
+        "s",
+        "time between the seat and the open stop after the core first reached the seat",
+        |r| Value::Real(r.kpis.throttle_time_s),
+        false,
+    ),
+    real(
+        "last_seat_s",
+        "s",
+        "time of the last contact with the seat, from t = 0; none if it never closed",
+        |r| Value::Real(r.kpis.last_seat_s),
         false,
     ),
     shown(
@@ -151,7 +186,7 @@ const VALVE_KEYS: [Key<ValveRun>; 14] = [
 
 /// Every key of a valve run's summary, in the order every surface shows them (`pdl valve
 /// --summary json`, `pdl.simulate_valve().summary`; docs/keys.md).
-pub const SUMMARY: [Key<ValveRun>; 24] = join(VALVE_KEYS, solver_keys::table());
+pub const SUMMARY: [Key<ValveRun>; 29] = join(VALVE_KEYS, solver_keys::table());
 
 /// The summary of `run`; `case` (a scenario's label, e.g. `pm 3.5 MPa`) first when given.
 pub fn summary(run: &ValveRun, case: Option<&str>) -> Summary {

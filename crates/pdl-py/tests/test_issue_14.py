@@ -65,7 +65,7 @@ def test_ctrl_c_during_a_fine_grained_run_is_a_keyboard_interrupt_not_a_panic(si
         timer = _interrupt_after(0.2)
         try:
             with pytest.raises(KeyboardInterrupt):
-                pdl.simulate_valve(dt_out_s=1e-7)
+                pdl.simulate_valve(dt_out_s=1e-7, max_trace_bytes=4 << 30)
                 time.sleep(5)  # if the run ended first, the interrupt lands here
         finally:
             timer.cancel()

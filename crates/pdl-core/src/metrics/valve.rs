@@ -21,10 +21,22 @@ pub struct ValveKpis {
     pub settle_time_s: f64,
     /// Peak `Δp` after the first lift-off, less the final `Δp` (Pa); 0 if the valve never opened.
     pub overshoot_pa: f64,
-    /// Number of valve openings (lift-offs from the seat).
+    /// Number of valve openings: departures of the core from the seat by more than
+    /// [`OPEN_FRACTION`] of the stroke, whether it was held there (SEATED) or touched and left.
     pub openings: u64,
-    /// Mean time between successive openings (s); NaN with fewer than two.
+    /// Median time between successive openings (s): the dominant modulation period; NaN with
+    /// fewer than two.
     pub modulation_period_s: f64,
+    /// Contacts of the core with the seat (impacts, latched or not).
+    pub seat_contacts: u64,
+    /// Time the core spent at the open stop (within [`OPEN_FRACTION`] of it) after it first
+    /// reached the seat (s): the fully-open periods of the modulation, not the de-energised
+    /// start.
+    pub full_open_time_s: f64,
+    /// Time the core spent between the seat and the open stop, throttling (s).
+    pub throttle_time_s: f64,
+    /// Time of the last contact with the seat (s, from `t = 0`); NaN if it never closed.
+    pub last_seat_s: f64,
     /// Smallest and largest core position seen, at steps, events and samples (m).
     pub x_min_m: f64,
     /// See `x_min_m`.
@@ -47,14 +59,40 @@ pub struct KpiTracker<'a> {
     stride: u64,
     offered: u64,
     first_lift_s: f64,
-    last_lift_s: f64,
+    last_open_s: f64,
     openings: u64,
+    /// Intervals between successive openings (s), in a fixed buffer (no allocation): when full,
+    /// every other one is dropped, which keeps the median representative.
+    intervals: [f64; MAX_INTERVALS],
+    n_intervals: usize,
+    /// The core is at the seat (held, or touched and not yet left by `x_open`).
+    at_seat: bool,
+    /// The core has reached the seat at least once.
+    closed_once: bool,
+    /// The time of a lift-off event from SEATED not yet counted (the opening is counted when
+    /// the core passes `x_open`, at the time it left the seat).
+    lift_event_s: f64,
+    seat_contacts: u64,
+    last_seat_s: f64,
+    full_open_s: f64,
+    throttle_s: f64,
+    /// `OPEN_FRACTION · x_m` (m).
+    x_open: f64,
+    x_m: f64,
     x_min: f64,
     x_max: f64,
 }
 
 /// Capacity of the `Δp` history (samples).
 pub const KPI_HISTORY: usize = 4096;
+
+/// Intervals between openings kept for the median modulation period.
+const MAX_INTERVALS: usize = 256;
+
+/// Share of the stroke that separates "at a stop" from "between the stops" for the opening
+/// count and the time shares (1 %: 3 µm of the default 0.3 mm, well above the event tolerance
+/// and a penalty contact's penetration, well below any opening that passes flow that matters).
+pub const OPEN_FRACTION: f64 = 0.01;
 
 impl<'a> KpiTracker<'a> {
     /// A tracker for a run of the system `sys`.
@@ -65,10 +103,65 @@ impl<'a> KpiTracker<'a> {
             stride: 1,
             offered: 0,
             first_lift_s: f64::NAN,
-            last_lift_s: f64::NAN,
+            last_open_s: f64::NAN,
             openings: 0,
+            intervals: [0.0; MAX_INTERVALS],
+            n_intervals: 0,
+            at_seat: false,
+            closed_once: false,
+            lift_event_s: f64::NAN,
+            seat_contacts: 0,
+            last_seat_s: f64::NAN,
+            full_open_s: 0.0,
+            throttle_s: 0.0,
+            x_open: OPEN_FRACTION * sys.valve_params().xm,
+            x_m: sys.valve_params().xm,
             x_min: f64::INFINITY,
             x_max: f64::NEG_INFINITY,
+        }
+    }
+
+    /// The core is at `x` at time `t`: a departure from the seat by more than `x_open` is an
+    /// opening.
+    fn see_opening(&mut self, t: f64, x: f64) {
+        if self.at_seat && x > self.x_open {
+            self.at_seat = false;
+            // It left the seat at the lift-off event if there was one (a held core), else when
+            // it passed x_open (a core that touched the seat and moved away).
+            let t = if self.lift_event_s.is_nan() {
+                t
+            } else {
+                self.lift_event_s
+            };
+            self.lift_event_s = f64::NAN;
+            self.openings += 1;
+            if self.first_lift_s.is_nan() {
+                self.first_lift_s = t;
+            } else {
+                if self.n_intervals == MAX_INTERVALS {
+                    for k in 0..MAX_INTERVALS / 2 {
+                        self.intervals[k] = self.intervals[2 * k + 1];
+                    }
+                    self.n_intervals = MAX_INTERVALS / 2;
+                }
+                self.intervals[self.n_intervals] = t - self.last_open_s;
+                self.n_intervals += 1;
+            }
+            self.last_open_s = t;
+        }
+    }
+
+    /// Attribute a step of `dt` (s) to the open stop or to throttling, by where the core was.
+    fn see_share(&mut self, dt: f64, core: Core, x: f64) {
+        if !self.closed_once {
+            return;
+        }
+        match core {
+            Core::Seated => {}
+            Core::FullOpen => self.full_open_s += dt,
+            Core::Free if x >= self.x_m - self.x_open => self.full_open_s += dt,
+            Core::Free if x > self.x_open => self.throttle_s += dt,
+            Core::Free => {}
         }
     }
 
@@ -128,10 +221,18 @@ impl<'a> KpiTracker<'a> {
                 .fold(dp_final, f64::max);
             peak - dp_final
         };
-        let modulation_period_s = if self.openings >= 2 {
-            (self.last_lift_s - self.first_lift_s) / (self.openings - 1) as f64
-        } else {
+        let modulation_period_s = if self.n_intervals == 0 {
             f64::NAN
+        } else {
+            let n = self.n_intervals;
+            let mut copy = self.intervals;
+            let sorted = &mut copy[..n];
+            sorted.sort_unstable_by(f64::total_cmp);
+            if n % 2 == 1 {
+                sorted[n / 2]
+            } else {
+                0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+            }
         };
         let vw = y[VW];
         let scale = self.sys.scales()[VW];
@@ -147,6 +248,10 @@ impl<'a> KpiTracker<'a> {
             overshoot_pa,
             openings: self.openings,
             modulation_period_s,
+            seat_contacts: self.seat_contacts,
+            full_open_time_s: self.full_open_s,
+            throttle_time_s: self.throttle_s,
+            last_seat_s: self.last_seat_s,
             x_min_m: self.x_min,
             x_max_m: self.x_max,
             volume_error_rel: (y[VIN] - vw).abs() / vw.abs().max(1e-12 * scale),
@@ -158,16 +263,24 @@ impl<'a> KpiTracker<'a> {
 impl Recorder<4, ValveMode> for KpiTracker<'_> {
     fn on_start(&mut self, t: f64, y: &Vector<4>, mode: &ValveMode) {
         self.see_x(y[X]);
+        self.at_seat = mode.core == Core::Seated || y[X] <= self.x_open;
+        self.closed_once = self.at_seat;
         self.record(t, self.dp(t, y, mode));
     }
 
     fn on_step(&mut self, mode: &ValveMode, dense: &dyn DenseOutput<4>) {
-        let t1 = dense.t1();
+        let (t0, t1) = (dense.t0(), dense.t1());
         let y1 = dense.eval(t1);
         if mode.core == Core::Free {
             // The extremes of x inside a step: check the midpoint too (the interpolant is cubic).
-            self.see_x(dense.eval(0.5 * (dense.t0() + t1))[X]);
+            let mid = dense.eval(0.5 * (t0 + t1))[X];
+            self.see_x(mid);
             self.see_x(y1[X]);
+            self.see_opening(0.5 * (t0 + t1), mid);
+            self.see_share(t1 - t0, mode.core, mid);
+            self.see_opening(t1, y1[X]);
+        } else {
+            self.see_share(t1 - t0, mode.core, y1[X]);
         }
         self.record(t1, self.dp(t1, &y1, mode));
     }
@@ -175,12 +288,19 @@ impl Recorder<4, ValveMode> for KpiTracker<'_> {
     fn on_event(&mut self, t: f64, kind: usize, _before: &Vector<4>, after: &Vector<4>, mode: &ValveMode) {
         self.see_x(after[X]);
         self.record(t, self.dp(t, after, mode));
-        if kind == event::LIFT_OFF {
-            self.openings += 1;
-            if self.first_lift_s.is_nan() {
-                self.first_lift_s = t;
+        match kind {
+            event::SEAT_IMPACT => {
+                self.seat_contacts += 1;
+                self.last_seat_s = t;
+                self.at_seat = true;
+                self.closed_once = true;
+                self.lift_event_s = f64::NAN;
             }
-            self.last_lift_s = t;
+            event::LIFT_OFF => {
+                self.at_seat = true;
+                self.lift_event_s = t;
+            }
+            _ => {}
         }
     }
 }

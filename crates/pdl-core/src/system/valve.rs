@@ -45,6 +45,21 @@ impl ValveMode {
     }
 }
 
+/// The hydraulic state of one instant ([`ValveSystem::instant`]).
+struct Instant {
+    pm_dot: f64,
+    dpw_dvw: f64,
+    dp: f64,
+    x: f64,
+    vel: f64,
+    zone: Zone,
+    a_geom: f64,
+    a_geom_x: f64,
+    of: crate::physics::orifice::OrificeFlow,
+    dp_dot: f64,
+    q_dot: f64,
+}
+
 /// Guard slots of the caliper segment bounds (the core's slots are `inlet`'s).
 const G_SEG_LO: usize = 2;
 const G_SEG_HI: usize = 3;
@@ -129,6 +144,42 @@ impl ValveSystem {
         self.net_force(t, x, 0.0, vw, zone, segment)
     }
 
+    /// The hydraulic state at `(t, y)` in `mode` that the flow and the core's forces need.
+    #[inline(always)]
+    fn instant(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> Instant {
+        let (pm, pm_dot) = self.pm.eval(t);
+        let (pw, dpw_dvw) = self.caliper.pressure(y[VW], mode.segment);
+        let dp = pm - pw;
+        let iv = &self.inlet;
+        let (x, vel, zone) = iv.effective(mode.core, mode.zone, y[X], y[V]);
+        let (a_geom, a_geom_x) = iv.flow_area(x, zone);
+        let of = iv.orifice.flow_with_derivatives(a_geom + iv.leak_area, dp);
+        // Δp changes with the inlet pressure and with the caliper filling: dΔp/dt = ṗm − p_w'(V) q.
+        let dp_dot = pm_dot - dpw_dvw * of.q;
+        let q_dot = of.q_a * a_geom_x * vel + of.q_dp * dp_dot;
+        Instant {
+            pm_dot,
+            dpw_dvw,
+            dp,
+            x,
+            vel,
+            zone,
+            a_geom,
+            a_geom_x,
+            of,
+            dp_dot,
+            q_dot,
+        }
+    }
+
+    /// The terms of eq 14 on the core at `(t, y)` in `mode` (N), as if it were free at its
+    /// effective position: what holds it at a stop, or moves it between them.
+    pub fn core_forces(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> crate::system::inlet::CoreForces {
+        let i = self.instant(t, y, mode);
+        let current = self.current.eval(t).0;
+        self.inlet.forces(i.x, i.vel, i.zone, current, i.dp, i.a_geom, i.q_dot)
+    }
+
     /// The right-hand side, and with `JAC` its Jacobian and `∂f/∂t`, in one pass.
     #[inline(always)]
     fn eval<const JAC: bool>(
@@ -138,17 +189,22 @@ impl ValveSystem {
         mode: &ValveMode,
         jac: Option<(&mut Matrix<4>, &mut Vector<4>)>,
     ) -> Vector<4> {
-        let (pm, pm_dot) = self.pm.eval(t);
-        let (pw, dpw_dvw) = self.caliper.pressure(y[VW], mode.segment);
-        let dp = pm - pw;
+        let Instant {
+            pm_dot,
+            dpw_dvw,
+            dp,
+            x,
+            vel,
+            zone,
+            a_geom,
+            a_geom_x,
+            of,
+            dp_dot,
+            q_dot,
+            ..
+        } = self.instant(t, y, mode);
         let iv = &self.inlet;
-        let (x, vel, zone) = iv.effective(mode.core, mode.zone, y[X], y[V]);
-        let (a_geom, a_geom_x) = iv.flow_area(x, zone);
-        let of = iv.orifice.flow_with_derivatives(a_geom + iv.leak_area, dp);
         let q = of.q;
-        // Δp changes with the inlet pressure and with the caliper filling: dΔp/dt = ṗm − p_w'(V) q.
-        let dp_dot = pm_dot - dpw_dvw * q;
-        let q_dot = of.q_a * a_geom_x * vel + of.q_dp * dp_dot;
 
         let mut f = Vector::<4>::zeros();
         f[VW] = q;
