@@ -37,7 +37,7 @@ enum Command {
     /// Simulate the inlet valve and wheel cylinder: one run, or a paper scenario.
     Valve(valve_cmd::ValveArgs),
     /// Simulate a braking event of the regenerative system (vehicle, motor, battery, valves);
-    /// `pdl braking` is the same command under the paper's name for its bench.
+    /// `pdl hil` is the same command under the paper's name for its bench.
     #[command(visible_alias = "hil")]
     Braking(braking_cmd::BrakingArgs),
     /// Run every braking scenario with both controllers: Table 3 of the paper beside ours.
