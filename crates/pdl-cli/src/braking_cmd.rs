@@ -58,10 +58,7 @@ fn parse_controller(s: &str) -> Result<ControllerKind, String> {
 
 /// The pedal of `--scenario` ([`scenario::pedal`]); an error names the flag.
 fn pedal(name: &str) -> Result<Pedal, CliError> {
-    scenario::pedal(name).map_err(|e| match e {
-        ParamError::Invalid { value, allowed, .. } => CliError::Input(format!("--scenario {value}: {allowed}")),
-        other => CliError::Input(other.to_string()),
-    })
+    scenario::pedal(name).map_err(|e| crate::flag_error(e, "--scenario"))
 }
 
 fn run_one(base: &Params, pedal: &Pedal, controller: ControllerKind) -> Result<BrakingRun, CliError> {
@@ -141,10 +138,8 @@ pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
     let base = args.model.load()?;
     let pedal = pedal(&args.scenario)?;
     let controller = args.controller;
-    if let Some(p) = &args.plot
-        && p.extension().and_then(|e| e.to_str()) != Some("png")
-    {
-        return Err(CliError::Input(format!("--plot {}: must end in .png", p.display())));
+    if let Some(p) = &args.plot {
+        crate::plot::check_png(p)?;
     }
     let p = run_params(&base, &pedal, controller)?;
     let traced = args.out.is_some() || args.plot.is_some();

@@ -86,6 +86,24 @@ impl std::fmt::Display for CliError {
     }
 }
 
+/// The words the core uses for a name it cannot resolve (`parameter = kss: …`), where the CLI
+/// puts its flag instead.
+const CONCEPTS: [&str; 6] = ["parameter", "tolerance", "scenario", "metric", "spec", "controller"];
+
+/// A core error about user text given to `flag`: the core names the parameter (or says
+/// `parameter` / `tolerance` when the name itself is wrong); the message names the flag.
+pub fn flag_error(e: pdl_core::ParamError, flag: &str) -> CliError {
+    match e {
+        pdl_core::ParamError::Invalid { path, value, allowed } if CONCEPTS.contains(&path.as_str()) => {
+            CliError::Input(format!("{flag} {value}: {allowed}"))
+        }
+        pdl_core::ParamError::Invalid { path, value, allowed } => {
+            CliError::Input(format!("{flag} {path} = {value}: {allowed}"))
+        }
+        other => CliError::Input(other.to_string()),
+    }
+}
+
 /// The parameter set of a command: the defaults, a file over them, then `--set` assignments
 /// (the dedicated flags of a command come after, in the command).
 #[derive(Debug, clap::Args)]

@@ -124,6 +124,15 @@ fn font_error<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> CliError + '_ 
     move |e| CliError::Input(format!("--plot {}: {e}", path.display()))
 }
 
+/// Refuse, before any run, a `--plot` path that is not a PNG.
+pub fn check_png(path: &Path) -> Result<(), CliError> {
+    if path.extension().and_then(|e| e.to_str()) == Some("png") {
+        Ok(())
+    } else {
+        Err(CliError::Input(format!("--plot {}: must end in .png", path.display())))
+    }
+}
+
 /// Draw `panels` in a 2-column grid into a PNG at `path` (written to a temporary file first).
 pub fn draw(path: &Path, title: &str, panels: &[Panel]) -> Result<(), CliError> {
     let _ = register_font("sans-serif", FontStyle::Normal, FONT);

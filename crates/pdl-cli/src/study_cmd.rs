@@ -21,7 +21,7 @@ use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScena
 use pdl_core::params::paths;
 use serde_json::{Value, json};
 
-use crate::CliError;
+use crate::{CliError, flag_error};
 
 /// Summary format on stdout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -130,24 +130,6 @@ pub struct McArgs {
 
 fn input(e: impl std::fmt::Display) -> CliError {
     CliError::Input(e.to_string())
-}
-
-/// The words the core uses for a name it cannot resolve (`parameter = kss: …`), where the CLI
-/// puts its flag instead.
-const CONCEPTS: [&str; 5] = ["parameter", "tolerance", "scenario", "metric", "spec"];
-
-/// A core error about user text given to `flag`: the core names the parameter (or says
-/// `parameter` / `tolerance` when the name itself is wrong); the message names the flag.
-fn flag_error(e: pdl_core::ParamError, flag: &str) -> CliError {
-    match e {
-        pdl_core::ParamError::Invalid { path, value, allowed } if CONCEPTS.contains(&path.as_str()) => {
-            CliError::Input(format!("{flag} {value}: {allowed}"))
-        }
-        pdl_core::ParamError::Invalid { path, value, allowed } => {
-            CliError::Input(format!("{flag} {path} = {value}: {allowed}"))
-        }
-        other => CliError::Input(other.to_string()),
-    }
 }
 
 /// A study that cannot be made: an unknown `--metric` names its flag.

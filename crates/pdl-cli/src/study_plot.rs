@@ -16,10 +16,8 @@ pub const MAX_SWEEP_POINTS: u64 = 100_000;
 
 /// Refuse, before any run, a picture this study cannot have.
 pub fn check(study: &Study, path: &Path, resume: bool) -> Result<(), CliError> {
+    crate::plot::check_png(path)?;
     let bad = |why: String| Err(CliError::Input(format!("--plot {}: {why}", path.display())));
-    if path.extension().and_then(|e| e.to_str()) != Some("png") {
-        return bad("must end in .png".into());
-    }
     if let Design::Sweep(_) = study.design {
         let dims = study.design.params().len();
         if dims > 2 {

@@ -196,10 +196,8 @@ pub fn run(args: &ValveArgs) -> Result<(), CliError> {
         Some(ScenarioName::Fig9) => ValveScenario::Fig9.cases(&params),
     };
     let multi = args.scenario.is_some();
-    if let Some(p) = &args.plot
-        && p.extension().and_then(|e| e.to_str()) != Some("png")
-    {
-        return Err(CliError::Input(format!("--plot {}: must end in .png", p.display())));
+    if let Some(p) = &args.plot {
+        crate::plot::check_png(p)?;
     }
     let traced = args.out.is_some() || args.plot.is_some();
     if traced {

@@ -81,7 +81,25 @@ fn sweep_slopes_only_where_they_mean_something_and_the_heading_restates_the_case
         t.starts_with("scenario fig7 (valve at 140 mA, inlet to 3.5 MPa), 3 runs"),
         "{t}"
     );
-    assert!(t.contains("slope d(dp_final_mpa)/d(valve.ks) = -0.0058"), "{t}");
+    // The simulated Δp follows the static law, whose slope in k_s is −(x_0 + x_m)/A_s
+    // (eq 12), computed here from the parameters, not copied from a run.
+    let p = pdl_core::Params::default();
+    let geometry = pdl_core::physics::inlet_valve::SeatGeometry::new(&p.valve);
+    let law = -(p.valve.x0 + p.valve.xm) / geometry.pressure_area_m2 * 1e-6;
+    let line = t
+        .lines()
+        .find(|l| l.starts_with("slope d(dp_final_mpa)/d(valve.ks) = "))
+        .expect(&t);
+    let slope: f64 = line
+        .split(" = ")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((slope / law - 1.0).abs() < 0.02, "{slope} vs the law's {law}");
     assert!(!t.contains("slope d(openings)"), "{t}");
     assert!(!t.contains("slope d(settle_time_s)"), "{t}");
     let j = json(&pdl(&[
