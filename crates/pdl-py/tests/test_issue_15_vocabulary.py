@@ -146,3 +146,13 @@ def test_pictures_are_titled_with_units():
     mc = pdl.monte_carlo({"ks": "norm:5%"}, samples=200, scenario="fig7")
     fig = pdl.plot_study(mc, spec=("dp_final_mpa", 1.05, 1.3))
     assert "yield dp_final_mpa" in fig._suptitle.get_text()
+
+
+def test_plot_study_refuses_what_is_not_a_study_table():
+    with pytest.raises(pdl.ParamError, match="run and status"):
+        pdl.plot_study({"x": [1.0]})
+    with pytest.raises(pdl.ParamError, match="run and status"):
+        pdl.plot_study([1, 2, 3])
+    table = pdl.sweep({"ks": [320.0, 340.0]}, scenario="fig7")
+    with pytest.raises(pdl.ParamError, match="kpi, low, high"):
+        pdl.plot_study(table, spec=("dp_final_mpa", 1.0))

@@ -473,8 +473,13 @@ def plot_study(table: Any, spec: Optional[Tuple[str, float, float]] = None) -> A
     heat map per KPI, a Monte Carlo study (its table has ``stream``) as a histogram per KPI with
     P5 / P50 / P95 and, if given, the spec ``(kpi, low, high)`` and its yield. Returns the
     matplotlib figure (needs ``pip install matplotlib``)."""
+    keys = table.columns if hasattr(table, "columns") else table if isinstance(table, Mapping) else None
+    if keys is None or "run" not in keys or "status" not in keys:
+        raise ParamError("plot_study draws the table pdl.sweep or pdl.monte_carlo returned (with run and status columns)")
+    if spec is not None and (len(spec) != 3 or not isinstance(spec[0], str)):
+        raise ParamError(f"spec = {spec!r}: must be (kpi, low, high), e.g. ('dp_final_mpa', 1.05, 1.3)")
     plt = _pyplot()
-    cols = {k: np.asarray(table[k]) for k in (table.columns if hasattr(table, "columns") else table) if not str(k).startswith("_")}
+    cols = {k: np.asarray(table[k]) for k in keys if not str(k).startswith("_")}
     names = [k for k in cols if k not in ("run", "stream", "status", "error")]
     params = [k for k in names if "." in k]
     kpis = [k for k in names if "." not in k]
