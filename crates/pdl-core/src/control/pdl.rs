@@ -18,7 +18,7 @@ use super::{ControllerState, Measurements};
 use crate::params::Params;
 use crate::physics::accumulator::Accumulator;
 use crate::physics::caliper::PvCurve;
-use crate::physics::inlet_valve::{current_for_dp_limit_a, static_dp_limit_pa};
+use crate::physics::inlet_valve::{current_for_dp_limit_a, min_stable_dp_pa, static_dp_limit_pa};
 use crate::physics::orifice::Orifice;
 
 /// Sub-steps of the estimate's outlet-flow integration per ECU sample.
@@ -54,6 +54,11 @@ pub struct PdlController {
     lead_s: f64,
     /// The motor's torque time constant (s).
     motor_tau_s: f64,
+    /// The smallest `Δp` limit the inlet is engaged or held shut at (Pa): the valve's smallest
+    /// stable `Δp` with the margin `control.stable_margin` (0 for a flat magnet). A seated core
+    /// that first lifts off below it, with `p_m` rising, snaps open and passes a slug of fluid
+    /// the estimate does not see; a core at the open stop is not pulled in by much less.
+    dp_floor_pa: f64,
 }
 
 impl PdlController {
@@ -84,6 +89,7 @@ impl PdlController {
             },
             motor_tau_s: p.motor.tau_s,
             lead_s: 0.5 / p.control.sample_hz + p.coil.lag_s(),
+            dp_floor_pa: min_stable_dp_pa(&p.valve) * (1.0 + p.control.stable_margin),
         }
     }
 
@@ -95,6 +101,12 @@ impl PdlController {
         } else {
             current_for_dp_limit_a(&self.valve, dp_pa).max(0.0)
         }
+    }
+
+    /// The current that limits `Δp` to `dp_pa`, but never below the valve's stable floor: a
+    /// seated core held at the floor stays shut while `Δp` is below it (docs/model.md §10.2).
+    fn current_at_least_floor(&self, dp_pa: f64) -> f64 {
+        self.current_for(dp_pa.max(self.dp_floor_pa))
     }
 
     /// The coil command that brings a rising coil current to `target_a` by the next sample
@@ -222,7 +234,7 @@ impl PdlController {
             st.torque_cmd_nm = blending.torque_command_nm(m, pw, pw);
             // While releasing, the inlet is held shut by the law's current a band above the Δp
             // the release ends on: a steady current, as PDL drives it, not a hard shut.
-            let release_current = |goal: f64| self.current_for((m.pm_pa - goal).max(0.0) + band);
+            let release_current = |goal: f64| self.current_at_least_floor((m.pm_pa - goal).max(0.0) + band);
             if st.releasing {
                 st.inlet_current_a = release_current(st.release_goal_pa);
                 st.torque_cmd_nm = blending.torque_command_nm(m, st.release_goal_pa, pw);
@@ -243,7 +255,7 @@ impl PdlController {
             } else {
                 // Hold: the inverse law a band above the Δp now across the valve, so the inlet
                 // stays shut unless the driver presses harder by more than the band.
-                st.inlet_current_a = self.current_for((m.pm_pa - pw).max(0.0) + band);
+                st.inlet_current_a = self.current_at_least_floor((m.pm_pa - pw).max(0.0) + band);
             }
         } else if blending.prefilling(pw) {
             // The pads take up their clearance through the open inlet while the motor covers the
@@ -252,7 +264,7 @@ impl PdlController {
             // `p_m − p_prefill`; once energised it stays so (the limiting slows the rise).
             st.torque_cmd_nm = full_regen;
             let rate = (pw - st.pw_known_prev_pa) / self.dt_s;
-            let target = self.current_for(m.pm_pa - blending.prefill_pa());
+            let target = self.current_at_least_floor(m.pm_pa - blending.prefill_pa());
             st.inlet_current_a = if st.inlet_current_a > 0.0 || blending.engage_inlet(pw, rate) {
                 self.coil_boost_a(target, st)
             } else {

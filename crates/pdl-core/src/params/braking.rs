@@ -518,6 +518,13 @@ pub struct ControlParams {
     /// (s). Default 0.005: the blend error is flat within 10 % from 3 to 20 ms
     /// (docs/model.md §10).
     pub inlet_engage_lead_s: f64,
+    /// PDL: the inlet is engaged at the end of the pre-fill, and held shut, at a `Δp` limit of
+    /// no less than `1 +` this margin times the valve's smallest stable `Δp`
+    /// (`physics::inlet_valve::min_stable_dp_pa`; 0 for a flat magnet) (-). A snap-acting core
+    /// that first lifts off lower, while `p_m` rises, flies open and passes fluid the ECU's
+    /// estimate does not see. Default 0.75: the lowest mean blend error of 0, 0.25, 0.5, 0.75
+    /// and 1.0 (docs/model.md §10.2).
+    pub stable_margin: f64,
     /// When the motor is asked for no torque, regenerative share below which the valves act as a
     /// plain brake (inlet fully open) (Pa). Default 5e3.
     pub regen_off_pa: f64,
@@ -543,6 +550,7 @@ impl Default for ControlParams {
             release_band_pa: 0.01e6,
             prefill_pa: 0.1e6,
             inlet_engage_lead_s: 0.005,
+            stable_margin: 0.75,
             regen_off_pa: 5e3,
             // Tuned for the lowest mean RMSE over mild/medium/dynamic by grid searches refined
             // until the optimum was inside the grid (docs/model.md §10).
@@ -564,6 +572,8 @@ impl ControlParams {
         non_negative("control.prefill_pa", self.prefill_pa, "Pa")?;
         non_negative("control.inlet_engage_lead_s", self.inlet_engage_lead_s, "s")?;
         below("control.inlet_engage_lead_s", self.inlet_engage_lead_s, 1.0, "s")?;
+        non_negative("control.stable_margin", self.stable_margin, "-")?;
+        below("control.stable_margin", self.stable_margin, 10.0, "-")?;
         // A PWM period spans at least two ECU samples (one edge each): at most half the rate.
         let half = 0.5 * self.sample_hz;
         if !(self.pwm_hz.is_finite() && self.pwm_hz > 0.0 && self.pwm_hz <= half * (1.0 + 1e-12)) {

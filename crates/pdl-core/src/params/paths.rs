@@ -159,7 +159,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 108] = [
+const FIELDS: [ParamPath; 109] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -259,6 +259,7 @@ const FIELDS: [ParamPath; 108] = [
     field!(control.sample_hz, "Hz"),
     field!(control.i_close_a, "A"),
     field!(control.release_band_pa, "Pa"),
+    field!(control.stable_margin, "-"),
     field!(control.prefill_pa, "Pa"),
     field!(control.inlet_engage_lead_s, "s"),
     field!(control.regen_off_pa, "Pa"),
