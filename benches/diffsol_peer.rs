@@ -304,8 +304,9 @@ mod tests {
     use pdl_core::solver;
     use pdl_core::system::valve::{VW, ValveSystem, event};
 
-    /// The peer solves the same hybrid problem: on fig7 every diffsol method ends on pdl's final
-    /// wheel pressure and sees the same two lift-offs at the same times.
+    /// The peer solves the same hybrid problem: on fig7 (the modulating default valve) every
+    /// diffsol method ends on pdl's final wheel pressure and sees as many lift-offs, the first
+    /// and the last at the same times.
     #[test]
     fn diffsol_solves_the_same_fig7_run_as_pdl() {
         let p = Params::default();
@@ -316,21 +317,41 @@ mod tests {
             atol: 1e-9,
             ..p.solver.clone()
         };
-        let reference = solver::integrate(&sys, 0.0, sys.initial_state(), 1.5, &opts, &mut ()).unwrap();
+        /// The times of pdl's lift-offs.
+        struct LiftOffs(Vec<f64>);
+        impl<const N: usize, M> solver::Recorder<N, M> for LiftOffs {
+            fn on_event(&mut self, t: f64, kind: usize, _: &Vector<N>, _: &Vector<N>, _: &M) {
+                if kind == event::LIFT_OFF {
+                    self.0.push(t);
+                }
+            }
+        }
+        let mut ref_lifts = LiftOffs(Vec::new());
+        let reference = solver::integrate(&sys, 0.0, sys.initial_state(), 1.5, &opts, &mut ref_lifts).unwrap();
+        let ref_lifts = ref_lifts.0;
         let pw_ref = sys.pw_pa(reference.y[VW], reference.mode.segment);
-        assert_eq!(reference.stats.events[event::LIFT_OFF], 2);
+        let n_lifts = reference.stats.events[event::LIFT_OFF];
+        assert!(n_lifts > 10, "the default valve modulates: {n_lifts} lift-offs");
         for method in DiffsolMethod::ALL {
             let tol = Tolerance { rtol: 1e-8, atol: 1e-8 };
             let run = integrate(&sys, 0.0, sys.initial_state(), 1.5, tol, method, &[]).unwrap();
             let pw = sys.pw_pa(run.y[VW], run.mode.segment);
-            assert!((pw - pw_ref).abs() < 5.0, "{}: p_w {pw} vs {pw_ref} Pa", method.name());
+            // 20 open-close cycles amplify each method's own error: the last seating moves by
+            // up to 4 µs and p_w by up to 27 Pa (1e-5 of it) at these tolerances.
+            assert!((pw - pw_ref).abs() < 50.0, "{}: p_w {pw} vs {pw_ref} Pa", method.name());
             let lifts: Vec<f64> = run
                 .event_log
                 .iter()
                 .filter(|e| e.1 == event::LIFT_OFF)
                 .map(|e| e.0)
                 .collect();
-            assert_eq!(lifts.len(), 2, "{}: lift-offs {lifts:?}", method.name());
+            assert_eq!(lifts.len() as u64, n_lifts, "{}: lift-offs {lifts:?}", method.name());
+            for (a, b) in [
+                (lifts[0], ref_lifts[0]),
+                (lifts[lifts.len() - 1], ref_lifts[ref_lifts.len() - 1]),
+            ] {
+                assert!((a - b).abs() < 1e-5, "{}: lift-off at {a} s vs {b} s", method.name());
+            }
             assert!((run.t - 1.5).abs() < 1e-12);
         }
     }

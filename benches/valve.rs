@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pdl_benches::diffsol_peer::{self, DiffsolMethod, Tolerance};
-use pdl_benches::fig7_35;
+use pdl_benches::{fig7_35, fig7_35_flat};
 use pdl_core::params::{Method, SolverParams};
 use pdl_core::solver::lu::Lu;
 use pdl_core::solver::{integrate, stop_on_flag};
@@ -23,6 +23,17 @@ use pdl_core::system::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use pdl_core::valve_run::simulate_system;
 
 fn trajectory(c: &mut Criterion, group_name: &str, methods: &[Method], rtols: &[f64], ci: bool) {
+    trajectory_of(c, group_name, fig7_35, methods, rtols, ci);
+}
+
+fn trajectory_of(
+    c: &mut Criterion,
+    group_name: &str,
+    case: fn(Method, f64) -> pdl_core::params::Params,
+    methods: &[Method],
+    rtols: &[f64],
+    ci: bool,
+) {
     let mut group = c.benchmark_group(group_name);
     if ci {
         group
@@ -32,7 +43,7 @@ fn trajectory(c: &mut Criterion, group_name: &str, methods: &[Method], rtols: &[
     }
     for &method in methods {
         for &rtol in rtols {
-            let p = fig7_35(method, rtol);
+            let p = case(method, rtol);
             let sys = ValveSystem::new(&p);
             let steps = simulate_system(&sys, &p, &mut ()).unwrap().stats.accepted;
             group.throughput(Throughput::Elements(steps));
@@ -46,6 +57,7 @@ fn trajectory(c: &mut Criterion, group_name: &str, methods: &[Method], rtols: &[
 
 fn fig7(c: &mut Criterion) {
     trajectory(c, "valve_fig7_3.5MPa", &Method::ALL, &[1e-6], false);
+    trajectory_of(c, "valve_fig7_3.5MPa_flat", fig7_35_flat, &Method::ALL, &[1e-6], false);
     trajectory(
         c,
         "valve_fig7_3.5MPa_rtol",

@@ -1,10 +1,16 @@
 //! Convergence: the fig7 trajectory converges as rtol tightens, and each method shows its order.
 
+mod presets;
+
 use pdl_core::params::{Method, Params, SolverParams};
 use pdl_core::solver::{DenseOutput, Recorder, integrate};
 use pdl_core::system::valve::{VW, ValveMode, ValveSystem};
 use pdl_core::system::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use pdl_core::valve_run::simulate_system;
+
+/// Largest error at rtol 1e-8 on the modulating valve's fig7 3.5 MPa run (Pa): Rosenbrock23, the
+/// lowest order, measures 38 Pa, the others 0.5-6.3 (1.4e-5 of the plateau at most).
+const BOUND_MODULATING_PA: f64 = 50.0;
 
 /// Wheel pressure sampled every millisecond.
 struct PwSampler<'a> {
@@ -23,8 +29,8 @@ impl Recorder<4, ValveMode> for PwSampler<'_> {
     }
 }
 
-fn fig7_pw(method: Method, rtol: f64) -> Vec<f64> {
-    let mut p = Params::default();
+fn fig7_pw(base: &Params, method: Method, rtol: f64) -> Vec<f64> {
+    let mut p = base.clone();
     p.solver.method = method;
     p.solver.rtol = rtol;
     p.solver.atol = rtol;
@@ -45,30 +51,33 @@ fn max_error(a: &[f64], b: &[f64]) -> f64 {
 
 #[test]
 fn fig7_trajectory_converges_monotonically_as_rtol_tightens() {
-    let reference = fig7_pw(Method::Rodas4, 1e-10);
-    for method in [
-        Method::Rodas4,
-        Method::Rosenbrock23,
-        Method::Dp5,
-        Method::Tsit5,
-        Method::Bs3,
-        Method::Dop853,
-    ] {
-        let errors: Vec<f64> = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]
-            .iter()
-            .map(|&r| max_error(&fig7_pw(method, r), &reference))
-            .collect();
-        println!("{}: max |pw − pw_ref| (Pa) {errors:.3?}", method.name());
-        assert!(errors.windows(2).all(|w| w[1] < w[0]), "{}: {errors:?}", method.name());
-        assert!(
-            errors[5] < 3.5,
-            "{}: at rtol 1e-8 within 1e-6 of the 3.5 MPa plateau",
-            method.name()
-        );
+    // The flat valve throttles smoothly; the default valve opens and closes 20 times, and each
+    // cycle carries the step error into the next, so its error at a tolerance is larger.
+    for (base, bound_pa) in [(presets::flat_valve(), 3.5), (Params::default(), BOUND_MODULATING_PA)] {
+        let reference = fig7_pw(&base, Method::Rodas4, 1e-10);
+        // Every fixed method (auto is two of them).
+        for method in Method::ALL.into_iter().filter(|m| *m != Method::Auto) {
+            let errors: Vec<f64> = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]
+                .iter()
+                .map(|&r| max_error(&fig7_pw(&base, method, r), &reference))
+                .collect();
+            let valve = base.valve.magnet;
+            println!("{valve:?} {}: max |pw − pw_ref| (Pa) {errors:.3?}", method.name());
+            assert!(
+                errors.windows(2).all(|w| w[1] < w[0]),
+                "{valve:?} {}: {errors:?}",
+                method.name()
+            );
+            assert!(
+                errors[5] < bound_pa,
+                "{valve:?} {}: at rtol 1e-8 within {bound_pa} Pa of the 3.5 MPa plateau",
+                method.name()
+            );
+        }
+        // Independent methods agree on the reference (no method-specific bias).
+        let other = fig7_pw(&base, Method::Dp5, 1e-10);
+        assert!(max_error(&other, &reference) < 0.1 * bound_pa / 3.5);
     }
-    // Independent methods agree on the reference (no method-specific bias).
-    let other = fig7_pw(Method::Dp5, 1e-10);
-    assert!(max_error(&other, &reference) < 0.1);
 }
 
 /// Prothero-Robinson: `y' = λ (y − φ(t)) + φ'(t)`, `φ = sin t`; exact `y = sin t` from `y(0) = 0`.

@@ -1,5 +1,7 @@
 //! Invariants that hold in every run: `0 ≤ x ≤ x_m`, volume conservation, finite results.
 
+mod presets;
+
 use pdl_core::params::{CaliperParams, MagnetLaw, Method, Params, Profile};
 use pdl_core::scenario::ValveScenario;
 use pdl_core::valve_run::simulate;
@@ -40,9 +42,12 @@ fn variants() -> Vec<(String, Params)> {
     p.valve.balance_bore_d = 3e-3;
     p.valve.b = 0.15;
     out.push(("light damping".into(), p));
-    let mut p = Params::from_toml_str(include_str!("../docs/valve_modulating.toml"), "preset").unwrap();
+    let mut p = presets::flat_valve();
     p.inputs.pm_pa = Profile::paper_ramp(4.5e6);
-    out.push(("modulating valve".into(), p));
+    out.push(("flat valve".into(), p));
+    let mut p = Params::default();
+    p.inputs.pm_pa = Profile::paper_ramp(4.5e6);
+    out.push(("modulating valve at 4.5 MPa".into(), p));
     let mut p = Params::default();
     p.fluid.temp_c = -40.0;
     out.push(("cold fluid".into(), p));

@@ -2,6 +2,8 @@
 //! not; seat contacts, the time at the open stop and throttling, the dominant modulation period
 //! and the last seating are reported (docs/model.md §9).
 
+mod presets;
+
 use pdl_core::params::{MagnetLaw, Params, SeatFilm};
 use pdl_core::scenario::ValveScenario;
 use pdl_core::system::HybridSystem;
@@ -22,7 +24,7 @@ fn a_chattering_core_counts_every_opening_not_only_latched_lift_offs() {
     // Light damping (no seat film, a wide balance bore, 0.5 N·s/m in all): the core touches the
     // seat and leaves it again tens of times without being held (the old count, lift-offs from
     // SEATED, said 2).
-    let mut p = ValveScenario::Fig7.cases(&Params::default())[2].params.clone();
+    let mut p = ValveScenario::Fig7.cases(&presets::flat_valve())[2].params.clone();
     p.valve.seat_film = SeatFilm::None;
     p.valve.balance_bore_d = 3e-3;
     p.valve.b = 0.45;
@@ -53,8 +55,8 @@ fn a_chattering_core_counts_every_opening_not_only_latched_lift_offs() {
 }
 
 #[test]
-fn the_default_valve_opens_as_often_as_it_lifts_off_and_never_reaches_the_open_stop_again() {
-    for c in ValveScenario::Fig7.cases(&Params::default()) {
+fn the_flat_valve_opens_as_often_as_it_lifts_off_and_never_reaches_the_open_stop_again() {
+    for c in ValveScenario::Fig7.cases(&presets::flat_valve()) {
         let r = run(&c.params);
         assert_eq!(r.kpis.openings, lift_off_events(&r), "{}", c.label);
         assert_eq!(r.kpis.full_open_time_s, 0.0, "{}", c.label);
@@ -63,7 +65,7 @@ fn the_default_valve_opens_as_often_as_it_lifts_off_and_never_reaches_the_open_s
 
 #[test]
 fn with_the_reluctance_magnet_the_fully_open_time_grows_with_the_inlet_pressure() {
-    let mut base = Params::default();
+    let mut base = presets::flat_valve();
     base.valve.magnet = MagnetLaw::Reluctance;
     base.valve.l0 = 3e-3;
     base.valve.balance_bore_d = 1.6e-3;

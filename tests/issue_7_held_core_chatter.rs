@@ -4,7 +4,9 @@
 //! event storm (10⁶ events) with DP5 and Tsit5; found by a random-parameter scan (and a fifth
 //! case by the property tests).
 
-use pdl_core::params::{Method, Params, Profile};
+mod presets;
+
+use pdl_core::params::{Method, Profile};
 use pdl_core::valve_run::simulate;
 
 /// The four cases the scan found and a fifth from `tests/properties.rs`, `(k_s, K_i, x_0, x_m,
@@ -42,7 +44,8 @@ const CASES: [[f64; 9]; 5] = [
 fn a_core_held_at_its_limit_does_not_chatter() {
     for c in CASES {
         for method in Method::ALL {
-            let mut p = Params::default();
+            // The flat valve the cases were found on.
+            let mut p = presets::flat_valve();
             // The regression is in the guards, not the damping: without the seat's squeeze film,
             // as the cases were found. (With it, DOP853 grazes the seat 106 times in the fifth
             // case, at its stability boundary in the film's 0.4 ms time constant; the run still

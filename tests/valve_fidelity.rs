@@ -1,6 +1,8 @@
-//! The paper's statements about its Figs 7-10, one test each, on the valve that modulates as the
-//! paper's does (`docs/valve_modulating.toml`, docs/model.md §7). Each asserts the direction
-//! the paper states with a margin, so a sign flip in the physics fails it.
+//! The paper's statements about its Figs 7-10, one test each, on the default valve, which
+//! modulates as the paper's does (docs/model.md §7). Each asserts the direction the paper
+//! states with a margin, so a sign flip in the physics fails it.
+
+mod presets;
 
 use pdl_core::params::Params;
 use pdl_core::scenario::ValveScenario;
@@ -9,11 +11,7 @@ use pdl_core::valve_run::simulate;
 use pdl_core::metrics::valve::ValveKpis;
 
 fn modulating() -> Params {
-    Params::from_toml_str(
-        include_str!("../docs/valve_modulating.toml"),
-        "docs/valve_modulating.toml",
-    )
-    .expect("the committed preset is valid")
+    Params::default()
 }
 
 fn cases(scenario: ValveScenario, base: &Params) -> Vec<ValveKpis> {
@@ -26,7 +24,7 @@ fn cases(scenario: ValveScenario, base: &Params) -> Vec<ValveKpis> {
 
 #[test]
 fn fig7_the_limited_dp_levels_off_at_the_static_law_whatever_the_inlet_pressure() {
-    for base in [Params::default(), modulating()] {
+    for base in [presets::flat_valve(), modulating()] {
         for k in cases(ValveScenario::Fig7, &base) {
             let err = k.dp_final_pa / k.dp_lim_static_pa - 1.0;
             assert!(err.abs() < 0.05, "{:?}: {err}", base.valve.magnet);

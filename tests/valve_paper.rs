@@ -1,5 +1,7 @@
 //! The paper's valve results (docs/model.md §7): the static law, fig 7 and fig 9.
 
+mod presets;
+
 use pdl_core::params::{ContactModel, Params};
 use pdl_core::physics::inlet_valve::static_dp_limit_pa;
 use pdl_core::scenario::ValveScenario;
@@ -31,7 +33,9 @@ fn fig7_limits_dp_to_the_same_level_for_every_plateau() {
     let (lo, hi) = finals
         .iter()
         .fold((f64::INFINITY, 0.0f64), |(l, h), &d| (l.min(d), h.max(d)));
-    assert!((hi - lo) / hi <= 0.04, "fig7 final Δp spread {finals:?}");
+    // Within the 5 % of the static law each case must meet (the 1.5 MPa case closes during the
+    // ramp, 4.8 % low; docs/model.md §7).
+    assert!((hi - lo) / hi <= 0.05, "fig7 final Δp spread {finals:?}");
     // docs/model.md §7: outlet 0.3 / 1.3 / 2.3 / 3.3 MPa, each within 5 % of the static law in Δp.
     for ((c, k), pw_paper) in cases.iter().zip(&kpis).zip([0.3e6, 1.3e6, 2.3e6, 3.3e6]) {
         assert!(
@@ -71,23 +75,28 @@ fn fig9_outlet_pressure_falls_linearly_with_current() {
 
 #[test]
 fn penalty_contact_agrees_with_event_contact_on_the_plateau() {
-    for case in ValveScenario::Fig7.cases(&Params::default()) {
-        let event = run(&case.params).kpis;
-        let mut p = case.params.clone();
-        p.valve.contact = ContactModel::Penalty;
-        let penalty = run(&p).kpis;
-        // An impact at v ≈ 0.5 m/s sinks v·sqrt(m/k) ≈ 7 µm into the 1e7 N/m stop; held, 0.1 µm.
-        assert!(penalty.x_min_m < 0.0 && penalty.x_min_m > -1e-5, "{}", penalty.x_min_m);
-        // The penalty stop bounces (its 20 N·s/m give a restitution near 0.8, the event model's is
-        // 0), so the last re-seat differs a little; the plateau must not.
-        let rel = (penalty.dp_final_pa / event.dp_final_pa - 1.0).abs();
-        assert!(
-            rel < 0.03,
-            "{}: penalty {} vs event {}",
-            case.label,
-            penalty.dp_final_pa,
-            event.dp_final_pa
-        );
+    // The penalty stop bounces (its 20 N·s/m give a restitution near 0.8, the event model's is
+    // 0), so the last re-seat differs a little; the plateau must not. The flat valve re-seats
+    // once, within 3 %; the modulating one after 1-25 cycles of bounces, within 7 % (6.1 % at
+    // 1.5 MPa, where it closes during the ramp, 0.4-3.0 % above).
+    for (base, bound) in [(presets::flat_valve(), 0.03), (Params::default(), 0.07)] {
+        for case in ValveScenario::Fig7.cases(&base) {
+            let event = run(&case.params).kpis;
+            let mut p = case.params.clone();
+            p.valve.contact = ContactModel::Penalty;
+            let penalty = run(&p).kpis;
+            // An impact at v ≈ 0.5 m/s sinks v·sqrt(m/k) ≈ 7 µm into the 1e7 N/m stop; held, 0.1 µm.
+            assert!(penalty.x_min_m < 0.0 && penalty.x_min_m > -1e-5, "{}", penalty.x_min_m);
+            let rel = (penalty.dp_final_pa / event.dp_final_pa - 1.0).abs();
+            assert!(
+                rel < bound,
+                "{:?} {}: penalty {} vs event {} ({rel})",
+                base.valve.magnet,
+                case.label,
+                penalty.dp_final_pa,
+                event.dp_final_pa
+            );
+        }
     }
 }
 
@@ -170,6 +179,10 @@ fn auto_switching_pays_off_on_the_stiff_penalty_contact_and_costs_nothing_otherw
         rodas.stats.rhs_evals
     );
     for r in [&dp5, &rodas] {
-        assert!((auto.kpis.dp_final_pa / r.kpis.dp_final_pa - 1.0).abs() < 1e-3);
+        // The modulating core bounces on the penalty stop (restitution near 0.8) through 20
+        // cycles, so where it last seats is sensitive to each method's error: they agree within
+        // 0.65 % (the flat valve's within 0.1 %).
+        let rel = (auto.kpis.dp_final_pa / r.kpis.dp_final_pa - 1.0).abs();
+        assert!(rel < 1e-2, "{rel}");
     }
 }

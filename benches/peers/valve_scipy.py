@@ -45,12 +45,12 @@ def kinematic_viscosity(f: dict) -> float:
 
 
 class Valve:
-    """Inlet valve + caliper of docs/model.md, for the event contact model and linear magnet."""
+    """Inlet valve + caliper of docs/model.md, for the event contact model and either magnet."""
 
     def __init__(self, p: dict):
         v, f, c, inp = p["valve"], p["fluid"], p["caliper"], p["inputs"]
-        if v["magnet"] != "linear" or v["contact"] != "event" or v["restitution"] != 0.0:
-            raise SystemExit("valve_scipy.py covers the linear magnet, event contact, e = 0")
+        if v["contact"] != "event" or v["restitution"] != 0.0:
+            raise SystemExit("valve_scipy.py covers event contact with e = 0")
         if c["pv_table_m3_pa"]:
             raise SystemExit("valve_scipy.py covers the two-phase caliper law only")
         # The check valve in parallel (docs/model.md §2.3) is not modelled here: it stays shut
@@ -86,8 +86,10 @@ class Valve:
         self.b_squeeze = mu * 6 * math.sqrt(2) * math.pi**2 * r_c * v["rv"] ** 1.5 * math.sqrt(math.sin(phi)) if squeeze else 0.0
         self.x_rough = v["seat_roughness"] / math.sin(phi)
         self.spring_at_seat = v["ks"] * (v["x0"] + v["xm"])
+        # The magnet (docs/model.md §2): K_i I + K_xv x, or K_i I (l_0 / (l_0 + x))².
         self.magnet = v["ki"] * cur["value"]
         self.kxv = v["kxv"]
+        self.l0 = v["l0"] if v["magnet"] == "reluctance" else None
         self.leak = v["leak_area"]
         v_clear = c["aw"] * c["xwm"]
         self.seg_v = [0.0, v_clear]
@@ -142,7 +144,7 @@ class Valve:
             return np.array([0.0, 0.0, q, q])
         q_dot = q_a * a_x * v + q_dp * (pm_dot - self.seg_s[seg] * q)
         force = (
-            -(self.magnet + self.kxv * x)
+            -self.magnet_force(x)
             + self.spring_at_seat
             - self.ks * x
             + (self.a_s - self.k_flow * a) * dp
@@ -150,6 +152,11 @@ class Valve:
             - (self.b + self.b_squeeze / (max(x, 0.0) + self.x_rough) ** 1.5) * v
         )
         return np.array([v, force / self.m, q, q])
+
+    def magnet_force(self, x):
+        if self.l0 is None:
+            return self.magnet + self.kxv * x
+        return self.magnet * (self.l0 / (self.l0 + x)) ** 2
 
     def force(self, t, x, vw, zone, seg):
         return self.rhs(t, np.array([x, 0.0, vw, 0.0]), (FREE, zone, seg))[1] * self.m
@@ -255,8 +262,8 @@ def simulate(valve: Valve, method: str, rtol: float):
     return grid, pw, nfev
 
 
-def pdl_run(pdl: str, rtol: float, method: str, csv: str | None):
-    args = [pdl, "valve", "--rtol", repr(rtol), "--method", method, "--summary", "json", "--dt-out-s", repr(GRID_DT_S)]
+def pdl_run(pdl: str, rtol: float, method: str, csv: str | None, extra=()):
+    args = [pdl, "valve", *extra, "--rtol", repr(rtol), "--method", method, "--summary", "json", "--dt-out-s", repr(GRID_DT_S)]
     if csv:
         args += ["--out", csv]
     out = subprocess.run(args, check=True, capture_output=True, text=True).stdout
@@ -279,13 +286,16 @@ def main():
     ap.add_argument("--json", help="write all measurements here")
     ap.add_argument("--scipy-rtols", default="1e-3,1e-4,1e-5,1e-6,1e-7")
     ap.add_argument("--pdl-rtols", default="1e-3,1e-4,1e-5,1e-6,1e-7,1e-8,1e-9")
+    ap.add_argument("--params", help="a pdl parameter file for both models (e.g. docs/valve_flat.toml)")
+    ap.add_argument("--cross-check-only", action="store_true", help="only the rtol 1e-10 comparison")
     args = ap.parse_args()
+    extra = ["--params", args.params] if args.params else []
 
-    params = tomllib.loads(subprocess.run([args.pdl, "params"], check=True, capture_output=True, text=True).stdout)
+    params = tomllib.loads(subprocess.run([args.pdl, "params", *extra], check=True, capture_output=True, text=True).stdout)
     valve = Valve(params)
     tmp = tempfile.mkdtemp(prefix="pdl-peers-")
     ref_csv = os.path.join(tmp, "ref.csv")
-    pdl_run(args.pdl, 1e-10, "rodas4", ref_csv)
+    pdl_run(args.pdl, 1e-10, "rodas4", ref_csv, extra)
     ref = pdl_grid_pw(ref_csv)
 
     def err(pw):
@@ -296,13 +306,15 @@ def main():
     _, pw_radau_tight, _ = simulate(valve, "Radau", 1e-10)
     cross = err(pw_radau_tight)
     print(f"cross-check: scipy Radau rtol 1e-10 vs pdl rodas4 rtol 1e-10: RMS pw difference {cross:.3e} Pa")
+    if args.cross_check_only:
+        return
 
     for method in ["rodas4", "rosenbrock23", "dp5", "auto"]:
         for rtol in [float(r) for r in args.pdl_rtols.split(",")]:
             csv = os.path.join(tmp, f"{method}-{rtol}.csv")
-            s = pdl_run(args.pdl, rtol, method, csv)
+            s = pdl_run(args.pdl, rtol, method, csv, extra)
             e = err(pdl_grid_pw(csv))
-            walls = [pdl_run(args.pdl, rtol, method, None)["wall_s"] for _ in range(max(args.repeats, 5))]
+            walls = [pdl_run(args.pdl, rtol, method, None, extra)["wall_s"] for _ in range(max(args.repeats, 5))]
             rows.append(dict(tool="pdl", method=method, rtol=rtol, rms_err_pa=e, time_s=min(walls),
                              time_median_s=float(np.median(walls)), time_max_s=max(walls), steps=s["steps"]))
     for method in ["Radau", "LSODA"]:

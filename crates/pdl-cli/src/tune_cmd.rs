@@ -19,13 +19,13 @@ pub struct TuneArgs {
     #[arg(long, value_delimiter = ',', default_value = "1,1.75,2.5,4")]
     kp: Vec<f64>,
     /// Integral gains to try (duty per MPa·s).
-    #[arg(long, value_delimiter = ',', default_value = "128,192,256")]
+    #[arg(long, value_delimiter = ',', default_value = "64,96,128")]
     ki: Vec<f64>,
     /// Dead bands to try (kPa).
     #[arg(long, value_delimiter = ',', default_value = "0,5")]
     deadband_kpa: Vec<f64>,
     /// Hold-state hysteresis bands to try (kPa).
-    #[arg(long, value_delimiter = ',', default_value = "10,20,30")]
+    #[arg(long, value_delimiter = ',', default_value = "15,25,35")]
     hold_band_kpa: Vec<f64>,
     #[command(flatten)]
     model: crate::ParamArgs,

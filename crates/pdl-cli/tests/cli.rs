@@ -74,7 +74,15 @@ fn flags_change_the_run_as_the_static_law_says() {
     );
     let r23 = json(&["valve", "--method", "rosenbrock23", "--rtol", "1e-5"]);
     assert_eq!(r23["method"], "rosenbrock23");
-    assert!((r23["dp_final_mpa"].as_f64().unwrap() - 1.162).abs() < 0.003);
+    let rodas4 = json(&["valve"]);
+    assert_eq!(rodas4["method"], "rodas4");
+    // Another method, another tolerance, the same run: 1.1588 against 1.1568 MPa.
+    let (a, b) = (
+        r23["dp_final_mpa"].as_f64().unwrap(),
+        rodas4["dp_final_mpa"].as_f64().unwrap(),
+    );
+    assert!((a / b - 1.0).abs() < 3e-3, "{a} vs {b}");
+    assert_eq!(r23["openings"], rodas4["openings"]);
 }
 
 #[test]
@@ -355,17 +363,17 @@ fn tune_pwm_ranks_the_grid_and_the_default_gains_come_out_on_top() {
         "--kp",
         "1.75",
         "--ki",
-        "128,192",
+        "64,96",
         "--deadband-kpa",
         "0",
         "--hold-band-kpa",
-        "20",
+        "25",
         "--top",
         "4",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     let first = text.lines().nth(2).expect("a ranked row");
-    assert!(first.starts_with("| 1 | 250 | 1.75 | 192 | 0 | 20 |"), "{text}");
+    assert!(first.starts_with("| 1 | 250 | 1.75 | 96 | 0 | 25 |"), "{text}");
     assert_eq!(text.lines().count(), 2 + 4);
 }

@@ -66,6 +66,9 @@ fn csv_headers_are_the_core_columns() {
 
 #[test]
 fn sweep_slopes_only_where_they_mean_something_and_the_heading_restates_the_case() {
+    // The flat valve, whose final Δp sits on the law; the modulating default re-seats 1-2.5 %
+    // below it by an amount that itself depends on k_s (its slope is 9 % off the law's).
+    let flat = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/valve_flat.toml");
     let out = pdl(&[
         "sweep",
         "--param",
@@ -74,6 +77,8 @@ fn sweep_slopes_only_where_they_mean_something_and_the_heading_restates_the_case
         "320,340,360",
         "--scenario",
         "fig7",
+        "--params",
+        flat,
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let t = text(&out.stdout);
@@ -129,11 +134,11 @@ const ONE_SETTING: [&str; 10] = [
     "--kp",
     "1.75",
     "--ki",
-    "192",
+    "96",
     "--deadband-kpa",
     "0",
     "--hold-band-kpa",
-    "20",
+    "25",
 ];
 
 #[test]

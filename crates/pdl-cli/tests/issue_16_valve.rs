@@ -19,6 +19,8 @@ fn the_summary_counts_every_opening_and_the_time_shares() {
         &[
             "valve",
             "--set",
+            "valve.magnet=linear",
+            "--set",
             "valve.seat_film=none",
             "--set",
             "balance_bore_d=3mm",

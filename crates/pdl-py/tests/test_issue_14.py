@@ -229,8 +229,8 @@ def test_complex_and_masked_inputs_to_evaluate_are_refused():
 
 def test_choice_fields_read_and_write_as_text():
     p = pdl.Params()
-    assert p["valve.magnet"] == "linear"
-    assert p.valve.magnet == "linear"
+    assert p["valve.magnet"] == "reluctance"
+    assert p.valve.magnet == "reluctance"
     assert p["solver.method"] == "rodas4"
     assert p["control.controller"] == "pdl"
     p["solver.method"] = "dp5"

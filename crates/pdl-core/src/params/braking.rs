@@ -556,9 +556,9 @@ impl Default for ControlParams {
             // until the optimum was inside the grid (docs/model.md §10).
             pwm_hz: 250.0,
             pwm_kp_per_mpa: 1.75,
-            pwm_ki_per_mpa_s: 192.0,
+            pwm_ki_per_mpa_s: 96.0,
             pwm_deadband_pa: 0.0,
-            pwm_hold_band_pa: 0.02e6,
+            pwm_hold_band_pa: 0.025e6,
         }
     }
 }

@@ -60,11 +60,11 @@ pub struct Params {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum MagnetLaw {
-    /// `F_e = K_i·I + K_xv·x` (paper eq 4-5, the linearisation at the seat; the default).
-    #[default]
+    /// `F_e = K_i·I + K_xv·x` (paper eq 4-5, the linearisation at the seat).
     Linear,
     /// `F_e = K_i·I·(l_0/(l_0 + x))²`: force falls as the air gap opens (eq 3 family): the
-    /// core modulates as the paper's Figs 7-10 show (docs/model.md §7).
+    /// core modulates as the paper's Figs 7-10 show (docs/model.md §7; the default).
+    #[default]
     Reluctance,
 }
 
@@ -121,9 +121,10 @@ pub struct ValveParams {
     /// Radial clearance `c` between armature and sleeve (m). Default 0.1e-3, typical.
     pub guide_gap: f64,
     /// Diameter `d_b` of the armature's axial balance bore (m), through which the fluid it
-    /// displaces passes (or the bore equivalent to its grooves); 0 = none. Default 1.2e-3: the
-    /// guide then damps 1.53 N·s/m at 20 °C, the engineering value `B = 1.5` the valve had
-    /// before its damping came from the fluid (docs/model.md §2.2).
+    /// displaces passes (or the bore equivalent to its grooves); 0 = none. Default 2.5e-3: with
+    /// the reluctance magnet at `l0 = 4e-3` the fig7/fig9 runs then modulate as the paper's
+    /// Figs 7-10 and end on the static law within 5 % (docs/model.md §2.2, §7). At 1.2e-3 the
+    /// guide damps 1.53 N·s/m at 20 °C, the engineering `B = 1.5` the valve had before.
     pub balance_bore_d: f64,
     /// Squeeze-film damping at the seat. Default `squeeze`.
     pub seat_film: SeatFilm,
@@ -137,13 +138,13 @@ pub struct ValveParams {
     pub ki: f64,
     /// Displacement-force coefficient `K_xv` (N/m), linear magnet law only. Default 0.
     pub kxv: f64,
-    /// Magnet force law. Default `linear` (the paper's eq 4-5); `reluctance` (its eq 3) has the
-    /// same static law and makes the core modulate as the paper's Figs 7-10 show, but the PDL
-    /// ECU cannot yet drive it (docs/model.md §7).
+    /// Magnet force law. Default `reluctance` (the paper's eq 3): its force falls as the core
+    /// opens, so the core modulates as the paper's Figs 7-10 show; `linear` (eq 4-5, flat with
+    /// `kxv = 0`) has the same static law and throttles instead (docs/model.md §7).
     pub magnet: MagnetLaw,
     /// Air gap `l_0` of the reluctance law with the valve shut (m). Default 4e-3: with
     /// `balance_bore_d = 2.5e-3` the fig7/fig9 runs then show the paper's modulation and end on
-    /// the static law within 5 % (docs/valve_modulating.toml, docs/model.md §7).
+    /// the static law within 5 % (docs/model.md §7).
     pub l0: f64,
     /// Damping length `L` of the transient flow force `−ρ L dq/dt` (m). Default 2e-3.
     pub damping_length: f64,
@@ -180,13 +181,13 @@ impl Default for ValveParams {
             armature_d: 5e-3,
             armature_len: 12e-3,
             guide_gap: 0.1e-3,
-            balance_bore_d: 1.2e-3,
+            balance_bore_d: 2.5e-3,
             seat_film: SeatFilm::Squeeze,
             seat_roughness: 2e-6,
             cd: 0.62,
             ki: 13.15,
             kxv: 0.0,
-            magnet: MagnetLaw::Linear,
+            magnet: MagnetLaw::Reluctance,
             l0: 4e-3,
             damping_length: 2e-3,
             restitution: 0.0,

@@ -91,14 +91,23 @@ mod tests {
             / (v.seat_roughness / phi.sin()).powf(1.5);
         let (near, _) = damping.coefficient(0.0);
         assert!((near - expect - film).abs() < 1e-9 * near, "{near} {expect} {film}");
-        // With the defaults the guide gives 1.53 N·s/m and the film 3.8 N·s/m more at contact;
-        // at the open stop the film is below 2 % of the guide's.
+        // With the defaults (a 2.5 mm balance bore) the guide gives 0.087 N·s/m and the film
+        // 3.8 N·s/m more at contact; at the open stop the film adds 0.003, 3 % of the guide's.
         assert!(
-            (expect - 1.53).abs() < 0.01 && (film - 3.82).abs() < 0.01,
+            (expect - 0.087).abs() < 0.001 && (film - 3.82).abs() < 0.01,
             "{expect} {film}"
         );
         let (far, _) = damping.coefficient(v.xm);
-        assert!(far - expect < 0.02 * expect, "{far} {expect}");
+        assert!(far - expect < 0.05 * expect, "{far} {expect}");
+        // With the 1.2 mm bore of the flat valve the guide gives 1.53, the old `B = 1.5`.
+        let narrow = CoreDamping::new(
+            &ValveParams {
+                balance_bore_d: 1.2e-3,
+                ..v.clone()
+            },
+            &f,
+        );
+        assert!((narrow.constant_n_s_m - 1.53).abs() < 0.01, "{}", narrow.constant_n_s_m);
     }
 
     #[test]

@@ -591,7 +591,11 @@ impl HybridSystem<N> for BrakingSystem {
         // and the delivered volume feed nothing.
         const COLUMNS: [usize; 10] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC];
         for &j in &COLUMNS {
-            let h = 1e-7 * y[j].abs().max(self.scales[j]);
+            // Just off the seat the laminar slot flow grows as x², so a step of the stroke's
+            // scale would be a large part of x: the core's column steps relative to x itself,
+            // down to a thousandth of the stroke (a forward difference of x² errs by h/2x).
+            let floor = if j == X { 1e-3 * self.scales[j] } else { self.scales[j] };
+            let h = 1e-7 * y[j].abs().max(floor);
             let mut yp = *y;
             yp[j] += h;
             // Only the speeds move the tyres; every other column reuses their friction
