@@ -67,6 +67,17 @@ fn fig8_the_fully_open_period_grows_with_the_inlet_pressure() {
 }
 
 #[test]
+fn fig8_a_higher_inlet_pressure_opens_the_core_wider() {
+    // The cases that modulate (the 1.5 MPa core opens once): the median peak opening of the
+    // cycles, 9.6 / 14.2 / 18.7 µm.
+    let peak: Vec<f64> = cases(ValveScenario::Fig7, &modulating())[1..]
+        .iter()
+        .map(|k| k.peak_opening_m)
+        .collect();
+    assert!(peak.windows(2).all(|w| w[1] > 1.2 * w[0]), "{peak:?}");
+}
+
+#[test]
 fn fig8_the_pressure_overshoot_grows_with_the_inlet_pressure() {
     let over: Vec<f64> = cases(ValveScenario::Fig7, &modulating())
         .iter()
@@ -84,6 +95,19 @@ fn fig9_a_larger_current_limits_a_larger_dp_so_the_outlet_falls_from_2_1_to_0_7_
     for k in &k {
         assert!((k.dp_final_pa / k.dp_lim_static_pa - 1.0).abs() < 0.05);
     }
+}
+
+#[test]
+fn fig10_a_larger_current_a_smaller_orifice_opening() {
+    // The median peak opening of the cycles, 14.7 / 10.0 / 7.5 / 6.0 µm at 130-190 mA (a larger
+    // current limits a larger Δp, which passes the flow through a smaller opening and whose
+    // steady flow force, ∝ A_j Δp, closes the core sooner).
+    let peak: Vec<f64> = cases(ValveScenario::Fig9, &modulating())
+        .iter()
+        .map(|k| k.peak_opening_m)
+        .collect();
+    assert!(peak.windows(2).all(|w| w[1] < 0.9 * w[0]), "{peak:?}");
+    assert!(peak[3] > 1e-6 && peak[0] < 0.1 * 0.3e-3, "{peak:?}");
 }
 
 #[test]

@@ -54,7 +54,7 @@ impl solver_keys::Work for ValveRun {
 const MPA: f64 = 1e-6;
 
 /// The valve's own keys, before the solver's.
-const VALVE_KEYS: [Key<ValveRun>; 19] = [
+const VALVE_KEYS: [Key<ValveRun>; 20] = [
     shown(
         "pm_plateau_mpa",
         "MPa",
@@ -135,6 +135,13 @@ const VALVE_KEYS: [Key<ValveRun>; 19] = [
         false,
     ),
     real(
+        "peak_opening_mm",
+        "mm",
+        "median over the openings of the largest opening each reached before the core returned to the seat; none without openings",
+        |r| Value::Real(r.kpis.peak_opening_m * 1e3),
+        false,
+    ),
+    real(
         "full_open_time_s",
         "s",
         "time at the open stop (within 1 % of the stroke) after the core first reached the seat",
@@ -186,7 +193,7 @@ const VALVE_KEYS: [Key<ValveRun>; 19] = [
 
 /// Every key of a valve run's summary, in the order every surface shows them (`pdl valve
 /// --summary json`, `pdl.simulate_valve().summary`; docs/keys.md).
-pub const SUMMARY: [Key<ValveRun>; 29] = join(VALVE_KEYS, solver_keys::table());
+pub const SUMMARY: [Key<ValveRun>; 30] = join(VALVE_KEYS, solver_keys::table());
 
 /// The summary of `run`; `case` (a scenario's label, e.g. `pm 3.5 MPa`) first when given.
 pub fn summary(run: &ValveRun, case: Option<&str>) -> Summary {

@@ -37,6 +37,9 @@ pub struct ValveKpis {
     pub throttle_time_s: f64,
     /// Time of the last contact with the seat (s, from `t = 0`); NaN if it never closed.
     pub last_seat_s: f64,
+    /// Median over the openings of the largest opening each reached before the core came back
+    /// to the seat (or the run ended) (m): how wide the core modulates; NaN without openings.
+    pub peak_opening_m: f64,
     /// Smallest and largest core position seen, at steps, events and samples (m).
     pub x_min_m: f64,
     /// See `x_min_m`.
@@ -65,6 +68,11 @@ pub struct KpiTracker<'a> {
     /// every other one is dropped, which keeps the median representative.
     intervals: [f64; MAX_INTERVALS],
     n_intervals: usize,
+    /// The largest opening of each opening that returned to the seat (m), kept as `intervals`.
+    peaks: [f64; MAX_INTERVALS],
+    n_peaks: usize,
+    /// The largest `x` of the opening under way (m); NaN while at the seat.
+    peak_now: f64,
     /// The core is at the seat (held, or touched and not yet left by `x_open`).
     at_seat: bool,
     /// The core has reached the seat at least once.
@@ -107,6 +115,9 @@ impl<'a> KpiTracker<'a> {
             openings: 0,
             intervals: [0.0; MAX_INTERVALS],
             n_intervals: 0,
+            peaks: [0.0; MAX_INTERVALS],
+            n_peaks: 0,
+            peak_now: f64::NAN,
             at_seat: false,
             closed_once: false,
             lift_event_s: f64::NAN,
@@ -135,17 +146,11 @@ impl<'a> KpiTracker<'a> {
             };
             self.lift_event_s = f64::NAN;
             self.openings += 1;
+            self.peak_now = x;
             if self.first_lift_s.is_nan() {
                 self.first_lift_s = t;
             } else {
-                if self.n_intervals == MAX_INTERVALS {
-                    for k in 0..MAX_INTERVALS / 2 {
-                        self.intervals[k] = self.intervals[2 * k + 1];
-                    }
-                    self.n_intervals = MAX_INTERVALS / 2;
-                }
-                self.intervals[self.n_intervals] = t - self.last_open_s;
-                self.n_intervals += 1;
+                push_thinned(&mut self.intervals, &mut self.n_intervals, t - self.last_open_s);
             }
             self.last_open_s = t;
         }
@@ -188,6 +193,17 @@ impl<'a> KpiTracker<'a> {
     fn see_x(&mut self, x: f64) {
         self.x_min = self.x_min.min(x);
         self.x_max = self.x_max.max(x);
+        if !self.peak_now.is_nan() {
+            self.peak_now = self.peak_now.max(x);
+        }
+    }
+
+    /// The opening under way has ended (the core is back at the seat): keep its peak.
+    fn end_opening(&mut self) {
+        if !self.peak_now.is_nan() {
+            push_thinned(&mut self.peaks, &mut self.n_peaks, self.peak_now);
+            self.peak_now = f64::NAN;
+        }
     }
 
     /// The KPIs at the end state `(t, y, mode)`.
@@ -221,19 +237,13 @@ impl<'a> KpiTracker<'a> {
                 .fold(dp_final, f64::max);
             peak - dp_final
         };
-        let modulation_period_s = if self.n_intervals == 0 {
-            f64::NAN
-        } else {
-            let n = self.n_intervals;
-            let mut copy = self.intervals;
-            let sorted = &mut copy[..n];
-            sorted.sort_unstable_by(f64::total_cmp);
-            if n % 2 == 1 {
-                sorted[n / 2]
-            } else {
-                0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
-            }
-        };
+        let modulation_period_s = median(self.intervals, self.n_intervals);
+        // The opening still under way at the end counts with the peak it reached.
+        let (mut peaks, mut n_peaks) = (self.peaks, self.n_peaks);
+        if !self.peak_now.is_nan() {
+            push_thinned(&mut peaks, &mut n_peaks, self.peak_now);
+        }
+        let peak_opening_m = median(peaks, n_peaks);
         let vw = y[VW];
         let scale = self.sys.scales()[VW];
         ValveKpis {
@@ -252,11 +262,39 @@ impl<'a> KpiTracker<'a> {
             full_open_time_s: self.full_open_s,
             throttle_time_s: self.throttle_s,
             last_seat_s: self.last_seat_s,
+            peak_opening_m,
             x_min_m: self.x_min,
             x_max_m: self.x_max,
             volume_error_rel: (y[VIN] - vw).abs() / vw.abs().max(1e-12 * scale),
             final_mode: mode.core,
         }
+    }
+}
+
+/// Append `value` to the first `*n` entries of `buf`; a full buffer first keeps every other entry
+/// (no allocation, and the median stays representative).
+fn push_thinned(buf: &mut [f64; MAX_INTERVALS], n: &mut usize, value: f64) {
+    if *n == MAX_INTERVALS {
+        for k in 0..MAX_INTERVALS / 2 {
+            buf[k] = buf[2 * k + 1];
+        }
+        *n = MAX_INTERVALS / 2;
+    }
+    buf[*n] = value;
+    *n += 1;
+}
+
+/// The median of the first `n` entries; NaN when there are none.
+fn median(mut buf: [f64; MAX_INTERVALS], n: usize) -> f64 {
+    if n == 0 {
+        return f64::NAN;
+    }
+    let sorted = &mut buf[..n];
+    sorted.sort_unstable_by(f64::total_cmp);
+    if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
     }
 }
 
@@ -290,6 +328,7 @@ impl Recorder<4, ValveMode> for KpiTracker<'_> {
         self.record(t, self.dp(t, after, mode));
         match kind {
             event::SEAT_IMPACT => {
+                self.end_opening();
                 self.seat_contacts += 1;
                 self.last_seat_s = t;
                 self.at_seat = true;
