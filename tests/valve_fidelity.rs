@@ -14,6 +14,11 @@ fn modulating() -> Params {
     Params::default()
 }
 
+/// One KPI of each case of a scenario on the default valve.
+fn each(scenario: ValveScenario, kpi: impl Fn(&ValveKpis) -> f64) -> Vec<f64> {
+    cases(scenario, &modulating()).iter().map(kpi).collect()
+}
+
 fn cases(scenario: ValveScenario, base: &Params) -> Vec<ValveKpis> {
     scenario
         .cases(base)
@@ -58,10 +63,7 @@ fn fig8_the_core_opens_and_closes_repeatedly_while_the_inlet_ramps() {
 
 #[test]
 fn fig8_the_fully_open_period_grows_with_the_inlet_pressure() {
-    let open: Vec<f64> = cases(ValveScenario::Fig7, &modulating())
-        .iter()
-        .map(|k| k.full_open_time_s)
-        .collect();
+    let open: Vec<f64> = each(ValveScenario::Fig7, |k| k.full_open_time_s);
     assert!(open[0] <= open[1] && open[1] < open[2] && open[2] < open[3], "{open:?}");
     assert!(open[3] > 2.0 * open[2] && open[3] > 5e-3, "{open:?}");
 }
@@ -70,19 +72,13 @@ fn fig8_the_fully_open_period_grows_with_the_inlet_pressure() {
 fn fig8_a_higher_inlet_pressure_opens_the_core_wider() {
     // The cases that modulate (the 1.5 MPa core opens once): the median peak opening of the
     // cycles, 9.6 / 14.2 / 18.7 µm.
-    let peak: Vec<f64> = cases(ValveScenario::Fig7, &modulating())[1..]
-        .iter()
-        .map(|k| k.peak_opening_m)
-        .collect();
+    let peak: Vec<f64> = each(ValveScenario::Fig7, |k| k.peak_opening_m)[1..].to_vec();
     assert!(peak.windows(2).all(|w| w[1] > 1.2 * w[0]), "{peak:?}");
 }
 
 #[test]
 fn fig8_the_pressure_overshoot_grows_with_the_inlet_pressure() {
-    let over: Vec<f64> = cases(ValveScenario::Fig7, &modulating())
-        .iter()
-        .map(|k| k.overshoot_pa)
-        .collect();
+    let over: Vec<f64> = each(ValveScenario::Fig7, |k| k.overshoot_pa);
     assert!(over.windows(2).all(|w| w[0] < w[1]), "{over:?}");
 }
 
@@ -102,10 +98,7 @@ fn fig10_a_larger_current_a_smaller_orifice_opening() {
     // The median peak opening of the cycles, 14.7 / 10.0 / 7.5 / 6.0 µm at 130-190 mA (a larger
     // current limits a larger Δp, which passes the flow through a smaller opening and whose
     // steady flow force, ∝ A_j Δp, closes the core sooner).
-    let peak: Vec<f64> = cases(ValveScenario::Fig9, &modulating())
-        .iter()
-        .map(|k| k.peak_opening_m)
-        .collect();
+    let peak: Vec<f64> = each(ValveScenario::Fig9, |k| k.peak_opening_m);
     assert!(peak.windows(2).all(|w| w[1] < 0.9 * w[0]), "{peak:?}");
     assert!(peak[3] > 1e-6 && peak[0] < 0.1 * 0.3e-3, "{peak:?}");
 }

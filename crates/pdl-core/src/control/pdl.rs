@@ -44,7 +44,6 @@ pub struct PdlController {
     /// The check valve in parallel with the inlet: the wheel returns through it to
     /// `p_m + p_crack` whatever the coil does.
     check: crate::physics::check_valve::CheckValve,
-    check_crack_pa: f64,
     lpa: Accumulator,
     pump: crate::physics::accumulator::ReturnPump,
     /// Fraction of a current step the coil makes in one sample, `1 − exp(−Δt R/L)` (1: direct).
@@ -78,7 +77,6 @@ impl PdlController {
             inlet: Orifice::new(&p.valve, &p.fluid),
             inlet_area_m2: 0.25 * std::f64::consts::PI * p.valve.d1 * p.valve.d1,
             check: crate::physics::check_valve::CheckValve::new(&p.check_valve, &p.valve, &p.fluid),
-            check_crack_pa: p.check_valve.crack_pa,
             lpa: Accumulator::new(&p.lpa),
             pump: crate::physics::accumulator::ReturnPump::new(&p.pump),
             coil_step: match p.coil.model {
@@ -159,7 +157,7 @@ impl PdlController {
             let pw = self.pw_of(st.vw_hat_m3);
             let back = self.check.flow(true, pw - m.pm_pa).q;
             if back > 0.0 {
-                let v_floor = self.caliper.volume_at(m.pm_pa + self.check_crack_pa);
+                let v_floor = self.caliper.volume_at(m.pm_pa + self.check.crack_pa());
                 st.vw_hat_m3 = (st.vw_hat_m3 - back * self.dt_s).max(v_floor.min(st.vw_hat_m3));
             }
         }

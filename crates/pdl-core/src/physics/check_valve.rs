@@ -39,6 +39,11 @@ impl CheckValve {
         }
     }
 
+    /// The cracking pressure `p_c` (Pa): the ball lifts once `p_w − p_m` exceeds it.
+    pub fn crack_pa(&self) -> f64 {
+        self.crack_pa
+    }
+
     /// Whether one is fitted.
     pub fn fitted(&self) -> bool {
         self.area_m2 > 0.0

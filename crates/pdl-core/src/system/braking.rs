@@ -482,11 +482,11 @@ impl BrakingSystem {
         self.params.solver.atol * self.scales[VW]
     }
 
-    /// The accumulator's guard (m³): between its stops the distance to the nearer one; on a
+    /// The accumulator's guard (m³) at inlet pressure `pm` (Pa): between its stops the distance to the nearer one; on a
     /// stop, what would move it off, as the volume it would move in `LPA_GUARD_TIME_S`: on the
     /// empty stop the outlet's inflow beyond what the pump takes, on the full one the pump's
     /// draw beyond what the outlet brings.
-    fn lpa_guard(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> f64 {
+    fn lpa_guard(&self, pm: f64, y: &Vector<N>, mode: &BrakingMode) -> f64 {
         let v = y[VLPA];
         if mode.lpa == LpaStop::Free {
             // From the volumes at which the piston last reached its stops: a stop's event fires
@@ -494,7 +494,6 @@ impl BrakingSystem {
             // stop must not see itself still past it (an event cascade). No volume is reset.
             return (v - mode.lpa_low_m3).min(mode.lpa_high_m3 - v);
         }
-        let pm = self.pm.eval(t).0;
         let pw = self.caliper.pressure(y[VW], mode.segment).0;
         let (q, pump) = self.lpa_flows(pm, pw, self.lpa.pressure_pa(v), mode);
         // One resolution floor above zero, so a piston resting on its stop with nothing moving
@@ -617,10 +616,9 @@ impl HybridSystem<N> for BrakingSystem {
         g[G_SEG_LO] = y[VW] - v_lo;
         g[G_SEG_HI] = v_hi - y[VW];
         g[G_STOP] = y[SPEED] - self.v_stop_m_s;
-        g[G_CHECK] = self
-            .check
-            .guard_m3(mode.check_open, y[VW], &self.caliper, self.pm.eval(t).0);
-        g[G_LPA] = self.lpa_guard(t, y, mode);
+        let pm = self.pm.eval(t).0;
+        g[G_CHECK] = self.check.guard_m3(mode.check_open, y[VW], &self.caliper, pm);
+        g[G_LPA] = self.lpa_guard(pm, y, mode);
         let held = || {
             let (x, _, zone) = self.inlet.effective(mode.core, mode.zone, y[X], 0.0);
             self.core_force_at(t, y, mode, x, zone)
