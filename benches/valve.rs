@@ -18,7 +18,7 @@ use pdl_benches::{fig7_35, fig7_35_flat};
 use pdl_core::params::{Method, SolverParams};
 use pdl_core::solver::lu::Lu;
 use pdl_core::solver::{integrate, stop_on_flag};
-use pdl_core::system::valve::{Core, ValveMode, ValveSystem, Zone};
+use pdl_core::system::valve::{Core, Slide, ValveMode, ValveSystem, Zone};
 use pdl_core::system::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use pdl_core::valve_run::simulate_system;
 
@@ -205,6 +205,7 @@ fn per_step(c: &mut Criterion) {
     let mode = ValveMode {
         core: Core::Free,
         zone: Zone::Throttling,
+        slide: Slide::Opening,
         segment: 1,
         check_open: false,
     };

@@ -349,3 +349,29 @@ fn pdl_engages_a_snap_acting_valve_at_its_stable_floor() {
     let bare_rmse = simulate(&bare, PEDAL_TIME_S, &mut ()).unwrap().kpis.rmse_mpa;
     assert!(bare_rmse > 3.0 * rmse, "margin 0: {bare_rmse} vs {rmse} MPa");
 }
+
+#[test]
+fn dry_friction_the_ecu_does_not_know_costs_open_loop_pdl_and_not_closed_loop_pwm() {
+    // The PDL ECU sets a Δp limit by the inverse law, open loop; dry friction puts the valve's
+    // true limit anywhere within ±F_st / A_s of it (8.5 kPa at 5 mN). PWM measures p_w and
+    // corrects (docs/model.md §2.4).
+    let with_friction = |c: ControllerKind, f: f64| {
+        let mut p = BrakingScenario::Mild.params(&Params::default());
+        p.control.controller = c;
+        (p.valve.friction_n, p.valve.stiction_n) = (f, f);
+        let r = simulate(&p, PEDAL_TIME_S, &mut ()).expect("braking run finishes");
+        assert!(r.kpis.volume_error_rel < 1e-6);
+        r.kpis.rmse_mpa
+    };
+    let (pdl0, pdl1) = (
+        with_friction(ControllerKind::Pdl, 0.0),
+        with_friction(ControllerKind::Pdl, 5e-3),
+    );
+    let (pwm0, pwm1) = (
+        with_friction(ControllerKind::Pwm, 0.0),
+        with_friction(ControllerKind::Pwm, 5e-3),
+    );
+    println!("PDL {pdl0:.3e} → {pdl1:.3e} MPa, PWM {pwm0:.3e} → {pwm1:.3e} MPa");
+    assert!(pdl1 > 1.5 * pdl0, "PDL {pdl0} → {pdl1}");
+    assert!((pwm1 / pwm0 - 1.0).abs() < 0.1, "PWM {pwm0} → {pwm1}");
+}

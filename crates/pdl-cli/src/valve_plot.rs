@@ -76,7 +76,15 @@ pub fn draw(path: &Path, labels: &[&str], columns: &[ValveColumns], summaries: &
                     line("magnet (closing)".into(), 3, &c.t_s, &c.f_magnet_n),
                     line("spring (opening)".into(), 1, &c.t_s, &c.f_spring_n),
                     line("hydraulic (opening)".into(), 0, &c.t_s, &c.f_hydraulic_n),
-                ],
+                ]
+                .into_iter()
+                .chain(
+                    c.f_friction_n
+                        .iter()
+                        .any(|&f| f != 0.0)
+                        .then(|| line("dry friction (opening)".into(), 2, &c.t_s, &c.f_friction_n)),
+                )
+                .collect(),
             ),
         ]
     } else {

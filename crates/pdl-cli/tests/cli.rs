@@ -94,7 +94,7 @@ fn csv_has_the_documented_columns_grid_rows_and_event_rows() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t_s,x_mm,v_mm_s,pm_mpa,pw_mpa,dp_mpa,q_cm3_s,i_ma,f_magnet_n,f_spring_n,f_hydraulic_n,mode"
+        "t_s,x_mm,v_mm_s,pm_mpa,pw_mpa,dp_mpa,q_cm3_s,i_ma,f_magnet_n,f_spring_n,f_hydraulic_n,f_friction_n,mode"
     );
     let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(String::from).collect()).collect();
     let events: u64 = v["events"]
@@ -110,10 +110,11 @@ fn csv_has_the_documented_columns_grid_rows_and_event_rows() {
     );
     let mut last_t = -1.0;
     for r in &rows {
-        assert_eq!(r.len(), 12);
+        assert_eq!(r.len(), 13);
         // A seated core is held: the magnet's closing force at least balances the spring and
-        // the pressure (the forces' signs as eq 14 has them).
-        if r[11] == "seated" {
+        // the pressure (the forces' signs as eq 14 has them); no friction by default.
+        assert_eq!(r[11], "0");
+        if r[12] == "seated" {
             let f = |k: usize| r[k].parse::<f64>().unwrap();
             assert!(-f(8) + f(9) + f(10) <= 1e-9, "seated with a net opening force: {r:?}");
             assert!(f(8) > 0.0 && f(9) > 0.0, "{r:?}");
@@ -125,13 +126,13 @@ fn csv_has_the_documented_columns_grid_rows_and_event_rows() {
         assert!((-1e-6..=0.3 + 1e-6).contains(&x), "x_mm {x}");
         let (pm, pw, dp): (f64, f64, f64) = (r[3].parse().unwrap(), r[4].parse().unwrap(), r[5].parse().unwrap());
         assert!((pm - pw - dp).abs() < 1e-9);
-        assert!(["seated", "free", "full_open"].contains(&r[11].as_str()));
+        assert!(["seated", "free", "full_open"].contains(&r[12].as_str()));
     }
     // Between t = 0.7 s and the end the valve holds: seated, no flow, pw constant.
     let late: Vec<&Vec<String>> = rows.iter().filter(|r| r[0].parse::<f64>().unwrap() > 0.7).collect();
     assert!(
         late.iter()
-            .all(|r| r[11] == "seated" && r[6].parse::<f64>().unwrap() == 0.0)
+            .all(|r| r[12] == "seated" && r[6].parse::<f64>().unwrap() == 0.0)
     );
 }
 

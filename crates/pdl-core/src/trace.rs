@@ -45,13 +45,15 @@ pub struct ValveColumns {
     pub f_spring_n: Vec<f64>,
     /// Hydraulic force: pressure less the steady and transient flow forces, opening (N).
     pub f_hydraulic_n: Vec<f64>,
-    /// Core mode (`seated`, `free`, `full_open`).
+    /// Dry friction on the core, opening (N).
+    pub f_friction_n: Vec<f64>,
+    /// Core mode (`seated`, `free`, `full_open`, `stuck`).
     pub mode: Vec<&'static str>,
 }
 
 /// The columns of a valve trajectory, in the order of `pdl valve --out` and
 /// `pdl.simulate_valve().arrays` (docs/keys.md).
-pub const VALVE_COLUMNS: [Column; 12] = [
+pub const VALVE_COLUMNS: [Column; 13] = [
     col("t_s", "s", "time from the start of the run"),
     col("x_mm", "mm", "core position, 0 on the seat"),
     col("v_mm_s", "mm/s", "core velocity, + opening"),
@@ -67,7 +69,16 @@ pub const VALVE_COLUMNS: [Column; 12] = [
         "N",
         "hydraulic force on the core, opening: A_s Δp less the steady and transient flow forces (eq 20-22)",
     ),
-    col("mode", "text", "core mode: seated, free or full_open"),
+    col(
+        "f_friction_n",
+        "N",
+        "dry friction on the core, opening: −F_c sign(v) while it slides, what holds it while stuck, 0 on a stop (docs/model.md §2.4)",
+    ),
+    col(
+        "mode",
+        "text",
+        "core mode: seated, free, full_open or stuck (held mid-stroke by static friction)",
+    ),
 ];
 
 const fn col(name: &'static str, unit: &'static str, meaning: &'static str) -> Column {
@@ -85,7 +96,7 @@ pub enum ColumnValues<'a> {
 
 impl ValveColumns {
     /// Each column with its values, in the order of [`VALVE_COLUMNS`].
-    pub fn named(&self) -> [(&'static Column, ColumnValues<'_>); 12] {
+    pub fn named(&self) -> [(&'static Column, ColumnValues<'_>); 13] {
         use ColumnValues::{Real, Text};
         let c = &VALVE_COLUMNS;
         [
@@ -100,7 +111,8 @@ impl ValveColumns {
             (&c[8], Real(&self.f_magnet_n)),
             (&c[9], Real(&self.f_spring_n)),
             (&c[10], Real(&self.f_hydraulic_n)),
-            (&c[11], Text(&self.mode)),
+            (&c[11], Real(&self.f_friction_n)),
+            (&c[12], Text(&self.mode)),
         ]
     }
 
@@ -164,6 +176,7 @@ impl ValveTrace {
             c.f_magnet_n.push(f.magnet.force_n);
             c.f_spring_n.push(f.spring_n);
             c.f_hydraulic_n.push(f.pressure_coef_m2 * f.dp_pa + f.transient_n);
+            c.f_friction_n.push(sys.friction_force_n(t, y, mode));
             c.mode.push(mode.core_name());
         }
         c

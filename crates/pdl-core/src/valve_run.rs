@@ -165,7 +165,7 @@ const VALVE_KEYS: [Key<ValveRun>; 20] = [
     shown(
         "final_mode",
         "text",
-        "core mode at the end: seated, free or full_open",
+        "core mode at the end: seated, free, full_open or stuck",
         |r| Value::Text(r.kpis.final_mode.name().to_string()),
     ),
     real(

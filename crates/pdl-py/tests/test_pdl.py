@@ -1,6 +1,7 @@
 """The Python API against the engine and the CLI: results, parameters, and bad input."""
 
 import math
+import pathlib
 import os
 
 import numpy as np
@@ -83,6 +84,8 @@ def test_toml_files_round_trip(tmp_path):
         ("valve.ks", None, "must be a number"),
         ("valve.ks", True, "not a bool"),
         ("valve.xm", 1e3, "valve.xm"),
+        ("valve.stiction_n", -1e-3, "valve.stiction_n"),
+        ("valve.friction_n", 0.01, "valve.stiction_n .* at least valve.friction_n"),
     ],
 )
 def test_bad_parameters_raise_param_error_and_change_nothing(path, value, needle):
@@ -288,3 +291,23 @@ def test_hil_trace_arrays_equal_the_cli_trace(tmp_path):
     last = [float(v) for v in lines[-1].split(",")]
     assert last == [float(r.arrays[k][-1]) for k in header]
     assert len(lines) - 1 == len(r.t)
+
+
+def test_dry_friction_moves_the_lift_off_and_reports_stick_slip():
+    """docs/model.md §2.4: with F_c = F_st = 10 mN the slow static curve ends 17 kPa lower."""
+    flat = pathlib.Path(__file__).resolve().parents[3] / "docs" / "valve_flat.toml"
+
+    def run(f):
+        p = pdl.Params.from_toml(str(flat))
+        p.update({"valve.stiction_n": f, "valve.friction_n": f})
+        p["inputs.pm_pa.t_end_s"] = 3.1
+        p["inputs.t_end_s"] = 3.5
+        return pdl.simulate_valve(p)
+
+    dry, smooth = run(0.01), run(0.0)
+    shift_kpa = (dry.summary["dp_final_mpa"] - smooth.summary["dp_final_mpa"]) * 1e3
+    assert -17.6 < shift_kpa < -16.4, shift_kpa
+    assert dry.summary["events"]["core_sticks"] >= 3
+    assert smooth.summary["events"]["core_sticks"] == 0
+    assert "f_friction_n" in dry.arrays
+    assert max(abs(f) for f in smooth.arrays["f_friction_n"]) == 0.0

@@ -164,9 +164,9 @@ impl<'a> KpiTracker<'a> {
         match core {
             Core::Seated => {}
             Core::FullOpen => self.full_open_s += dt,
-            Core::Free if x >= self.x_m - self.x_open => self.full_open_s += dt,
-            Core::Free if x > self.x_open => self.throttle_s += dt,
-            Core::Free => {}
+            Core::Free | Core::Stuck if x >= self.x_m - self.x_open => self.full_open_s += dt,
+            Core::Free | Core::Stuck if x > self.x_open => self.throttle_s += dt,
+            Core::Free | Core::Stuck => {}
         }
     }
 

@@ -152,6 +152,14 @@ pub struct ValveParams {
     pub restitution: f64,
     /// Rebound speed below which the core sticks to a stop (m/s). Default 1e-4.
     pub v_stick: f64,
+    /// Coulomb (sliding) friction `F_c` on the moving core (N): the armature's guide drag and
+    /// the magnetic hysteresis, as a force against the sliding direction. Default 0, as the
+    /// paper ("very small ... neglected"); with it the static (I, Δp) curve opens a band
+    /// `±F_c / A_s` around the law (docs/model.md §2.4).
+    pub friction_n: f64,
+    /// Static friction `F_st ≥ F_c` (N): a core at rest, on a stop or mid-stroke, moves only
+    /// once the other forces exceed it. Default 0 (docs/model.md §2.4).
+    pub stiction_n: f64,
     /// Leakage area past the closed seat (m²). Default 0.
     pub leak_area: f64,
     /// Critical Reynolds number of the laminar-turbulent orifice transition (-). Default 12.
@@ -192,6 +200,8 @@ impl Default for ValveParams {
             damping_length: 2e-3,
             restitution: 0.0,
             v_stick: 1e-4,
+            friction_n: 0.0,
+            stiction_n: 0.0,
             leak_area: 0.0,
             re_cr: 12.0,
             p_cr_floor: 100.0,
@@ -641,6 +651,21 @@ impl Params {
             ));
         }
         positive("valve.v_stick", v.v_stick, "m/s")?;
+        // A newton on a 2 g core against a 1.2 N spring preload is a seized valve, not friction.
+        non_negative("valve.friction_n", v.friction_n, "N")?;
+        below("valve.friction_n", v.friction_n, 1.0, "N")?;
+        non_negative("valve.stiction_n", v.stiction_n, "N")?;
+        below("valve.stiction_n", v.stiction_n, 1.0, "N")?;
+        if v.stiction_n < v.friction_n {
+            return Err(ParamError::invalid(
+                "valve.stiction_n",
+                v.stiction_n,
+                format!(
+                    "must be at least valve.friction_n = {} N (static friction is never below sliding)",
+                    v.friction_n
+                ),
+            ));
+        }
         non_negative("valve.leak_area", v.leak_area, "m²")?;
         positive("valve.re_cr", v.re_cr, "")?;
         positive("valve.p_cr_floor", v.p_cr_floor, "Pa")?;

@@ -159,7 +159,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 109] = [
+const FIELDS: [ParamPath; 111] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -181,6 +181,8 @@ const FIELDS: [ParamPath; 109] = [
     field!(valve.damping_length, "m"),
     field!(valve.restitution, "-"),
     field!(valve.v_stick, "m/s"),
+    field!(valve.friction_n, "N"),
+    field!(valve.stiction_n, "N"),
     field!(valve.leak_area, "m²"),
     field!(valve.re_cr, "-"),
     field!(valve.p_cr_floor, "Pa"),

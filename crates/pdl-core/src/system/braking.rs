@@ -10,7 +10,7 @@
 //! states feed nothing back): an analytic one for 19 states is future work, and the Rosenbrock
 //! methods tolerate the `√ε` error of a difference Jacobian at the tolerances used here.
 
-use super::inlet::{CORE_EVENT_KINDS, Core, G_CHECK, InletState, InletValve, Zone, event as core_event};
+use super::inlet::{CORE_EVENT_KINDS, Core, G_CHECK, InletState, InletValve, Slide, Zone, event as core_event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::control::blending::Blending;
 use crate::control::pdl::PdlController;
@@ -70,23 +70,24 @@ pub mod ix {
 }
 use ix::*;
 
-/// Event kinds of the braking system (the first eight are the inlet valve's).
+/// Event kinds of the braking system (the first ones are the inlet valve's).
 pub mod event {
     pub use super::core_event::*;
+    const CORE: usize = super::CORE_EVENT_KINDS.len();
     /// An ECU sample.
-    pub const CONTROL_SAMPLE: usize = 8;
+    pub const CONTROL_SAMPLE: usize = CORE;
     /// The outlet valve switched.
-    pub const OUTLET_SWITCH: usize = 9;
+    pub const OUTLET_SWITCH: usize = CORE + 1;
     /// A PWM edge.
-    pub const PWM_EDGE: usize = 10;
+    pub const PWM_EDGE: usize = CORE + 2;
     /// The vehicle came to rest (below `vehicle.v_stop_kmh`): ends the run.
-    pub const VEHICLE_STOP: usize = 11;
+    pub const VEHICLE_STOP: usize = CORE + 3;
     /// The accumulator reached its lower stop (emptied).
-    pub const LPA_EMPTY: usize = 12;
+    pub const LPA_EMPTY: usize = CORE + 4;
     /// The accumulator reached its capacity.
-    pub const LPA_FULL: usize = 13;
+    pub const LPA_FULL: usize = CORE + 5;
     /// The accumulator's piston left a stop.
-    pub const LPA_LEAVES_STOP: usize = 14;
+    pub const LPA_LEAVES_STOP: usize = CORE + 6;
 }
 
 const G_SEG_LO: usize = 2;
@@ -104,6 +105,8 @@ pub struct BrakingMode {
     pub core: Core,
     /// Inlet core position branch.
     pub zone: Zone,
+    /// Inlet core sliding direction (meaningful while FREE, with friction).
+    pub slide: Slide,
     /// Caliper P-V segment.
     pub segment: usize,
     /// The outlet valve is physically open.
@@ -305,6 +308,13 @@ impl BrakingSystem {
     /// The hydraulic circuit at `(t, y, mode)`: pressures, outlet flow and the inlet core.
     #[inline(always)]
     fn hydraulics(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Hydraulics {
+        self.hydraulics_with(t, y, mode, self.inlet.friction_n(mode.core, mode.slide))
+    }
+
+    /// [`BrakingSystem::hydraulics`] with the inlet core's Coulomb friction `friction_n` (N)
+    /// given: 0 for the force on a core at rest.
+    #[inline(always)]
+    fn hydraulics_with(&self, t: f64, y: &Vector<N>, mode: &BrakingMode, friction_n: f64) -> Hydraulics {
         let (pm, pm_dot) = self.pm.eval(t);
         let (pw, dpw_dv) = self.caliper.pressure(y[VW], mode.segment);
         let p_lpa = self.lpa.pressure_pa(y[VLPA]);
@@ -327,6 +337,7 @@ impl BrakingSystem {
             pm - pw,
             pm_dot + dpw_dv * (q_out + q_back),
             dpw_dv,
+            friction_n,
         );
         Hydraulics {
             pm,
@@ -508,7 +519,7 @@ impl BrakingSystem {
         }
     }
 
-    /// Net inlet-core force (N) if the core were free at `x` on `zone` with `v = 0`.
+    /// Net inlet-core force (N), friction aside, if the core were free at `x` on `zone` with `v = 0`.
     fn core_force_at(&self, t: f64, y: &Vector<N>, mode: &BrakingMode, x: f64, zone: Zone) -> f64 {
         let mut y = *y;
         y[X] = x;
@@ -520,7 +531,7 @@ impl BrakingSystem {
         };
         // The hydraulics alone: the vehicle (tyre atan/sin) does not act on the core, and this
         // runs at every guard evaluation while the core is held.
-        self.hydraulics(t, &y, &free).inlet.force_n
+        self.hydraulics_with(t, &y, &free, 0.0).inlet.force_n
     }
 
     fn measure(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Measurements {
@@ -561,6 +572,9 @@ impl HybridSystem<N> for BrakingSystem {
         CORE_EVENT_KINDS[5],
         CORE_EVENT_KINDS[6],
         CORE_EVENT_KINDS[7],
+        CORE_EVENT_KINDS[8],
+        CORE_EVENT_KINDS[9],
+        CORE_EVENT_KINDS[10],
         "control_sample",
         "outlet_switch",
         "pwm_edge",
@@ -623,7 +637,8 @@ impl HybridSystem<N> for BrakingSystem {
             let (x, _, zone) = self.inlet.effective(mode.core, mode.zone, y[X], 0.0);
             self.core_force_at(t, y, mode, x, zone)
         };
-        self.inlet.guards(mode.core, mode.zone, y[X], held, &mut g);
+        self.inlet
+            .guards(mode.core, mode.zone, mode.slide, y[X], y[V], held, &mut g);
         g
     }
 
@@ -667,9 +682,15 @@ impl HybridSystem<N> for BrakingSystem {
                 let (ys, ms) = (*y, *mode);
                 let force_at = |x: f64, zone: Zone| self.core_force_at(t, &ys, &ms, x, zone);
                 let (mut x, mut v) = (y[X], y[V]);
-                let kind = self
-                    .inlet
-                    .on_event(guard, &mut x, &mut v, &mut mode.core, &mut mode.zone, force_at);
+                let kind = self.inlet.on_event(
+                    guard,
+                    &mut x,
+                    &mut v,
+                    &mut mode.core,
+                    &mut mode.zone,
+                    &mut mode.slide,
+                    force_at,
+                );
                 (y[X], y[V]) = (x, v);
                 kind
             }
@@ -680,6 +701,7 @@ impl HybridSystem<N> for BrakingSystem {
         let mut mode = BrakingMode {
             core: Core::Free,
             zone: self.inlet.zone_of(y[X]),
+            slide: Slide::Opening,
             segment: self.caliper.segment_of(y[VW]),
             outlet_open: false,
             check_open: false,
@@ -704,9 +726,14 @@ impl HybridSystem<N> for BrakingSystem {
         let (ys, ms) = (*y, mode);
         let force_at = |x: f64, zone: Zone| self.core_force_at(t, &ys, &ms, x, zone);
         let (mut x, mut v) = (y[X], y[V]);
-        let (core, zone) = self.inlet.initial(&mut x, &mut v, force_at);
+        let (core, zone, slide) = self.inlet.initial(&mut x, &mut v, force_at);
         (y[X], y[V]) = (x, v);
-        BrakingMode { core, zone, ..mode }
+        BrakingMode {
+            core,
+            zone,
+            slide,
+            ..mode
+        }
     }
 
     fn next_breakpoint(&self, t: f64, mode: &BrakingMode) -> f64 {

@@ -18,6 +18,9 @@ pub enum Core {
     Free,
     /// On the open stop (`x = x_m`, `v = 0`).
     FullOpen,
+    /// At rest between the stops, held by static friction (`v = 0`, `x` fixed); only with
+    /// `valve.stiction_n > 0` (docs/model.md §2.4).
+    Stuck,
 }
 
 impl Core {
@@ -27,6 +30,38 @@ impl Core {
             Core::Seated => "seated",
             Core::Free => "free",
             Core::FullOpen => "full_open",
+            Core::Stuck => "stuck",
+        }
+    }
+}
+
+/// The way a FREE core slides, which sets the sign of its Coulomb friction (docs/model.md §2.4).
+/// Part of the mode, so the friction force is smooth within a mode and flips only at a located
+/// `v = 0` event, never inside a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Slide {
+    /// `v > 0`: away from the seat.
+    Opening,
+    /// `v < 0`: towards the seat.
+    Closing,
+}
+
+impl Slide {
+    /// `+1` opening, `−1` closing.
+    #[inline(always)]
+    pub fn sign(self) -> f64 {
+        match self {
+            Slide::Opening => 1.0,
+            Slide::Closing => -1.0,
+        }
+    }
+
+    /// The way a core moves under velocity `v`, or from rest under net force `force_n`.
+    pub fn of(v: f64, force_n: f64) -> Slide {
+        if v > 0.0 || (v == 0.0 && force_n > 0.0) {
+            Slide::Opening
+        } else {
+            Slide::Closing
         }
     }
 }
@@ -52,10 +87,12 @@ pub const G_ZONE_HI: usize = 1;
 pub const G_RELEASE: usize = 4;
 /// Guard slot of the check valve's cracking pressure.
 pub const G_CHECK: usize = 6;
+/// Guard slot of the FREE core's velocity in its sliding direction (`v = 0`, with friction).
+pub const G_SLIP: usize = 8;
 
 /// Names of the core's event kinds, by index (shared by every system with an inlet valve, which
 /// lists them first).
-pub const CORE_EVENT_KINDS: [&str; 8] = [
+pub const CORE_EVENT_KINDS: [&str; 11] = [
     "seat_impact",
     "full_open_impact",
     "lift_off",
@@ -64,6 +101,9 @@ pub const CORE_EVENT_KINDS: [&str; 8] = [
     "flow_area_cap",
     "input_breakpoint",
     "check_valve",
+    "core_sticks",
+    "core_reverses",
+    "breakaway",
 ];
 
 /// Event kinds of the core (indices shared by every system that has an inlet valve).
@@ -84,6 +124,12 @@ pub mod event {
     pub const INPUT_BREAKPOINT: usize = 6;
     /// The check valve in parallel with the inlet cracked open or shut.
     pub const CHECK_VALVE: usize = 7;
+    /// The sliding core came to rest and static friction holds it (docs/model.md §2.4).
+    pub const CORE_STICKS: usize = 8;
+    /// The sliding core came to rest and moves back at once: its friction changes sign.
+    pub const CORE_REVERSES: usize = 9;
+    /// The core held mid-stroke by static friction broke away.
+    pub const BREAKAWAY: usize = 10;
 }
 
 /// The valve core, with every derived constant computed once.
@@ -115,6 +161,13 @@ pub struct InletValve {
     pub(crate) leak_area: f64,
     restitution: f64,
     v_stick: f64,
+    /// Coulomb friction `F_c sign(v)` of a core sliding open and closed (N): `±F_c`, both
+    /// exactly +0 without friction.
+    friction_opening_n: f64,
+    /// See `friction_opening_n`.
+    friction_closing_n: f64,
+    /// Static friction `F_st ≥ F_c` (N); 0 turns the friction model off.
+    stiction_n: f64,
     pub(crate) penalty_k: f64,
     pub(crate) penalty_c: f64,
     /// Offset from a stop after a reset, so a re-impact is seen as a sign change (m).
@@ -147,14 +200,17 @@ pub struct CoreForces {
     pub damping_x: f64,
     /// See `damping_x`.
     pub damping_v: f64,
+    /// Coulomb friction `F_c sign(v)` (N), resisting; constant within a mode.
+    pub friction_n: f64,
 }
 
 impl CoreForces {
-    /// Net force in `+x` (N): `−F_e + F_s + F_h − B v` (+ contact).
+    /// Net force in `+x` (N): `−F_e + F_s + F_h − B v − F_c sign(v)` (+ contact).
     #[inline(always)]
     pub fn net_n(&self) -> f64 {
         -self.magnet.force_n + self.spring_n + self.pressure_coef_m2 * self.dp_pa + self.transient_n + self.contact_n
             - self.damping_n
+            - self.friction_n
     }
 }
 
@@ -188,6 +244,9 @@ impl InletValve {
             leak_area: v.leak_area,
             restitution: v.restitution,
             v_stick: v.v_stick,
+            friction_opening_n: v.friction_n,
+            friction_closing_n: if v.friction_n > 0.0 { -v.friction_n } else { 0.0 },
+            stiction_n: v.stiction_n,
             penalty_k: v.penalty_k,
             penalty_c: v.penalty_c,
             nudge_m: 1e-12 * v.xm,
@@ -235,7 +294,34 @@ impl InletValve {
             Core::Seated => (0.0, 0.0, Zone::Throttling),
             Core::FullOpen => (self.xm, 0.0, self.open_stop_zone()),
             Core::Free => (x, v, zone),
+            Core::Stuck => (x, 0.0, zone),
         }
+    }
+
+    /// Coulomb friction `F_c sign(v)` on the core in `core` mode sliding `slide` (N, resisting;
+    /// exactly 0 without friction or at rest, so a frictionless run is unchanged to the bit).
+    #[inline(always)]
+    pub fn friction_n(&self, core: Core, slide: Slide) -> f64 {
+        if core == Core::Free {
+            self.sliding_friction_n(slide)
+        } else {
+            0.0
+        }
+    }
+
+    /// Coulomb friction `F_c sign(v)` of a core sliding `slide` (N, resisting).
+    #[inline(always)]
+    pub fn sliding_friction_n(&self, slide: Slide) -> f64 {
+        match slide {
+            Slide::Opening => self.friction_opening_n,
+            Slide::Closing => self.friction_closing_n,
+        }
+    }
+
+    /// Whether the core has friction at all (`F_st > 0`; `F_c ≤ F_st`).
+    #[inline(always)]
+    fn has_friction(&self) -> bool {
+        self.stiction_n > 0.0
     }
 
     fn open_stop_zone(&self) -> Zone {
@@ -266,7 +352,8 @@ impl InletValve {
 
     /// Flow and net core force for coil current `current_a` (A), pressure drop `dp` (Pa) and
     /// `dp_dot_ext = ṗ_m + p_w' q_out` (Pa/s), the part of `dΔp/dt` that does not come from this
-    /// valve's own flow; `dpw_dv` is the downstream stiffness `p_w'(V_w)` (Pa/m³).
+    /// valve's own flow; `dpw_dv` is the downstream stiffness `p_w'(V_w)` (Pa/m³); `friction_n`
+    /// the Coulomb friction ([`InletValve::friction_n`], or 0 for the force on a core at rest).
     #[inline]
     #[allow(clippy::too_many_arguments)]
     pub fn state(
@@ -279,6 +366,7 @@ impl InletValve {
         dp: f64,
         dp_dot_ext: f64,
         dpw_dv: f64,
+        friction_n: f64,
     ) -> InletState {
         let (x, v, zone) = self.effective(core, zone, x, v);
         let (a_geom, a_geom_x) = self.flow_area(x, zone);
@@ -288,17 +376,30 @@ impl InletValve {
         }
         let dp_dot = dp_dot_ext - dpw_dv * of.q;
         let q_dot = of.q_a * a_geom_x * v + of.q_dp * dp_dot;
-        let force_n = self.forces(x, v, zone, current_a, dp, a_geom, q_dot).net_n();
+        let force_n = self
+            .forces(x, v, zone, current_a, dp, a_geom, q_dot, friction_n)
+            .net_n();
         InletState { q: of.q, force_n }
     }
 
     /// The terms of eq 14 on the free core at `(x, v)` on `zone` (the effective state), for coil
     /// current `current_a` (A), pressure drop `dp` (Pa), geometric flow area `a_geom` (m²) and
-    /// flow rate of change `q_dot` (m³/s²): the one force law of the valve and the braking
-    /// systems (docs/model.md §2).
+    /// flow rate of change `q_dot` (m³/s²), with Coulomb friction `friction_n` (N,
+    /// [`InletValve::friction_n`]): the one force law of the valve and the braking systems
+    /// (docs/model.md §2).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub fn forces(&self, x: f64, v: f64, zone: Zone, current_a: f64, dp: f64, a_geom: f64, q_dot: f64) -> CoreForces {
+    pub fn forces(
+        &self,
+        x: f64,
+        v: f64,
+        zone: Zone,
+        current_a: f64,
+        dp: f64,
+        a_geom: f64,
+        q_dot: f64,
+        friction_n: f64,
+    ) -> CoreForces {
         let (contact_n, contact_x, contact_v) = self.contact_force(zone, x, v);
         let (b, b_x) = self.damping.coefficient(x);
         CoreForces {
@@ -314,6 +415,7 @@ impl InletValve {
             damping_n: b * v,
             damping_x: b_x * v,
             damping_v: b,
+            friction_n,
         }
     }
 
@@ -343,32 +445,50 @@ impl InletValve {
         ]
     }
 
-    /// Write the core's guards for `(core, zone, x)` into `g`. `held_force` is the net force the
-    /// core would feel released at its current stop with `v = 0` (only called while SEATED or
-    /// FULL_OPEN).
-    pub fn guards(&self, core: Core, zone: Zone, x: f64, held_force: impl Fn() -> f64, g: &mut Guards) {
+    /// Write the core's guards for `(core, zone, slide)` at `(x, v)` into `g`. `held_force` is
+    /// the net force, friction aside, the core would feel released where it is with `v = 0`
+    /// (only called while SEATED, FULL_OPEN or STUCK). Static friction `F_st` holds a core at rest
+    /// until that force exceeds it; a sliding core's `v = 0` is a guard when it has friction.
+    #[allow(clippy::too_many_arguments)]
+    pub fn guards(
+        &self,
+        core: Core,
+        zone: Zone,
+        slide: Slide,
+        x: f64,
+        v: f64,
+        held_force: impl Fn() -> f64,
+        g: &mut Guards,
+    ) {
         match core {
             Core::Free => {
                 let (lo, hi) = self.zone_bounds(zone);
                 g[G_ZONE_LO] = x - lo;
                 g[G_ZONE_HI] = hi - x;
+                if self.has_friction() {
+                    g[G_SLIP] = v * slide.sign();
+                }
             }
-            Core::Seated => g[G_RELEASE] = -held_force(),
-            Core::FullOpen => g[G_RELEASE] = held_force(),
+            Core::Seated => g[G_RELEASE] = self.stiction_n - held_force(),
+            Core::FullOpen => g[G_RELEASE] = held_force() + self.stiction_n,
+            Core::Stuck => g[G_RELEASE] = self.stiction_n - held_force().abs(),
         }
     }
 
     /// Scales of the core's guards (see `HybridSystem::guard_scales`): the zone bounds are
     /// positions, resolved to `atol` of the stroke; the held core's net force rests at zero when
     /// the valve sits at its limit, so it is checked at step ends only.
+    /// The sliding velocity is resolved to `atol` of the velocity scale `x_m / 1 ms`.
     pub fn guard_scales(&self, g: &mut Guards) {
         g[G_ZONE_LO] = self.xm;
         g[G_ZONE_HI] = self.xm;
         g[G_RELEASE] = f64::INFINITY;
+        g[G_SLIP] = self.xm * 1e3;
     }
 
-    /// Apply the reset of core guard `guard`; `force_at` gives the net force at `(x, zone)` with
-    /// `v = 0`, for the sticking test. Returns the event kind.
+    /// Apply the reset of core guard `guard`; `force_at` gives the net force, friction aside, at
+    /// `(x, zone)` with `v = 0`, for the sticking test. Returns the event kind.
+    #[allow(clippy::too_many_arguments)]
     pub fn on_event(
         &self,
         guard: usize,
@@ -376,25 +496,47 @@ impl InletValve {
         v: &mut f64,
         core: &mut Core,
         zone: &mut Zone,
+        slide: &mut Slide,
         force_at: impl Fn(f64, Zone) -> f64,
     ) -> usize {
         let penalty = self.contact == ContactModel::Penalty;
         match (guard, *core, *zone) {
             (G_RELEASE, Core::Seated, _) => {
                 (*core, *zone, *x, *v) = (Core::Free, Zone::Throttling, self.nudge_m, 0.0);
+                *slide = Slide::Opening;
                 event::LIFT_OFF
             }
             (G_RELEASE, Core::FullOpen, _) => {
                 *x = self.xm - self.nudge_m;
                 (*core, *zone, *v) = (Core::Free, self.zone_of(*x), 0.0);
+                *slide = Slide::Closing;
                 event::LEAVE_OPEN_STOP
+            }
+            // Karnopp's stick-slip law as a hybrid automaton (docs/model.md §2.4): the sliding
+            // core stopped; static friction holds it if the other forces do not exceed `F_st`,
+            // else it slides back at once and its friction changes sign. `v` is the located
+            // crossing's, a resolution floor past 0 in the new direction.
+            (G_SLIP, Core::Free, _) => {
+                let force = force_at(*x, *zone);
+                if force.abs() <= self.stiction_n {
+                    (*core, *v) = (Core::Stuck, 0.0);
+                    event::CORE_STICKS
+                } else {
+                    *slide = Slide::of(0.0, force);
+                    event::CORE_REVERSES
+                }
+            }
+            (G_RELEASE, Core::Stuck, _) => {
+                *slide = Slide::of(0.0, force_at(*x, *zone));
+                (*core, *v) = (Core::Free, 0.0);
+                event::BREAKAWAY
             }
             (G_ZONE_LO, Core::Free, Zone::Throttling) if penalty => {
                 *zone = Zone::BelowSeat;
                 event::SEAT_IMPACT
             }
             (G_ZONE_LO, Core::Free, Zone::Throttling) => {
-                self.impact_seat(x, v, core, zone, force_at);
+                self.impact_seat(x, v, core, zone, slide, force_at);
                 event::SEAT_IMPACT
             }
             (G_ZONE_LO, Core::Free, Zone::Capped) => {
@@ -418,43 +560,51 @@ impl InletValve {
                 event::FULL_OPEN_IMPACT
             }
             (G_ZONE_HI, Core::Free, Zone::Capped) => {
-                self.impact_open_stop(x, v, core, zone, force_at);
+                self.impact_open_stop(x, v, core, zone, slide, force_at);
                 event::FULL_OPEN_IMPACT
             }
             other => unreachable!("core guard {other:?} is never active"),
         }
     }
 
-    /// The core mode a run starts in, projecting `(x, v)` onto a stop where it lies on one.
-    pub fn initial(&self, x: &mut f64, v: &mut f64, force_at: impl Fn(f64, Zone) -> f64) -> (Core, Zone) {
+    /// The core mode a run starts in, projecting `(x, v)` onto a stop where it lies on one; a
+    /// core at rest between them that static friction holds starts STUCK.
+    pub fn initial(&self, x: &mut f64, v: &mut f64, force_at: impl Fn(f64, Zone) -> f64) -> (Core, Zone, Slide) {
         let (mut core, mut zone) = (Core::Free, self.zone_of(*x));
-        if self.contact == ContactModel::Event {
-            if *x >= self.xm {
-                *v = v.min(0.0);
-                self.impact_open_stop(x, v, &mut core, &mut zone, force_at);
-            } else if *x <= 0.0 {
-                *v = v.max(0.0);
-                self.impact_seat(x, v, &mut core, &mut zone, force_at);
+        let mut slide = Slide::of(*v, 0.0);
+        if self.contact == ContactModel::Event && *x >= self.xm {
+            *v = v.min(0.0);
+            self.impact_open_stop(x, v, &mut core, &mut zone, &mut slide, force_at);
+        } else if self.contact == ContactModel::Event && *x <= 0.0 {
+            *v = v.max(0.0);
+            self.impact_seat(x, v, &mut core, &mut zone, &mut slide, force_at);
+        } else if *v == 0.0 {
+            let force = force_at(*x, zone);
+            slide = Slide::of(0.0, force);
+            if self.has_friction() && force.abs() <= self.stiction_n {
+                core = Core::Stuck;
             }
         }
-        (core, zone)
+        (core, zone, slide)
     }
 
-    /// Reset at the seat: stop, rebound, or stick (sticks only if the force holds it there).
+    /// Reset at the seat: stop, rebound, or stick (sticks only if the force, with static
+    /// friction's help, holds it there).
     fn impact_seat(
         &self,
         x: &mut f64,
         v: &mut f64,
         core: &mut Core,
         zone: &mut Zone,
+        slide: &mut Slide,
         force_at: impl Fn(f64, Zone) -> f64,
     ) {
         let rebound = -self.restitution * *v;
-        if rebound.abs() < self.v_stick && force_at(0.0, Zone::Throttling) <= 0.0 {
+        if rebound.abs() < self.v_stick && force_at(0.0, Zone::Throttling) <= self.stiction_n {
             (*core, *zone, *x, *v) = (Core::Seated, Zone::Throttling, 0.0, 0.0);
         } else {
             *v = if rebound.abs() < self.v_stick { 0.0 } else { rebound };
-            (*core, *zone, *x) = (Core::Free, Zone::Throttling, self.nudge_m);
+            (*core, *zone, *x, *slide) = (Core::Free, Zone::Throttling, self.nudge_m, Slide::Opening);
         }
     }
 
@@ -465,15 +615,16 @@ impl InletValve {
         v: &mut f64,
         core: &mut Core,
         zone: &mut Zone,
+        slide: &mut Slide,
         force_at: impl Fn(f64, Zone) -> f64,
     ) {
         let rebound = -self.restitution * *v;
-        if rebound.abs() < self.v_stick && force_at(self.xm, self.open_stop_zone()) >= 0.0 {
+        if rebound.abs() < self.v_stick && force_at(self.xm, self.open_stop_zone()) >= -self.stiction_n {
             (*core, *zone, *x, *v) = (Core::FullOpen, self.open_stop_zone(), self.xm, 0.0);
         } else {
             *v = if rebound.abs() < self.v_stick { 0.0 } else { rebound };
             *x = self.xm - self.nudge_m;
-            (*core, *zone) = (Core::Free, self.zone_of(*x));
+            (*core, *zone, *slide) = (Core::Free, self.zone_of(*x), Slide::Closing);
         }
     }
 }

@@ -12,10 +12,10 @@ pub type Vector<const N: usize> = SVector<f64, N>;
 pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
 
 /// Largest number of guard functions a system may have.
-pub const MAX_GUARDS: usize = 8;
+pub const MAX_GUARDS: usize = 9;
 
 /// Largest number of event kinds a system may name.
-pub const MAX_EVENT_KINDS: usize = 16;
+pub const MAX_EVENT_KINDS: usize = 20;
 
 /// Guard values: an event fires when a guard goes from `≥ 0` to `< 0`; `+∞` means inactive.
 pub type Guards = [f64; MAX_GUARDS];

@@ -12,7 +12,7 @@
 //! ever straddles a kink of the right-hand side.
 
 use super::inlet::{CORE_EVENT_KINDS, G_CHECK, InletValve};
-pub use super::inlet::{Core, Zone, event};
+pub use super::inlet::{Core, Slide, Zone, event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::input::Signal;
 use crate::params::Params;
@@ -33,8 +33,10 @@ pub const VIN: usize = 3;
 pub struct ValveMode {
     /// Core mode.
     pub core: Core,
-    /// Position branch (meaningful while FREE).
+    /// Position branch (meaningful while FREE or STUCK).
     pub zone: Zone,
+    /// Sliding direction (meaningful while FREE, with friction).
+    pub slide: Slide,
     /// Caliper P-V segment.
     pub segment: usize,
     /// The check valve in parallel with the inlet is off its seat.
@@ -127,8 +129,8 @@ impl ValveSystem {
         self.rhs(t, y, mode)[VW]
     }
 
-    /// Net force on the core (N) at `(t, x, v)` if it were free on branch `zone`, the rest of
-    /// the mode (caliper segment, check valve) as in `mode`.
+    /// Net force on the core (N), friction aside, at `(t, x, v)` if it were free on branch
+    /// `zone`, the rest of the mode (caliper segment, check valve) as in `mode`.
     fn net_force(&self, t: f64, x: f64, vel: f64, vw: f64, zone: Zone, mode: &ValveMode) -> f64 {
         let y = Vector::<4>::new(x, vel, vw, 0.0);
         let mode = ValveMode {
@@ -136,7 +138,7 @@ impl ValveSystem {
             zone,
             ..*mode
         };
-        self.eval::<false>(t, &y, &mode, None)[V] * self.inlet.mass
+        self.eval::<false>(t, &y, &mode, true, None)[V] * self.inlet.mass
     }
 
     /// Opening force on the seated core (N): positive means it lifts off.
@@ -158,6 +160,7 @@ impl ValveSystem {
         ValveMode {
             core: Core::Free,
             zone: Zone::Throttling,
+            slide: Slide::Opening,
             segment,
             check_open: false,
         }
@@ -199,16 +202,32 @@ impl ValveSystem {
     pub fn core_forces(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> crate::system::inlet::CoreForces {
         let i = self.instant(t, y, mode);
         let current = self.current.eval(t).0;
-        self.inlet.forces(i.x, i.vel, i.zone, current, i.dp, i.a_geom, i.q_dot)
+        let friction = self.inlet.friction_n(mode.core, mode.slide);
+        self.inlet
+            .forces(i.x, i.vel, i.zone, current, i.dp, i.a_geom, i.q_dot, friction)
     }
 
-    /// The right-hand side, and with `JAC` its Jacobian and `∂f/∂t`, in one pass.
+    /// Dry friction on the core (N, + opening) at `(t, y)` in `mode`: `−F_c sign(v)` while FREE,
+    /// the force static friction balances while STUCK, 0 on a stop (whose reaction takes it).
+    pub fn friction_force_n(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> f64 {
+        match mode.core {
+            // `0 −`, not `−`: no friction is +0, never −0 in a CSV.
+            Core::Free => 0.0 - self.inlet.sliding_friction_n(mode.slide),
+            Core::Stuck => -self.net_force(t, y[X], 0.0, y[VW], mode.zone, mode),
+            Core::Seated | Core::FullOpen => 0.0,
+        }
+    }
+
+    /// The right-hand side, and with `JAC` its Jacobian and `∂f/∂t`, in one pass; `at_rest`
+    /// leaves out the core's Coulomb friction (for the force on a core at rest; it is constant
+    /// within a mode, so it has no partials).
     #[inline(always)]
     fn eval<const JAC: bool>(
         &self,
         t: f64,
         y: &Vector<4>,
         mode: &ValveMode,
+        at_rest: bool,
         jac: Option<(&mut Matrix<4>, &mut Vector<4>)>,
     ) -> Vector<4> {
         let Instant {
@@ -246,12 +265,22 @@ impl ValveSystem {
                 jac[(VIN, VW)] = q_vw;
                 dfdt[VW] = q_t;
                 dfdt[VIN] = q_t;
+                if mode.core == Core::Stuck {
+                    // Stuck mid-stroke, the flow area is the state's x (on a stop it is fixed).
+                    jac[(VW, X)] = of.q_a * a_geom_x;
+                    jac[(VIN, X)] = of.q_a * a_geom_x;
+                }
             }
             return f;
         }
 
         let (current, current_dot) = self.current.eval(t);
-        let forces = iv.forces(x, vel, zone, current, dp, a_geom, q_dot);
+        let friction_n = if at_rest {
+            0.0
+        } else {
+            iv.sliding_friction_n(mode.slide)
+        };
+        let forces = iv.forces(x, vel, zone, current, dp, a_geom, q_dot, friction_n);
         let force = forces.net_n();
         let inv_m = iv.inv_mass;
         f[X] = vel;
@@ -306,12 +335,12 @@ impl HybridSystem<4> for ValveSystem {
 
     #[inline]
     fn rhs(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> Vector<4> {
-        self.eval::<false>(t, y, mode, None)
+        self.eval::<false>(t, y, mode, false, None)
     }
 
     #[inline]
     fn rhs_jac(&self, t: f64, y: &Vector<4>, mode: &ValveMode, jac: &mut Matrix<4>, dfdt: &mut Vector<4>) -> Vector<4> {
-        self.eval::<true>(t, y, mode, Some((jac, dfdt)))
+        self.eval::<true>(t, y, mode, false, Some((jac, dfdt)))
     }
 
     fn guards(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> Guards {
@@ -323,7 +352,8 @@ impl HybridSystem<4> for ValveSystem {
             let (x, _, zone) = self.inlet.effective(mode.core, mode.zone, y[X], 0.0);
             self.net_force(t, x, 0.0, y[VW], zone, mode)
         };
-        self.inlet.guards(mode.core, mode.zone, y[X], held, &mut g);
+        self.inlet
+            .guards(mode.core, mode.zone, mode.slide, y[X], y[V], held, &mut g);
         g[G_CHECK] = self
             .check
             .guard_m3(mode.check_open, y[VW], &self.caliper, self.pm.eval(t).0);
@@ -348,9 +378,15 @@ impl HybridSystem<4> for ValveSystem {
                 let (vw, at_event) = (y[VW], *mode);
                 let force_at = |x: f64, zone: Zone| self.net_force(t, x, 0.0, vw, zone, &at_event);
                 let (mut x, mut v) = (y[X], y[V]);
-                let kind = self
-                    .inlet
-                    .on_event(guard, &mut x, &mut v, &mut mode.core, &mut mode.zone, force_at);
+                let kind = self.inlet.on_event(
+                    guard,
+                    &mut x,
+                    &mut v,
+                    &mut mode.core,
+                    &mut mode.zone,
+                    &mut mode.slide,
+                    force_at,
+                );
                 (y[X], y[V]) = (x, v);
                 kind
             }
@@ -366,14 +402,20 @@ impl HybridSystem<4> for ValveSystem {
         let start = ValveMode {
             core: Core::Free,
             zone: Zone::Throttling,
+            slide: Slide::Opening,
             segment,
             check_open,
         };
         let force_at = |x: f64, zone: Zone| self.net_force(t, x, 0.0, vw, zone, &start);
         let (mut x, mut v) = (y[X], y[V]);
-        let (core, zone) = self.inlet.initial(&mut x, &mut v, force_at);
+        let (core, zone, slide) = self.inlet.initial(&mut x, &mut v, force_at);
         (y[X], y[V]) = (x, v);
-        ValveMode { core, zone, ..start }
+        ValveMode {
+            core,
+            zone,
+            slide,
+            ..start
+        }
     }
 
     fn next_breakpoint(&self, t: f64, _mode: &ValveMode) -> f64 {
@@ -397,6 +439,7 @@ impl HybridSystem<4> for ValveSystem {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::system::inlet::{G_RELEASE, G_SLIP};
 
     fn check_jacobian(sys: &ValveSystem, t: f64, y: Vector<4>, mode: ValveMode) {
         let mut jac = Matrix::<4>::zeros();
@@ -441,6 +484,7 @@ mod tests {
         let free = |zone, segment| ValveMode {
             core: Core::Free,
             zone,
+            slide: Slide::Opening,
             segment,
             check_open: false,
         };
@@ -466,6 +510,7 @@ mod tests {
         let seated = ValveMode {
             core: Core::Seated,
             zone: Zone::Throttling,
+            slide: Slide::Opening,
             segment: 1,
             check_open: false,
         };
@@ -505,6 +550,32 @@ mod tests {
             );
             check_jacobian(&sys, 0.3, y, m);
         }
+        // With dry friction: sliding either way (a constant force within the mode) and stuck
+        // mid-stroke (the core's rows vanish, the flow still depends on where it stuck).
+        let mut dry = Params::default();
+        (dry.valve.friction_n, dry.valve.stiction_n) = (0.01, 0.015);
+        let sys = ValveSystem::new(&dry);
+        let y = Vector::<4>::new(0.05e-3, 0.02, 0.5 * v_clear, 0.5 * v_clear);
+        for slide in [Slide::Opening, Slide::Closing] {
+            check_jacobian(
+                &sys,
+                0.3,
+                y,
+                ValveMode {
+                    slide,
+                    ..free(Zone::Throttling, 0)
+                },
+            );
+        }
+        check_jacobian(
+            &sys,
+            0.3,
+            y,
+            ValveMode {
+                core: Core::Stuck,
+                ..free(Zone::Throttling, 0)
+            },
+        );
         let mut pen = Params::default();
         pen.valve.contact = crate::params::ContactModel::Penalty;
         let sys = ValveSystem::new(&pen);
@@ -535,9 +606,76 @@ mod tests {
         let mode = ValveMode {
             core: Core::Free,
             zone: Zone::Capped,
+            slide: Slide::Opening,
             segment: 0,
             check_open: false,
         };
         assert!(sys.rhs(0.3, &y, &mode)[VW] > 0.0);
+    }
+
+    #[test]
+    fn coulomb_friction_resists_the_sliding_direction_and_static_friction_holds_a_stuck_core() {
+        let mut p = Params::default();
+        (p.valve.friction_n, p.valve.stiction_n) = (0.01, 0.015);
+        let sys = ValveSystem::new(&p);
+        let frictionless = ValveSystem::new(&Params::default());
+        let v_clear = p.caliper.aw * p.caliper.xwm;
+        let y = Vector::<4>::new(0.05e-3, 0.02, 0.5 * v_clear, 0.5 * v_clear);
+        let mode = |core, slide| ValveMode {
+            core,
+            zone: Zone::Throttling,
+            slide,
+            segment: 0,
+            check_open: false,
+        };
+        let accel = |s: &ValveSystem, m| s.rhs(0.3, &y, &m)[V];
+        let free = accel(&frictionless, mode(Core::Free, Slide::Opening));
+        // F_c / m = 4.76 m/s² less while opening, more while closing.
+        for (slide, sign) in [(Slide::Opening, -1.0), (Slide::Closing, 1.0)] {
+            let da = accel(&sys, mode(Core::Free, slide)) - free;
+            assert!((da - sign * 0.01 / p.valve.m).abs() < 1e-9, "{slide:?}: {da}");
+            assert_eq!(sys.friction_force_n(0.3, &y, &mode(Core::Free, slide)), sign * 0.01);
+        }
+        // Stuck: no motion, and static friction takes exactly what the other forces leave.
+        let stuck = mode(Core::Stuck, Slide::Opening);
+        let f = sys.rhs(0.3, &y, &stuck);
+        assert_eq!((f[X], f[V]), (0.0, 0.0));
+        let held = sys.net_force(0.3, y[X], 0.0, y[VW], Zone::Throttling, &stuck);
+        assert_eq!(sys.friction_force_n(0.3, &y, &stuck), -held);
+        // Its guard is F_st − |F|; the FREE core's is its velocity in the sliding direction.
+        let g = sys.guards(0.3, &y, &stuck);
+        assert!((g[G_RELEASE] - (0.015 - held.abs())).abs() < 1e-15);
+        assert_eq!(sys.guards(0.3, &y, &mode(Core::Free, Slide::Closing))[G_SLIP], -0.02);
+        // Without friction none of this exists: no sliding guard, no friction force.
+        assert_eq!(
+            frictionless.guards(0.3, &y, &mode(Core::Free, Slide::Opening))[G_SLIP],
+            f64::INFINITY
+        );
+    }
+
+    #[test]
+    fn static_friction_moves_the_seated_cores_lift_off_by_fs() {
+        // The seated core lifts off when the opening force exceeds F_st, not 0; the core on the
+        // open stop leaves it when the closing force exceeds F_st.
+        let mut p = Params::default();
+        p.valve.stiction_n = 0.015;
+        let sys = ValveSystem::new(&p);
+        let frictionless = ValveSystem::new(&Params::default());
+        let v_clear = p.caliper.aw * p.caliper.xwm;
+        let y = Vector::<4>::new(0.0, 0.0, 1.1 * v_clear, 1.1 * v_clear);
+        for core in [Core::Seated, Core::FullOpen] {
+            let m = ValveMode {
+                core,
+                zone: Zone::Throttling,
+                slide: Slide::Opening,
+                segment: 1,
+                check_open: false,
+            };
+            let (g, g0) = (
+                sys.guards(0.3, &y, &m)[G_RELEASE],
+                frictionless.guards(0.3, &y, &m)[G_RELEASE],
+            );
+            assert!((g - g0 - 0.015).abs() < 1e-15, "{core:?}: {g} vs {g0}");
+        }
     }
 }
