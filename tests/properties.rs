@@ -140,10 +140,17 @@ proptest! {
         ramp_s in 0.05..0.8f64,
         current_a in 0.09..0.25f64,
         method in 0..Method::ALL.len(),
+        dry in any::<bool>(),
+        friction_n in 0.0..0.02f64,
+        stiction_ratio in 1.0..2.0f64,
     ) {
         let method = Method::ALL[method];
         let mut p = Params::default();
         (p.valve.ks, p.valve.ki, p.valve.x0, p.valve.xm, p.valve.rv, p.valve.m) = (ks, ki, x0, xm, rv, mass);
+        // Half the cases with dry friction and stiction (docs/model.md §2.4), up to 20 / 40 mN.
+        if dry {
+            (p.valve.friction_n, p.valve.stiction_n) = (friction_n, friction_n * stiction_ratio);
+        }
         p.inputs.pm_pa = Profile::Ramp { t_start_s: 0.1, t_end_s: 0.1 + ramp_s, from: 0.0, to: pm_mpa * 1e6 };
         p.inputs.current_a = Profile::Constant { value: current_a };
         p.solver.method = method;
@@ -161,12 +168,14 @@ proptest! {
         prop_assert!(r.pw_excess <= PRESSURE_SLACK,
             "{}: p_w leaves [0, p_m] by {:.2} times its resolution", method.name(), r.pw_excess);
         let p_max = pm_mpa * 1e6;
-        // The valve limits Δp from above: it opens whenever Δp exceeds the static law, so the
-        // final Δp cannot sit above it (a fast ramp may leave it below: the valve cannot take
-        // fluid back once the wheel overfilled before the core seated).
+        // The valve limits Δp from above: it opens whenever Δp exceeds the static law (plus
+        // the static friction's F_st / A_s), so the final Δp cannot sit above it (a fast ramp
+        // may leave it below: the valve cannot take fluid back once the wheel overfilled before
+        // the core seated).
         let lim = k.dp_lim_static_pa;
-        if lim > 0.0 && p_max > lim {
-            prop_assert!(k.dp_final_pa <= 1.01 * lim + 1e3, "{}: Δp {} above the static limit {lim}", method.name(), k.dp_final_pa);
+        let band = p.valve.stiction_n / pdl_core::physics::inlet_valve::SeatGeometry::new(&p.valve).pressure_area_m2;
+        if lim > 0.0 && p_max > lim + band {
+            prop_assert!(k.dp_final_pa <= 1.01 * lim + 1e3 + band, "{}: Δp {} above the static limit {lim} + {band}", method.name(), k.dp_final_pa);
         }
     }
 }
@@ -185,6 +194,8 @@ proptest! {
         v0_kmh in 30.0..120.0f64,
         pwm in any::<bool>(),
         method in 0..Method::ALL.len(),
+        dry in any::<bool>(),
+        friction_n in 0.0..0.02f64,
     ) {
         let method = Method::ALL[method];
         let pedal = Profile::Table { points: vec![[1.0, 0.0], [1.0 + ramp_s, plateau_mpa * 1e6]] };
@@ -196,6 +207,9 @@ proptest! {
         p.vehicle.v0_kmh = v0_kmh;
         p.control.controller = if pwm { ControllerKind::Pwm } else { ControllerKind::Pdl };
         p.solver.method = method;
+        if dry {
+            (p.valve.friction_n, p.valve.stiction_n) = (friction_n, 1.5 * friction_n);
+        }
         prop_assume!(p.validate().is_ok());
         let sys = BrakingSystem::new(&p);
         let mut range = BrakeRange(&sys, &p, Range::new(plateau_mpa * 1e6));

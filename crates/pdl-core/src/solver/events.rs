@@ -74,6 +74,23 @@ where
             best = Some((t, i));
         }
     }
+    // A guard whose dip missed the midpoint and came back by the step's end brackets nothing
+    // above; if it is already below its floor at the earliest crossing found, it crossed first
+    // (a core reaching its seat and rest within one step: the rest was found, the seat not).
+    let (t_best, i_best) = best?;
+    let g_best = sys.guards(t_best, &dense.eval(t_best), mode);
+    for i in 0..MAX_GUARDS {
+        let shift = if floor[i].is_finite() { floor[i] } else { 0.0 };
+        let (s0, sb) = (g0[i] + shift, g_best[i] + shift);
+        if i == i_best || s0.is_nan() || s0 < 0.0 || sb.is_nan() || sb >= 0.0 {
+            continue;
+        }
+        let g = |t: f64| sys.guards(t, &dense.eval(t), mode)[i] + shift;
+        let t = locate(g, t0, s0, t_best, sb, tol_s);
+        if best.is_none_or(|(tb, _)| t < tb) {
+            best = Some((t, i));
+        }
+    }
     best
 }
 
@@ -116,7 +133,69 @@ fn locate(g: impl Fn(f64) -> f64, mut a: f64, mut ga: f64, mut b: f64, mut gb: f
 
 #[cfg(test)]
 mod tests {
-    use super::locate;
+    use super::{first_crossing, locate};
+    use crate::solver::DenseOutput;
+    use crate::system::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
+
+    /// `y = t` over one step `[0, 1]`, with two guards: a dip below zero on (0.55, 0.8), which
+    /// misses the midpoint and is back above by the end, and a plain crossing at 0.7.
+    struct DipAndCross;
+
+    impl HybridSystem<1> for DipAndCross {
+        type Mode = ();
+        const EVENT_KINDS: &'static [&'static str] = &["dip", "cross", "breakpoint"];
+        const BREAKPOINT_KIND: usize = 2;
+        fn rhs(&self, _: f64, _: &Vector<1>, _: &()) -> Vector<1> {
+            Vector::<1>::new(1.0)
+        }
+        fn rhs_jac(&self, t: f64, y: &Vector<1>, m: &(), j: &mut Matrix<1>, d: &mut Vector<1>) -> Vector<1> {
+            (j[(0, 0)], d[0]) = (0.0, 0.0);
+            self.rhs(t, y, m)
+        }
+        fn guards(&self, _: f64, y: &Vector<1>, _: &()) -> Guards {
+            let mut g = [f64::INFINITY; MAX_GUARDS];
+            g[0] = (y[0] - 0.675).powi(2) - 0.125f64.powi(2);
+            g[1] = 0.7 - y[0];
+            g
+        }
+        fn on_event(&self, _: f64, _: &mut Vector<1>, _: &mut (), guard: usize) -> usize {
+            guard
+        }
+        fn initial_mode(&self, _: f64, _: &mut Vector<1>) {}
+        fn next_breakpoint(&self, _: f64, _: &()) -> f64 {
+            f64::INFINITY
+        }
+        fn scales(&self) -> Vector<1> {
+            Vector::<1>::new(1.0)
+        }
+    }
+
+    struct Line;
+
+    impl DenseOutput<1> for Line {
+        fn t0(&self) -> f64 {
+            0.0
+        }
+        fn t1(&self) -> f64 {
+            1.0
+        }
+        fn eval(&self, t: f64) -> Vector<1> {
+            Vector::<1>::new(t)
+        }
+    }
+
+    #[test]
+    fn a_dip_that_misses_the_midpoint_is_found_when_another_guard_crosses_inside_it() {
+        let sys = DipAndCross;
+        let (g0, g1) = (
+            sys.guards(0.0, &Line.eval(0.0), &()),
+            sys.guards(1.0, &Line.eval(1.0), &()),
+        );
+        let floor = [0.0; MAX_GUARDS];
+        let (t, guard) = first_crossing(&sys, &(), &Line, &g0, &g1, &floor, 1e-12).expect("a crossing");
+        assert_eq!(guard, 0, "the dip at 0.55 comes before the crossing at 0.7");
+        assert!((t - 0.55).abs() < 1e-9, "{t}");
+    }
 
     #[test]
     fn illinois_brackets_to_tolerance_from_the_negative_side() {

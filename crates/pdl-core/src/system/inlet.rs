@@ -500,6 +500,16 @@ impl InletValve {
         force_at: impl Fn(f64, Zone) -> f64,
     ) -> usize {
         let penalty = self.contact == ContactModel::Penalty;
+        // A core that comes to rest at a stop reaches `v = 0` and the stop within the event
+        // tolerance of each other, and the dense output may order them either way (found by the
+        // property tests: a braking run stuck 8.5 nm inside the seat). Past its zone's bound,
+        // the bound's event comes first; the new mode's guards then see `v`.
+        let (lo, hi) = self.zone_bounds(*zone);
+        let guard = match guard {
+            G_SLIP if *core == Core::Free && *x < lo => G_ZONE_LO,
+            G_SLIP if *core == Core::Free && *x > hi => G_ZONE_HI,
+            other => other,
+        };
         match (guard, *core, *zone) {
             (G_RELEASE, Core::Seated, _) => {
                 (*core, *zone, *x, *v) = (Core::Free, Zone::Throttling, self.nudge_m, 0.0);
