@@ -375,3 +375,55 @@ fn dry_friction_the_ecu_does_not_know_costs_open_loop_pdl_and_not_closed_loop_pw
     assert!(pdl1 > 1.5 * pdl0, "PDL {pdl0} → {pdl1}");
     assert!((pwm1 / pwm0 - 1.0).abs() < 0.1, "PWM {pwm0} → {pwm1}");
 }
+
+#[test]
+fn the_ecu_calibration_and_the_plant_are_separate_paths() {
+    // docs/model.md §10.4: `valve.*` is the valve on the bench, `ecu.*` what the PDL ECU
+    // believes of it; by default the ECU holds the default valve's nominal calibration.
+    let mild = |set: &dyn Fn(&mut Params)| {
+        let mut p = BrakingScenario::Mild.params(&Params::default());
+        set(&mut p);
+        simulate(&p, PEDAL_TIME_S, &mut ()).expect("braking run finishes").kpis
+    };
+    let nominal = mild(&|_| {});
+    let oracle = mild(&|p| p.ecu.model = pdl_core::params::EcuModel::Plant);
+    assert_eq!(
+        nominal.rmse_mpa, oracle.rmse_mpa,
+        "the nominal calibration is the default valve's"
+    );
+    // A plant whose K_i is 3 % low: the calibrated ECU commands the nominal current, the valve
+    // limits a smaller Δp, the wheel brakes harder than the split wants.
+    let ki = 0.97 * Params::default().valve.ki;
+    let weak = mild(&|p| p.valve.ki = ki);
+    assert!(
+        weak.rmse_mpa > 10.0 * nominal.rmse_mpa,
+        "{} vs {}",
+        weak.rmse_mpa,
+        nominal.rmse_mpa
+    );
+    assert!(weak.mean_decel_mps2 > nominal.mean_decel_mps2 + 0.05);
+    // An ECU that knows the plant (the oracle, or its K_i set to the plant's) does not see it.
+    let knows = mild(&|p| (p.valve.ki, p.ecu.model) = (ki, pdl_core::params::EcuModel::Plant));
+    let tracks = mild(&|p| (p.valve.ki, p.ecu.ki) = (ki, ki));
+    assert!(
+        (knows.rmse_mpa / nominal.rmse_mpa - 1.0).abs() < 1e-5,
+        "{}",
+        knows.rmse_mpa
+    );
+    assert_eq!(knows.rmse_mpa, tracks.rmse_mpa);
+    // The ECU's belief alone: K_i believed 3 % high commands too little current (more friction,
+    // a harder stop), 3 % low too much (a softer one).
+    let high = mild(&|p| p.ecu.ki = 1.03 * p.valve.ki);
+    let low = mild(&|p| p.ecu.ki = 0.97 * p.valve.ki);
+    assert!(
+        high.mean_decel_mps2 > nominal.mean_decel_mps2 + 0.05,
+        "{}",
+        high.mean_decel_mps2
+    );
+    assert!(
+        low.mean_decel_mps2 < nominal.mean_decel_mps2 - 0.05,
+        "{}",
+        low.mean_decel_mps2
+    );
+    assert!(high.current_max_ma < nominal.current_max_ma && low.current_max_ma > nominal.current_max_ma);
+}

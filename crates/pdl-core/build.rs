@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 fn main() {
-    let files = ["src/params/mod.rs", "src/params/braking.rs"];
+    let files = ["src/params/mod.rs", "src/params/braking.rs", "src/params/ecu.rs"];
     let mut structs: Vec<(String, Vec<(String, String)>)> = Vec::new();
     let mut sections: Vec<(String, String)> = Vec::new();
     let mut profile: Vec<(String, String)> = Vec::new();

@@ -85,6 +85,7 @@ def test_toml_files_round_trip(tmp_path):
         ("valve.ks", True, "not a bool"),
         ("valve.xm", 1e3, "valve.xm"),
         ("valve.stiction_n", -1e-3, "valve.stiction_n"),
+        ("ecu.ki", -1.0, "ecu.ki"),
         ("valve.friction_n", 0.01, "valve.stiction_n .* at least valve.friction_n"),
     ],
 )

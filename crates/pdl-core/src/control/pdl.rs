@@ -5,7 +5,8 @@
 //! more of the demand than before), it keeps a model-based estimate `p̂_w` that follows the valve's
 //! own state machine: while the inlet limits, `p_w` can only rise to `p_m − Δp_lim(I)`; it falls
 //! only through the outlet, which the estimate integrates with the same orifice, caliper and
-//! accumulator laws as the plant (the ECU knows its hardware).
+//! accumulator laws as the plant. The valve's law, and its stable floor, are the ECU's own
+//! calibration (`ecu.*`, docs/model.md §10.4), not the plant's parameters.
 //!
 //! The split (docs/model.md §10): regeneration first. When the wheel holds more friction than the
 //! split wants (the motor can take more as the car slows), the inlet is shut (`i_close_a`) and the
@@ -18,7 +19,7 @@ use super::{ControllerState, Measurements};
 use crate::params::Params;
 use crate::physics::accumulator::Accumulator;
 use crate::physics::caliper::PvCurve;
-use crate::physics::inlet_valve::{current_for_dp_limit_a, min_stable_dp_pa, static_dp_limit_pa};
+use crate::physics::inlet_valve::{StaticLaw, min_stable_dp_pa};
 use crate::physics::orifice::Orifice;
 
 /// Sub-steps of the estimate's outlet-flow integration per ECU sample.
@@ -27,7 +28,8 @@ const ESTIMATE_SUBSTEPS: usize = 4;
 /// The PDL controller's constants.
 #[derive(Debug, Clone)]
 pub struct PdlController {
-    valve: crate::params::ValveParams,
+    /// The static law as the ECU believes it (its calibration, `ecu.*`).
+    law: StaticLaw,
     i_close_a: f64,
     release_band_pa: f64,
     regen_off_pa: f64,
@@ -53,8 +55,9 @@ pub struct PdlController {
     lead_s: f64,
     /// The motor's torque time constant (s).
     motor_tau_s: f64,
-    /// The smallest `Δp` limit the inlet is engaged or held shut at (Pa): the valve's smallest
-    /// stable `Δp` with the margin `control.stable_margin` (0 for a flat magnet). A seated core
+    /// The smallest `Δp` limit the inlet is engaged or held shut at (Pa): the smallest stable
+    /// `Δp` of the valve the ECU believes in (`ecu.*`) with the margin `control.stable_margin` (0 for
+    /// a flat magnet). A seated core
     /// that first lifts off below it, with `p_m` rising, snaps open and passes a slug of fluid
     /// the estimate does not see; a core at the open stop is not pulled in by much less.
     dp_floor_pa: f64,
@@ -63,8 +66,10 @@ pub struct PdlController {
 impl PdlController {
     /// The controller of a parameter set.
     pub fn new(p: &Params) -> Self {
+        // The valve as the ECU believes it (docs/model.md §10.4).
+        let ecu_valve = p.ecu.valve(&p.valve);
         PdlController {
-            valve: p.valve.clone(),
+            law: StaticLaw::of_valve(&ecu_valve),
             i_close_a: p.control.i_close_a,
             release_band_pa: p.control.release_band_pa,
             regen_off_pa: p.control.regen_off_pa,
@@ -87,7 +92,7 @@ impl PdlController {
             },
             motor_tau_s: p.motor.tau_s,
             lead_s: 0.5 / p.control.sample_hz + p.coil.lag_s(),
-            dp_floor_pa: min_stable_dp_pa(&p.valve) * (1.0 + p.control.stable_margin),
+            dp_floor_pa: min_stable_dp_pa(&ecu_valve) * (1.0 + p.control.stable_margin),
         }
     }
 
@@ -97,7 +102,7 @@ impl PdlController {
         if dp_pa <= 0.0 {
             0.0
         } else {
-            current_for_dp_limit_a(&self.valve, dp_pa).max(0.0)
+            self.law.current_for_pa(dp_pa).max(0.0)
         }
     }
 
@@ -142,7 +147,7 @@ impl PdlController {
             let limit = if st.coil_hat_a <= 1e-4 {
                 0.0
             } else {
-                static_dp_limit_pa(&self.valve, st.coil_hat_a).max(0.0)
+                self.law.dp_limit_pa(st.coil_hat_a).max(0.0)
             };
             let goal = (m.pm_pa - limit).max(0.0);
             let v_goal = self.caliper.volume_at(goal);

@@ -10,6 +10,7 @@ use crate::error::ParamError;
 
 mod braking;
 pub mod docs;
+mod ecu;
 pub mod paths;
 pub mod units;
 
@@ -17,6 +18,7 @@ pub use braking::{
     BatteryParams, BrakeParams, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams, MotorParams,
     OutletParams, PumpModel, PumpParams, TyreModel, TyreParams, VehicleParams,
 };
+pub use ecu::{EcuModel, EcuParams};
 
 /// The whole parameter tree of a valve-level simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -54,6 +56,8 @@ pub struct Params {
     pub battery: BatteryParams,
     /// Controllers (ECU): blending, PDL, PWM.
     pub control: ControlParams,
+    /// The PDL ECU's own calibration of its valve (docs/model.md §10.4).
+    pub ecu: EcuParams,
 }
 
 /// How the magnet force depends on current and core position.
@@ -548,10 +552,10 @@ impl Params {
             return Some(name.to_string());
         }
         let tail = format!(".{name}");
-        let mut hits = all.into_iter().filter(|p| p.ends_with(&tail));
-        match (hits.next(), hits.next()) {
-            (Some(one), None) => Some(one),
-            _ => None,
+        let hits: Vec<String> = all.into_iter().filter(|p| p.ends_with(&tail)).collect();
+        match hits.as_slice() {
+            [one] => Some(one.clone()),
+            many => paths::prefer_plant(many, |p| p.as_str()).cloned(),
         }
     }
 
@@ -753,6 +757,7 @@ impl Params {
         self.motor.validate()?;
         self.battery.validate()?;
         self.control.validate()?;
+        self.ecu.validate()?;
         Ok(())
     }
 }

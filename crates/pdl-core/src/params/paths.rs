@@ -159,7 +159,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 111] = [
+const FIELDS: [ParamPath; 118] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -270,6 +270,13 @@ const FIELDS: [ParamPath; 111] = [
     field!(control.pwm_ki_per_mpa_s, "1/(MPa·s)"),
     field!(control.pwm_deadband_pa, "Pa"),
     field!(control.pwm_hold_band_pa, "Pa"),
+    field!(ecu.ki, "N/A"),
+    field!(ecu.ks, "N/m"),
+    field!(ecu.x0, "m"),
+    field!(ecu.xm, "m"),
+    field!(ecu.rv, "m"),
+    field!(ecu.phi_deg, "deg"),
+    field!(ecu.l0, "m"),
     field!(inputs.t_end_s, "s"),
 ];
 
@@ -287,7 +294,22 @@ pub fn all() -> impl Iterator<Item = &'static ParamPath> {
         .chain(CURRENT_PROFILE.iter())
 }
 
-/// Resolve a name (a whole path or a unique dot-boundary suffix of one) to its path.
+/// The section whose fields a short name never means: the ECU's belief of the valve has the
+/// plant's names (`ecu.ki` beside `valve.ki`), and `ks` or `x0` alone mean the plant's, as they
+/// did before the ECU had its own (docs/model.md §10.4); the ECU's are written in full.
+pub const FULL_NAME_ONLY: &str = "ecu.";
+
+/// Of several suffix matches, the one that is not a [`FULL_NAME_ONLY`] field, if just one is.
+pub fn prefer_plant<T>(matches: &[T], path: impl Fn(&T) -> &str) -> Option<&T> {
+    let mut plant = matches.iter().filter(|m| !path(m).starts_with(FULL_NAME_ONLY));
+    match (plant.next(), plant.next()) {
+        (Some(one), None) => Some(one),
+        _ => None,
+    }
+}
+
+/// Resolve a name (a whole path or a unique dot-boundary suffix of one; a suffix shared with an
+/// `ecu.` field means the plant's) to its path.
 pub fn resolve(name: &str) -> Result<&'static ParamPath, ParamError> {
     let name = name.trim();
     if let Some(exact) = all().find(|p| p.path == name) {
@@ -310,7 +332,9 @@ pub fn resolve(name: &str) -> Result<&'static ParamPath, ParamError> {
                     (score, p.path)
                 })
                 .collect();
-            scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(b.1)));
+            // The plant's field before the ECU's of the same name.
+            let ecu = |p: &str| p.starts_with(FULL_NAME_ONLY);
+            scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(ecu(a.1).cmp(&ecu(b.1))).then(a.1.cmp(b.1)));
             let close: Vec<&str> = scored.iter().take(3).map(|s| s.1).collect();
             Err(ParamError::invalid(
                 "parameter",
@@ -321,14 +345,17 @@ pub fn resolve(name: &str) -> Result<&'static ParamPath, ParamError> {
                 ),
             ))
         }
-        many => Err(ParamError::invalid(
-            "parameter",
-            name,
-            format!(
-                "ambiguous; it could be {}",
-                many.iter().map(|p| p.path).collect::<Vec<_>>().join(", ")
-            ),
-        )),
+        many => match prefer_plant(many, |p| p.path) {
+            Some(plant) => Ok(plant),
+            None => Err(ParamError::invalid(
+                "parameter",
+                name,
+                format!(
+                    "ambiguous; it could be {}",
+                    many.iter().map(|p| p.path).collect::<Vec<_>>().join(", ")
+                ),
+            )),
+        },
     }
 }
 
@@ -467,5 +494,17 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("inputs.current_a"), "{e}");
+    }
+
+    #[test]
+    fn a_short_name_shared_with_the_ecu_means_the_plant() {
+        assert_eq!(resolve("ks").unwrap().path, "valve.ks");
+        assert_eq!(resolve("ecu.ks").unwrap().path, "ecu.ks");
+        assert_eq!(resolve("valve.x0").unwrap().path, "valve.x0");
+        let p = Params::default();
+        assert_eq!(p.choice_path("magnet").as_deref(), Some("valve.magnet"));
+        assert_eq!(p.choice_path("ecu.magnet").as_deref(), Some("ecu.magnet"));
+        // Other ambiguities still are.
+        assert!(resolve("cd").is_err());
     }
 }

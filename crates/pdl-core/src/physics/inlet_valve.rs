@@ -36,6 +36,42 @@ impl SeatGeometry {
     }
 }
 
+/// The static law of eq 12 as the three numbers it is made of, `Δp_lim = (K_i I − F_0) / A_s`
+/// (both magnet laws give `K_i I` at the seat): a valve's own, or the ECU's belief of it
+/// (`ecu.*`, docs/model.md §10.4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticLaw {
+    /// Current-force coefficient `K_i` (N/A).
+    pub ki_n_per_a: f64,
+    /// Spring force at the seat `F_0 = k_s (x_0 + x_m)` (N).
+    pub spring_preload_n: f64,
+    /// Pressure area `A_s` (m²).
+    pub pressure_area_m2: f64,
+}
+
+impl StaticLaw {
+    /// The law of the valve `p`.
+    pub fn of_valve(p: &ValveParams) -> Self {
+        StaticLaw {
+            ki_n_per_a: p.ki,
+            spring_preload_n: p.ks * (p.x0 + p.xm),
+            pressure_area_m2: SeatGeometry::new(p).pressure_area_m2,
+        }
+    }
+
+    /// The limited `Δp` (Pa) at coil current `current_a` (A); negative: the valve cannot close.
+    #[inline]
+    pub fn dp_limit_pa(&self, current_a: f64) -> f64 {
+        (self.ki_n_per_a * current_a - self.spring_preload_n) / self.pressure_area_m2
+    }
+
+    /// The current (A) that limits `Δp` to `dp_pa` (Pa), the inverse law.
+    #[inline]
+    pub fn current_for_pa(&self, dp_pa: f64) -> f64 {
+        (self.pressure_area_m2 * dp_pa + self.spring_preload_n) / self.ki_n_per_a
+    }
+}
+
 /// The static pressure-difference limit of eq 12 (Pa) at current `current_a` (A):
 /// the `Δp` at which the seated core is in critical balance (seat force 0),
 /// `Δp_lim = (F_e(I, 0) − k_s (x_0 + x_m)) / A_s`. Negative means the valve cannot close.
@@ -48,8 +84,7 @@ pub fn static_dp_limit_pa(p: &ValveParams, current_a: f64) -> f64 {
 /// The inverse of [`static_dp_limit_pa`]: the current (A) that limits `Δp` to `dp_pa` (Pa),
 /// for the linear magnet law (`K_xv` does not act at the seat).
 pub fn current_for_dp_limit_a(p: &ValveParams, dp_pa: f64) -> f64 {
-    let g = SeatGeometry::new(p);
-    (g.pressure_area_m2 * dp_pa + p.ks * (p.x0 + p.xm)) / p.ki
+    StaticLaw::of_valve(p).current_for_pa(dp_pa)
 }
 
 /// The smallest `Δp` (Pa) the valve limits stably: below it the magnet's negative stiffness at
@@ -126,5 +161,36 @@ mod tests {
         let slope = (static_dp_limit_pa(&p, 1.0) - static_dp_limit_pa(&p, 0.0)) * 1e-6;
         assert!((slope - 22.38).abs() < 0.02, "{slope}");
         assert!((static_dp_limit_pa(&p, 0.0) * 1e-6 + 1.968).abs() < 0.002);
+    }
+
+    #[test]
+    fn the_static_law_by_its_three_numbers_is_the_valves_to_the_bit_and_inverts() {
+        for magnet in [crate::params::MagnetLaw::Linear, crate::params::MagnetLaw::Reluctance] {
+            let p = ValveParams {
+                magnet,
+                ..ValveParams::default()
+            };
+            let law = StaticLaw::of_valve(&p);
+            for i_ma in [0.0, 130.0, 161.3, 190.0, 500.0] {
+                let i = i_ma * 1e-3;
+                assert_eq!(law.dp_limit_pa(i), static_dp_limit_pa(&p, i), "{magnet:?} {i_ma} mA");
+                assert!((law.current_for_pa(law.dp_limit_pa(i)) - i).abs() < 1e-15);
+            }
+        }
+    }
+
+    #[test]
+    fn the_default_ecu_is_calibrated_to_the_default_valve_and_its_own_paths_move_only_it() {
+        use crate::params::{EcuModel, EcuParams, Params};
+        let v = ValveParams::default();
+        assert_eq!(EcuParams::default().valve(&v), v);
+        let mut p = Params::default();
+        p.valve.ki *= 0.97;
+        assert_eq!(p.ecu.valve(&p.valve).ki, v.ki, "the plant moved, the ECU did not");
+        p.ecu.model = EcuModel::Plant;
+        assert_eq!(p.ecu.valve(&p.valve).ki, p.valve.ki, "the oracle reads the plant");
+        p.ecu.ki = -1.0;
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("ecu.ki"), "{e}");
     }
 }
