@@ -426,4 +426,13 @@ fn the_ecu_calibration_and_the_plant_are_separate_paths() {
         low.mean_decel_mps2
     );
     assert!(high.current_max_ma < nominal.current_max_ma && low.current_max_ma > nominal.current_max_ma);
+    // The coil: a driver that believes the resistance 2 % high applies 2 % more voltage, so 2 %
+    // more current flows than commanded, the valve limits more Δp and the wheel brakes less.
+    let hot_belief = mild(&|p| p.ecu.coil_r_ohm = 1.02 * p.coil.r_ohm);
+    assert!(
+        hot_belief.mean_decel_mps2 < nominal.mean_decel_mps2 - 0.03,
+        "{}",
+        hot_belief.mean_decel_mps2
+    );
+    assert!(hot_belief.rmse_mpa > 10.0 * nominal.rmse_mpa);
 }

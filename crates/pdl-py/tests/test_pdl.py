@@ -312,3 +312,13 @@ def test_dry_friction_moves_the_lift_off_and_reports_stick_slip():
     assert smooth.summary["events"]["core_sticks"] == 0
     assert "f_friction_n" in dry.arrays
     assert max(abs(f) for f in smooth.arrays["f_friction_n"]) == 0.0
+
+
+def test_the_ecu_calibration_is_its_own_path_and_short_names_mean_the_plant():
+    """docs/model.md §10.4: `ki` is the plant's K_i, `ecu.ki` the ECU's belief of it."""
+    p = pdl.Params()
+    assert p["ecu.ki"] == p["valve.ki"] == 13.15
+    p["ki"] = 12.0
+    assert (p["valve.ki"], p["ecu.ki"]) == (12.0, 13.15)
+    with pytest.raises(pdl.ParamError, match="ecu.coil_r_ohm"):
+        p["ecu.coil_r_ohm"] = 0.0

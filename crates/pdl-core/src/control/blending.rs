@@ -50,7 +50,7 @@ impl Blending {
             tau_s: p.motor.tau_s,
             prefill_pa: p.control.prefill_pa,
             release_band_pa: p.control.release_band_pa,
-            engage_horizon_s: p.coil.lag_s() + 0.5 / p.control.sample_hz + p.control.inlet_engage_lead_s,
+            engage_horizon_s: p.ecu.coil(&p.coil).lag_s() + 0.5 / p.control.sample_hz + p.control.inlet_engage_lead_s,
             dt_s: 1.0 / p.control.sample_hz,
         }
     }

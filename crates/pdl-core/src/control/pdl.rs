@@ -68,6 +68,7 @@ impl PdlController {
     pub fn new(p: &Params) -> Self {
         // The valve as the ECU believes it (docs/model.md §10.4).
         let ecu_valve = p.ecu.valve(&p.valve);
+        let coil = p.ecu.coil(&p.coil);
         PdlController {
             law: StaticLaw::of_valve(&ecu_valve),
             i_close_a: p.control.i_close_a,
@@ -77,21 +78,20 @@ impl PdlController {
             dt_s: 1.0 / p.control.sample_hz,
             delay_s: p.outlet.delay_s,
             caliper: PvCurve::new(&p.caliper),
-            outlet: Orifice::with(p.outlet.cd, p.valve.re_cr, p.valve.p_cr_floor, &p.fluid),
+            outlet: Orifice::with(p.outlet.cd, ecu_valve.re_cr, ecu_valve.p_cr_floor, &p.fluid),
             outlet_area_m2: 0.25 * std::f64::consts::PI * p.outlet.d_bore * p.outlet.d_bore,
-            inlet: Orifice::new(&p.valve, &p.fluid),
-            inlet_area_m2: 0.25 * std::f64::consts::PI * p.valve.d1 * p.valve.d1,
-            check: crate::physics::check_valve::CheckValve::new(&p.check_valve, &p.valve, &p.fluid),
+            inlet: Orifice::new(&ecu_valve, &p.fluid),
+            inlet_area_m2: 0.25 * std::f64::consts::PI * ecu_valve.d1 * ecu_valve.d1,
+            check: crate::physics::check_valve::CheckValve::new(&p.check_valve, &ecu_valve, &p.fluid),
             lpa: Accumulator::new(&p.lpa),
             pump: crate::physics::accumulator::ReturnPump::new(&p.pump),
-            coil_step: match p.coil.model {
-                crate::params::CoilModel::Direct => 1.0,
-                crate::params::CoilModel::FirstOrder => {
-                    1.0 - (-p.coil.resistance_ohm() / p.coil.inductance_h / p.control.sample_hz).exp()
-                }
+            coil_step: if coil.direct {
+                1.0
+            } else {
+                1.0 - (-coil.r_ohm / coil.inductance_h / p.control.sample_hz).exp()
             },
             motor_tau_s: p.motor.tau_s,
-            lead_s: 0.5 / p.control.sample_hz + p.coil.lag_s(),
+            lead_s: 0.5 / p.control.sample_hz + coil.lag_s(),
             dp_floor_pa: min_stable_dp_pa(&ecu_valve) * (1.0 + p.control.stable_margin),
         }
     }

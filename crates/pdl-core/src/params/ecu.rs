@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{MagnetLaw, ParamError, ValveParams, below, non_negative, positive};
+use super::{CoilModel, CoilParams, MagnetLaw, ParamError, ValveParams, below, non_negative, positive};
 
 /// Where the PDL ECU's valve model comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -46,6 +46,37 @@ pub struct EcuParams {
     pub magnet: MagnetLaw,
     /// The ECU's air gap `l_0` of the reluctance law (m). Default: `valve.l0`'s default.
     pub l0: f64,
+    /// The coil resistance the ECU's driver and its coil model assume (Ω): the driver applies
+    /// `R I_cmd`, and the ECU times the coil's `L/R` with it. It cannot see the coil's
+    /// temperature. Default: `coil.r_ohm`'s default (the coil at its reference temperature).
+    pub coil_r_ohm: f64,
+    /// The coil inductance the ECU's coil model assumes (H). Default: `coil.inductance_h`'s
+    /// default.
+    pub coil_inductance_h: f64,
+}
+
+/// The coil as the ECU and its driver believe it (docs/model.md §10.4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EcuCoil {
+    /// The resistance the driver's voltage `R I_cmd` is calibrated to (Ω).
+    pub driver_r_ohm: f64,
+    /// The resistance of the ECU's coil model (Ω).
+    pub r_ohm: f64,
+    /// The inductance of the ECU's coil model (H).
+    pub inductance_h: f64,
+    /// The coil follows its command at once (`coil.model = direct`).
+    pub direct: bool,
+}
+
+impl EcuCoil {
+    /// The coil current's time constant behind its command (s): `L/R`, 0 for a direct coil.
+    pub fn lag_s(&self) -> f64 {
+        if self.direct {
+            0.0
+        } else {
+            self.inductance_h / self.r_ohm
+        }
+    }
 }
 
 impl Default for EcuParams {
@@ -57,7 +88,10 @@ impl Default for EcuParams {
 impl EcuParams {
     /// An ECU calibrated exactly to the valve `v`.
     pub fn calibrated_to(v: &ValveParams) -> Self {
+        let coil = CoilParams::default();
         EcuParams {
+            coil_r_ohm: coil.r_ohm,
+            coil_inductance_h: coil.inductance_h,
             model: EcuModel::Calibrated,
             ki: v.ki,
             ks: v.ks,
@@ -89,7 +123,32 @@ impl EcuParams {
         }
     }
 
+    /// The coil the ECU believes it drives: its calibration, or with `model = plant` the
+    /// plant's (the driver calibrated to the coil's reference resistance, the coil model at the
+    /// coil's actual temperature: pdl before issue 17).
+    pub fn coil(&self, plant: &CoilParams) -> EcuCoil {
+        let direct = plant.model == CoilModel::Direct;
+        match self.model {
+            EcuModel::Calibrated => EcuCoil {
+                driver_r_ohm: self.coil_r_ohm,
+                r_ohm: self.coil_r_ohm,
+                inductance_h: self.coil_inductance_h,
+                direct,
+            },
+            EcuModel::Plant => EcuCoil {
+                driver_r_ohm: plant.r_ohm,
+                r_ohm: plant.resistance_ohm(),
+                inductance_h: plant.inductance_h,
+                direct,
+            },
+        }
+    }
+
     pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("ecu.coil_r_ohm", self.coil_r_ohm, "Ω")?;
+        below("ecu.coil_r_ohm", self.coil_r_ohm, 1e4, "Ω")?;
+        positive("ecu.coil_inductance_h", self.coil_inductance_h, "H")?;
+        below("ecu.coil_inductance_h", self.coil_inductance_h, 10.0, "H")?;
         // The plant's own plausibility bounds (a typo, not a calibration).
         positive("ecu.ki", self.ki, "N/A")?;
         below("ecu.ki", self.ki, 1e3, "N/A")?;

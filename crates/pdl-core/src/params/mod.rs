@@ -18,7 +18,7 @@ pub use braking::{
     BatteryParams, BrakeParams, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams, MotorParams,
     OutletParams, PumpModel, PumpParams, TyreModel, TyreParams, VehicleParams,
 };
-pub use ecu::{EcuModel, EcuParams};
+pub use ecu::{EcuCoil, EcuModel, EcuParams};
 
 /// The whole parameter tree of a valve-level simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]

@@ -159,7 +159,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 118] = [
+const FIELDS: [ParamPath; 120] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -277,6 +277,8 @@ const FIELDS: [ParamPath; 118] = [
     field!(ecu.rv, "m"),
     field!(ecu.phi_deg, "deg"),
     field!(ecu.l0, "m"),
+    field!(ecu.coil_r_ohm, "Ω"),
+    field!(ecu.coil_inductance_h, "H"),
     field!(inputs.t_end_s, "s"),
 ];
 

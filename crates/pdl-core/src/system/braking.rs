@@ -245,7 +245,8 @@ impl BrakingSystem {
             j_front: 2.0 * p.tyre.j_wheel + p.motor.j_rotor * ratio * ratio,
             j_rear: 2.0 * p.tyre.j_wheel,
             r_coil: p.coil.resistance_ohm(),
-            r_coil_ref: p.coil.r_ohm,
+            // The driver applies R I_cmd with the resistance the ECU believes (docs/model.md §10.4).
+            r_coil_ref: p.ecu.coil(&p.coil).driver_r_ohm,
             dt_sample_s: 1.0 / p.control.sample_hz,
             v_stop_m_s: p.vehicle.v_stop_kmh / 3.6,
             scales,
