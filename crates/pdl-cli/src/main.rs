@@ -9,6 +9,7 @@ mod console;
 mod atomic_file;
 mod braking_cmd;
 mod csv_out;
+mod fit_cmd;
 mod parquet_out;
 mod plot;
 mod progress;
@@ -48,6 +49,9 @@ enum Command {
     Mc(study_cmd::McArgs),
     /// Tune the PWM baseline by a grid search for its lowest mean RMSE over the three scenarios.
     TunePwm(tune_cmd::TuneArgs),
+    /// End-of-line calibration: fit the ECU's static law to a valve's measured points
+    /// (`--static i_ma,dp_mpa.csv`) and write it as a parameter file.
+    Fit(fit_cmd::FitArgs),
     /// Print the parameter set as TOML, each field's meaning, unit, default and source in a
     /// comment above it: the defaults, or a file and --set merged over them.
     Params {
@@ -159,6 +163,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Braking(args) => braking_cmd::run(&args),
         Command::Compare(args) => braking_cmd::compare(&args),
         Command::TunePwm(args) => tune_cmd::run(&args),
+        Command::Fit(args) => fit_cmd::run(&args),
         Command::Sweep(args) => study_cmd::sweep(&args),
         Command::Mc(args) => study_cmd::monte_carlo(&args),
         Command::Params { model } => {

@@ -38,6 +38,43 @@ const MC: &str = "mc --tol ks=norm:5% --progress off";
 
 /// The cases a plain run can show.
 const CASES: &[Case] = &[
+    // `pdl fit --static` input (issue 17): each refused by name, exit 2, no calibration file.
+    Case {
+        id: "fit-too-few-points",
+        files: &[("s.csv", "i_ma,dp_mpa\n130,0.9\n190,2.3\n")],
+        args: "fit --static s.csv --out e.toml",
+        needle: "at least 3 points",
+    },
+    Case {
+        id: "fit-nan",
+        files: &[("s.csv", "i_ma,dp_mpa\n130,0.9\n160,nan\n190,2.3\n")],
+        args: "fit --static s.csv --out e.toml",
+        needle: "line 3: dp_mpa `nan` is not a finite number",
+    },
+    Case {
+        id: "fit-one-current",
+        files: &[("s.csv", "i_ma,dp_mpa\n150,1.3\n150,1.31\n150,1.29\n")],
+        args: "fit --static s.csv --out e.toml",
+        needle: "same current",
+    },
+    Case {
+        id: "fit-missing-column",
+        files: &[("s.csv", "i_ma\n130\n160\n190\n")],
+        args: "fit --static s.csv --out e.toml",
+        needle: "header must be `i_ma,dp_mpa`",
+    },
+    Case {
+        id: "fit-short-row",
+        files: &[("s.csv", "i_ma,dp_mpa\n130,0.9\n160\n190,2.3\n")],
+        args: "fit --static s.csv --out e.toml",
+        needle: "line 3: expected 2 columns",
+    },
+    Case {
+        id: "fit-bad-ecu-geometry",
+        files: &[("s.csv", "i_ma,dp_mpa\n130,0.9\n160,1.6\n190,2.3\n")],
+        args: "fit --static s.csv --set ecu.ks=-1 --out e.toml",
+        needle: "ecu.ks",
+    },
     // Parameter files.
     Case {
         id: "params-malformed-toml",

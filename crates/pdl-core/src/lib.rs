@@ -1,10 +1,10 @@
 //! `pdl-core`: simulation of pressure-difference-limiting (PDL) brake valves.
 //!
-//! Layers, each depending only on those before it: [`error`], [`limits`], [`params`] (plain
+//! Layers, each depending only on those before it: [`error`], [`limits`], [`csv_in`], [`params`] (plain
 //! data) → [`physics`] (component laws), [`input`] → [`control`] (the ECU) → [`system`] (hybrid
 //! ODE systems) → [`solver`] (the integrator) → [`metrics`] (KPIs and their vocabulary) →
 //! [`trace`] → [`scenario`] → [`valve_run`], [`braking_run`] (runs and their summary tables) →
-//! [`batch`] (studies). See `ARCHITECTURE.md` (the order, checked against the imports) and
+//! [`batch`] (studies), [`fit`] (end-of-line calibration). See `ARCHITECTURE.md` (the order, checked against the imports) and
 //! `docs/model.md` (the specification).
 //!
 //! ```
@@ -17,7 +17,9 @@
 pub mod batch;
 pub mod braking_run;
 pub mod control;
+pub mod csv_in;
 pub mod error;
+pub mod fit;
 
 pub mod input;
 pub mod limits;

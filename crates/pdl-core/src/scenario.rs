@@ -236,42 +236,10 @@ pub fn pedal_time_s(profile: &Profile) -> f64 {
 /// Parse a pedal file: a header `t_s,pm_mpa`, then rows of time (s, increasing) and master
 /// pressure (MPa, ≥ 0); blank lines are skipped. Errors name `source_name` and the line.
 pub fn pedal_from_csv(text: &str, source_name: &str) -> Result<Profile, ParamError> {
-    let bad = |message: String| ParamError::Parse {
-        source_name: source_name.to_string(),
-        message,
-    };
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let Some((k0, header)) = lines.next() else {
-        return Err(bad("empty file; expected a header `t_s,pm_mpa` and rows".into()));
-    };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    if cols != ["t_s", "pm_mpa"] {
-        return Err(bad(format!(
-            "line {}: header must be `t_s,pm_mpa`, found `{}`",
-            k0 + 1,
-            crate::limits::echo(header.trim())
-        )));
-    }
+    let bad = |message: String| crate::csv_in::parse_error(source_name, message);
     let mut points: Vec<[f64; 2]> = Vec::new();
-    for (k, line) in lines {
-        let lineno = k + 1;
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if fields.len() != 2 {
-            return Err(bad(format!(
-                "line {lineno}: expected 2 columns, found {}",
-                fields.len()
-            )));
-        }
-        let parse = |s: &str, what: &str| {
-            s.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                bad(format!(
-                    "line {lineno}: {what} `{}` is not a finite number",
-                    crate::limits::echo(s)
-                ))
-            })
-        };
-        let t = parse(fields[0], "t_s")?;
-        let p = parse(fields[1], "pm_mpa")?;
+    for (lineno, row) in crate::csv_in::numeric_rows(text, source_name, &["t_s", "pm_mpa"])? {
+        let (t, p) = (row[0], row[1]);
         if p < 0.0 {
             return Err(bad(format!("line {lineno}: pm_mpa {p} must be ≥ 0 MPa")));
         }
