@@ -20,6 +20,42 @@ pub struct StaticPoint {
     pub dp_pa: f64,
 }
 
+impl StaticPoint {
+    /// A measured point from `i_ma` (mA, in [0, 10 000]) and `dp_mpa` (MPa, within ±100, finite),
+    /// or why not: a brake valve's coil carries amperes at most, a kilobar is a typo.
+    pub fn checked(i_ma: f64, dp_mpa: f64) -> Result<StaticPoint, String> {
+        if !(0.0..=1e4).contains(&i_ma) {
+            return Err(format!("i_ma {i_ma} must be in [0, 10000] mA"));
+        }
+        if dp_mpa.is_nan() || dp_mpa.abs() > 100.0 {
+            return Err(format!("dp_mpa {dp_mpa} must be finite and within ±100 MPa"));
+        }
+        Ok(StaticPoint {
+            current_a: i_ma * 1e-3,
+            dp_pa: dp_mpa * 1e6,
+        })
+    }
+}
+
+/// Measured points from two equally long sequences (mA, MPa), checked as a file's rows are;
+/// errors name the index (`i_ma[3]`).
+pub fn static_points(i_ma: &[f64], dp_mpa: &[f64]) -> Result<Vec<StaticPoint>, ParamError> {
+    if i_ma.len() != dp_mpa.len() {
+        return Err(ParamError::invalid(
+            "dp_mpa",
+            dp_mpa.len() as f64,
+            format!("must have as many points as i_ma ({})", i_ma.len()),
+        ));
+    }
+    i_ma.iter()
+        .zip(dp_mpa)
+        .enumerate()
+        .map(|(k, (&i, &dp))| {
+            StaticPoint::checked(i, dp).map_err(|why| ParamError::invalid(&format!("point {k}"), i, why))
+        })
+        .collect()
+}
+
 /// A straight line fitted to points, with its standard errors.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineFit {
@@ -75,18 +111,7 @@ pub fn static_points_from_csv(text: &str, source_name: &str) -> Result<Vec<Stati
     let bad = |message: String| crate::csv_in::parse_error(source_name, message);
     let mut points = Vec::new();
     for (lineno, row) in crate::csv_in::numeric_rows(text, source_name, &["i_ma", "dp_mpa"])? {
-        let (i_ma, dp_mpa) = (row[0], row[1]);
-        // A brake valve's coil carries amperes at most; a pressure of a kilobar is a typo.
-        if !(0.0..=1e4).contains(&i_ma) {
-            return Err(bad(format!("line {lineno}: i_ma {i_ma} must be in [0, 10000] mA")));
-        }
-        if dp_mpa.abs() > 100.0 {
-            return Err(bad(format!("line {lineno}: dp_mpa {dp_mpa} must be within ±100 MPa")));
-        }
-        points.push(StaticPoint {
-            current_a: i_ma * 1e-3,
-            dp_pa: dp_mpa * 1e6,
-        });
+        points.push(StaticPoint::checked(row[0], row[1]).map_err(|why| bad(format!("line {lineno}: {why}")))?);
     }
     Ok(points)
 }

@@ -322,3 +322,25 @@ def test_the_ecu_calibration_is_its_own_path_and_short_names_mean_the_plant():
     assert (p["valve.ki"], p["ecu.ki"]) == (12.0, 13.15)
     with pytest.raises(pdl.ParamError, match="ecu.coil_r_ohm"):
         p["ecu.coil_r_ohm"] = 0.0
+
+
+def test_fit_static_recovers_the_law_and_its_calibration_reads_back():
+    """docs/model.md §10.5: ten noisy points of a valve 4 % weak in K_i."""
+    p = pdl.Params()
+    ki, x0 = 0.96 * 13.15, 3.15e-3
+    a_s = 5.8753e-7  # about the default valve's A_s; the fit uses the ECU's exact one
+    i_ma = [120.0 + 10.0 * k for k in range(10)]
+    rng = np.random.default_rng(7)
+    dp = [(ki * i * 1e-3 - 340.0 * (x0 + 0.3e-3)) / a_s * 1e-6 + rng.normal(0.0, 0.005) for i in i_ma]
+    f = pdl.fit_static(i_ma, dp, params=p)
+    assert abs(f["ki_n_per_a"] / ki - 1.0) < 0.01
+    assert abs(f["ki_n_per_a"] - ki) < 3.0 * f["ki_se_n_per_a"] + 1e-3
+    assert f["r2"] > 0.999 and f["hysteresis_mpa"] is None and len(f["residuals_mpa"]) == 10
+    back = pdl.Params.from_toml_str(f["ecu_toml"])
+    assert back["ecu.ki"] == f["ki_n_per_a"] and back["ecu.x0"] == f["x0_m"]
+    with pytest.raises(pdl.ParamError, match="at least 3 points"):
+        pdl.fit_static([130, 190], [0.9, 2.3])
+    with pytest.raises(pdl.ParamError, match="as many points"):
+        pdl.fit_static([130, 160, 190], [0.9, 2.3])
+    with pytest.raises(pdl.ParamError, match="point 1"):
+        pdl.fit_static([130, float("nan"), 190], [0.9, 1.6, 2.3])

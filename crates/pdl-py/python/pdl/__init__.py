@@ -34,6 +34,7 @@ __all__ = [
     "sweep",
     "monte_carlo",
     "evaluate",
+    "fit_static",
     "PdlError",
     "ParamError",
     "SolverError",
@@ -532,6 +533,24 @@ def plot_study(table: Any, spec: Optional[Tuple[str, float, float]] = None) -> A
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def fit_static(i_ma: Sequence[float], dp_mpa: Sequence[float], *, params: Optional[Params] = None) -> Dict[str, Any]:
+    """End-of-line calibration, as ``pdl fit --static`` does it (docs/model.md §10.5).
+
+    ``i_ma`` (mA) and ``dp_mpa`` (MPa) are the measured static curve, in the order measured
+    (rising and falling sweeps allowed). Returns ``ki_n_per_a``, ``x0_m`` and their standard
+    errors (``*_se_*``), the line (``slope_mpa_per_a``, ``intercept_mpa``), ``r2``,
+    ``residual_rms_mpa``, ``residuals_mpa``, ``hysteresis_mpa`` (rising less falling, or None)
+    and ``ecu_toml``, the calibration as a parameter file (``Params.from_toml_str``). The ECU's
+    geometry is ``params``' (``ecu.rv``, ``ecu.phi_deg``, ``ecu.ks``, ``ecu.xm``).
+    """
+    try:
+        i = [float(v) for v in i_ma]
+        dp = [float(v) for v in dp_mpa]
+    except (TypeError, ValueError) as e:
+        raise ParamError(f"i_ma and dp_mpa must be sequences of numbers ({e})") from None
+    return _pdl.fit_static(_params_of(params)._inner, i, dp)
 
 
 def evaluate(

@@ -17,6 +17,7 @@ __all__ = [
     "simulate_valve",
     "sweep",
     "vocabulary",
+    "fit_static",
 ]
 
 class PdlError(Exception): ...
@@ -70,6 +71,7 @@ def monte_carlo(
     n_jobs: Any = None,
     runs: Optional[Tuple[int, int]] = None,
 ) -> Dict[str, Any]: ...
+def fit_static(params: _Params, i_ma: List[float], dp_mpa: List[float]) -> Dict[str, Any]: ...
 def evaluate(
     params: _Params,
     x: Any,
