@@ -188,7 +188,9 @@ pub fn fit_static(points: &[StaticPoint], ecu: &EcuParams) -> Result<StaticFit, 
     let x_mean = points.iter().map(|p| p.current_a).sum::<f64>() / points.len() as f64;
     let hysteresis_pa = branches.map(|(up, down)| up.at(x_mean) - down.at(x_mean));
     // The ECU's geometry turns the line into its calibration.
-    let law: StaticLaw = StaticLaw::of_valve(&ecu.valve(&crate::params::ValveParams::default()));
+    // One valve for A_s, k_s and x_m: the ECU's (its calibration over the default valve).
+    let v = ecu.valve(&crate::params::ValveParams::default());
+    let law = StaticLaw::of_valve(&v);
     let a_s = law.pressure_area_m2;
     let preload_n = -all.intercept_pa * a_s;
     Ok(StaticFit {
@@ -200,8 +202,8 @@ pub fn fit_static(points: &[StaticPoint], ecu: &EcuParams) -> Result<StaticFit, 
         hysteresis_pa,
         ki_n_per_a: all.slope_pa_per_a * a_s,
         ki_se_n_per_a: all.slope_se_pa_per_a * a_s,
-        x0_m: preload_n / ecu.ks - ecu.xm,
-        x0_se_m: all.intercept_se_pa * a_s / ecu.ks,
+        x0_m: preload_n / v.ks - v.xm,
+        x0_se_m: all.intercept_se_pa * a_s / v.ks,
     })
 }
 
