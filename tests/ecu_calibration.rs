@@ -85,3 +85,43 @@ fn an_end_of_line_calibrated_ecu_drives_an_off_nominal_valve_as_well_as_the_nomi
     assert!(uncalibrated > 10.0 * nominal);
     assert!(calibrated < 1.5 * nominal, "{calibrated} vs {nominal}");
 }
+
+#[test]
+fn table3_under_tolerances_calibrates_each_unit_on_its_own_sweep() {
+    use pdl_core::batch::{Design, MonteCarlo, Sampling, Study, StudyScenario, Tolerance};
+    let base = Params::default();
+    let tolerances = vec![Tolerance::parse("valve.ki=norm:5%", &base).unwrap()];
+    let metrics = ["mild_pdl_rmse_mpa", "mild_pdl_eol_rmse_mpa", "eol_ki_n_per_a"].map(String::from);
+    let design = Design::MonteCarlo(MonteCarlo {
+        tolerances,
+        samples: 3,
+        seed: 1,
+        sampling: Sampling::Random,
+    });
+    let study = Study::new(&base, StudyScenario::Table3, design, metrics.to_vec()).unwrap();
+    let nominal = study.scenario.run(&study.nominal, &study.metrics).unwrap();
+    // The rig's fit of the nominal unit is not the law's K_i (the modulating valve re-seats a
+    // little below it), but it is the unit's own: its ratio to the plant's K_i is the same for
+    // every unit.
+    let ratio0 = nominal[2] / base.valve.ki;
+    for i in 0..study.len() {
+        let r = study.run(i);
+        let v = r.outcome.expect("the unit runs");
+        let ki = r.inputs[0];
+        println!(
+            "unit {i}: K_i {ki:.4} ({:+.2} %), fitted {:.4}; PDL mild nominal ECU {:.3e}, calibrated {:.3e} (nominal unit {:.3e})",
+            100.0 * (ki / base.valve.ki - 1.0),
+            v[2],
+            v[0],
+            v[1],
+            nominal[0]
+        );
+        assert!((v[2] / ki / ratio0 - 1.0).abs() < 5e-3, "fitted {} for K_i {ki}", v[2]);
+        // Calibrated on its own sweep, every unit brakes about as well as the nominal one ...
+        assert!(v[1] < 1.5 * nominal[0], "{} vs {}", v[1], nominal[0]);
+        // ... and one more than 1 % off brakes much worse with the nominal ECU.
+        if (ki / base.valve.ki - 1.0).abs() > 0.01 {
+            assert!(v[0] > 2.0 * nominal[0], "{} vs {}", v[0], nominal[0]);
+        }
+    }
+}

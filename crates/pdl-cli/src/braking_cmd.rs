@@ -50,6 +50,12 @@ pub struct CompareArgs {
     /// Print JSON instead of the markdown table.
     #[arg(long)]
     json: bool,
+    /// With tolerances (`--tol`, `--tolerances`): Table 3 over a Monte Carlo of the plant, each
+    /// unit with the ECU nominal and end-of-line calibrated, as P5 / P50 / P95 (docs/model.md §10.6).
+    #[command(flatten)]
+    design: crate::study_cmd::McDesignArgs,
+    #[command(flatten)]
+    run: crate::study_cmd::RunArgs,
 }
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
@@ -204,6 +210,19 @@ pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
 /// Run `pdl compare`: Table 3 of the paper beside ours.
 pub fn compare(args: &CompareArgs) -> Result<(), CliError> {
     let base = args.model.load()?;
+    if args.design.any() {
+        let format = if args.json {
+            crate::study_cmd::StudyFormat::Json
+        } else {
+            crate::study_cmd::StudyFormat::Table
+        };
+        return crate::study_cmd::robustness(&base, &args.design, &args.run, format);
+    }
+    if let Some(flag) = args.run.given().or(args.design.samples_given()) {
+        return Err(CliError::Input(format!(
+            "{flag} applies to a study over tolerances: give --tol PATH=DIST:TOL or --tolerances FILE.toml"
+        )));
+    }
     let mut rows = Vec::new();
     for sc in BrakingScenario::ALL {
         let pedal = pedal(sc.name())?;

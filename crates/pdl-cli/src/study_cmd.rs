@@ -17,7 +17,7 @@ use pdl_core::batch::design::{
     Axis, DEFAULT_STEPS, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, around, parse_value, spaced,
 };
 use pdl_core::batch::summary::{Collector, Slope, Spec, StudySummary, sweep_slopes};
-use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute, table};
+use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute, robustness, table};
 use pdl_core::params::paths;
 use serde_json::{Value, json};
 
@@ -36,8 +36,9 @@ pub enum StudyFormat {
 #[derive(Debug, Args)]
 pub struct CommonArgs {
     /// What each run simulates: valve (the parameters' inputs; default), fig7 (= fig7-3.5),
-    /// fig7-1.5|2.5|3.5|4.5, fig9-130|150|170|190, mild, medium, dynamic, or a pedal file
-    /// FILE.csv (`t_s,pm_mpa`).
+    /// fig7-1.5|2.5|3.5|4.5, fig9-130|150|170|190, mild, medium, dynamic, table3 (one unit
+    /// braked in all three by PWM and PDL, the ECU nominal and end-of-line calibrated), or a
+    /// pedal file FILE.csv (`t_s,pm_mpa`).
     #[arg(long, default_value = "valve")]
     scenario: String,
     /// KPIs to report, comma separated (default: the scenario's main ones).
@@ -45,6 +46,20 @@ pub struct CommonArgs {
     metric: Vec<String>,
     #[command(flatten)]
     model: crate::ParamArgs,
+    #[command(flatten)]
+    run: RunArgs,
+    /// Summary format on stdout.
+    #[arg(long, value_enum, default_value_t = StudyFormat::Table)]
+    summary: StudyFormat,
+    /// Draw the study as a PNG: a sweep's KPIs against its parameter (a heat map for two), a
+    /// Monte Carlo study's histograms with P5 / P50 / P95 and the --spec limits.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+}
+
+/// Where a study's rows go and how it runs: flags of `sweep`, `mc` and `compare --tolerances`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
     /// Stream one row per run to this file: CSV (`pd.read_csv`), or Parquet (`pd.read_parquet`;
     /// rows stream to `FILE.parquet.partial.csv` until the study is done).
     #[arg(long, value_name = "FILE.csv|FILE.parquet")]
@@ -61,17 +76,81 @@ pub struct CommonArgs {
     /// Progress on stderr.
     #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
     progress: ProgressMode,
-    /// Summary format on stdout.
-    #[arg(long, value_enum, default_value_t = StudyFormat::Table)]
-    summary: StudyFormat,
-    /// Draw the study as a PNG: a sweep's KPIs against its parameter (a heat map for two), a
-    /// Monte Carlo study's histograms with P5 / P50 / P95 and the --spec limits.
-    #[arg(long, value_name = "FILE.png")]
-    plot: Option<PathBuf>,
     /// Largest summary held in memory (bytes; 8 per run and KPI, for exact percentiles); a
     /// larger study is refused before it starts [default: 8 GiB].
     #[arg(long, value_name = "BYTES", default_value_t = pdl_core::limits::MAX_SUMMARY_BYTES)]
     max_summary_bytes: u64,
+}
+
+impl RunArgs {
+    /// The flags a user gave that only a study uses (for a command that runs one only on request).
+    pub fn given(&self) -> Option<&'static str> {
+        if self.out.is_some() {
+            Some("--out")
+        } else if self.jobs.is_some() {
+            Some("--jobs")
+        } else {
+            None
+        }
+    }
+}
+
+/// A Monte Carlo design: flags of `mc` and `compare --tolerances`.
+#[derive(Debug, Args)]
+pub struct McDesignArgs {
+    /// Number of runs [default: 1000 for `mc`, 200 units for `compare`].
+    #[arg(long, allow_hyphen_values = true)]
+    samples: Option<u64>,
+    /// A tolerance `PATH=DIST:TOL`: DIST one of unif, norm, truncnorm, lognorm, triang; TOL
+    /// relative (`5%`) or absolute with a unit (`±0.05mm`); ±TOL is 3σ for norm. Repeatable.
+    #[arg(long)]
+    tol: Vec<String>,
+    /// A TOML file of tolerances: `[tolerances]` then `"valve.ks" = "norm:10%"` lines.
+    #[arg(long, value_name = "FILE.toml")]
+    tolerances: Option<PathBuf>,
+    /// Seed: run i draws from ChaCha8 stream i of it.
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
+    seed: u64,
+    /// How the samples fill the tolerance space.
+    #[arg(long, default_value = "random", value_parser = ["random", "lhs", "sobol"])]
+    sampling: String,
+}
+
+impl McDesignArgs {
+    /// Whether any tolerance was given.
+    pub fn any(&self) -> bool {
+        !self.tol.is_empty() || self.tolerances.is_some()
+    }
+
+    /// `--samples`, if it was given.
+    pub fn samples_given(&self) -> Option<&'static str> {
+        self.samples.map(|_| "--samples")
+    }
+
+    /// The design over `nominal`, `default_samples` runs unless `--samples` says.
+    fn design(&self, nominal: &pdl_core::Params, default_samples: u64) -> Result<Design, CliError> {
+        let mut tolerances = Vec::new();
+        if let Some(path) = &self.tolerances {
+            let source = format!("--tolerances {}", path.display());
+            let text = pdl_core::limits::read_input(path, &source).map_err(input)?;
+            tolerances = Tolerance::parse_file(&text, &source, nominal).map_err(input)?;
+        }
+        for t in &self.tol {
+            tolerances.push(Tolerance::parse(t, nominal).map_err(|e| flag_error(e, "--tol"))?);
+        }
+        if tolerances.is_empty() {
+            return Err(CliError::Input(
+                "no tolerances: give --tol PATH=DIST:TOL or --tolerances FILE.toml".into(),
+            ));
+        }
+        let sampling = Sampling::from_name(&self.sampling).map_err(input)?;
+        Ok(Design::MonteCarlo(MonteCarlo {
+            tolerances,
+            samples: self.samples.unwrap_or(default_samples),
+            seed: self.seed,
+            sampling,
+        }))
+    }
 }
 
 /// Flags of `pdl sweep`.
@@ -105,22 +184,8 @@ pub struct SweepArgs {
 /// Flags of `pdl mc`.
 #[derive(Debug, Args)]
 pub struct McArgs {
-    /// Number of runs.
-    #[arg(long, default_value_t = 1000, allow_hyphen_values = true)]
-    samples: u64,
-    /// A tolerance `PATH=DIST:TOL`: DIST one of unif, norm, truncnorm, lognorm, triang; TOL
-    /// relative (`5%`) or absolute with a unit (`±0.05mm`); ±TOL is 3σ for norm. Repeatable.
-    #[arg(long)]
-    tol: Vec<String>,
-    /// A TOML file of tolerances: `[tolerances]` then `"valve.ks" = "norm:10%"` lines.
-    #[arg(long, value_name = "FILE.toml")]
-    tolerances: Option<PathBuf>,
-    /// Seed: run i draws from ChaCha8 stream i of it.
-    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
-    seed: u64,
-    /// How the samples fill the tolerance space.
-    #[arg(long, default_value = "random", value_parser = ["random", "lhs", "sobol"])]
-    sampling: String,
+    #[command(flatten)]
+    design: McDesignArgs,
     /// Yield spec: `"METRIC in [LO,HI]"`, e.g. `"dp_final_mpa in [1.1,1.3]"`.
     #[arg(long)]
     spec: Option<String>,
@@ -200,7 +265,7 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         .map(|p| axis(p, if several { None } else { Some(args) }, &nominal))
         .collect::<Result<Vec<_>, _>>()?;
     let study = Study::new(&base, scenario, Design::Sweep(Grid { axes }), c.metric.clone()).map_err(study_error)?;
-    run_study(&study, c, None)
+    run_study(&study, &c.run, c.plot.as_deref(), c.summary, None)
 }
 
 /// Run `pdl mc`.
@@ -208,28 +273,7 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
     let c = &args.common;
     let base = c.model.load()?;
     let scenario = scenario_of(&c.scenario)?;
-    let nominal = scenario.prepare(&base);
-    let mut tolerances = Vec::new();
-    if let Some(path) = &args.tolerances {
-        let source = format!("--tolerances {}", path.display());
-        let text = pdl_core::limits::read_input(path, &source).map_err(input)?;
-        tolerances = Tolerance::parse_file(&text, &source, &nominal).map_err(input)?;
-    }
-    for t in &args.tol {
-        tolerances.push(Tolerance::parse(t, &nominal).map_err(|e| flag_error(e, "--tol"))?);
-    }
-    if tolerances.is_empty() {
-        return Err(CliError::Input(
-            "no tolerances: give --tol PATH=DIST:TOL or --tolerances FILE.toml".into(),
-        ));
-    }
-    let sampling = Sampling::from_name(&args.sampling).map_err(input)?;
-    let design = Design::MonteCarlo(MonteCarlo {
-        tolerances,
-        samples: args.samples,
-        seed: args.seed,
-        sampling,
-    });
+    let design = args.design.design(&scenario.prepare(&base), 1000)?;
     let study = Study::new(&base, scenario, design, c.metric.clone()).map_err(study_error)?;
     let spec = args
         .spec
@@ -237,7 +281,20 @@ pub fn monte_carlo(args: &McArgs) -> Result<(), CliError> {
         .map(|s| Spec::parse(s, &study.metrics))
         .transpose()
         .map_err(|e| flag_error(e, "--spec"))?;
-    run_study(&study, c, spec)
+    run_study(&study, &c.run, c.plot.as_deref(), c.summary, spec)
+}
+
+/// Run `pdl compare --tolerances`: Table 3 over `design`'s units (docs/model.md §10.6).
+pub fn robustness(
+    base: &pdl_core::Params,
+    design: &McDesignArgs,
+    run: &RunArgs,
+    format: StudyFormat,
+) -> Result<(), CliError> {
+    let scenario = StudyScenario::Table3;
+    let design = design.design(&scenario.prepare(base), 200)?;
+    let study = Study::new(base, scenario, design, Vec::new()).map_err(study_error)?;
+    run_study(&study, run, None, format, None)
 }
 
 /// The results file of a study: its sidecar, and the writer positioned after the done runs.
@@ -248,7 +305,7 @@ struct Output {
 }
 
 /// Open `--out` for this study: fresh (refusing to clobber without `--force`) or resumed.
-fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Result<Option<Output>, CliError> {
+fn open_output(study: &Study, c: &RunArgs, collector: &mut Collector) -> Result<Option<Output>, CliError> {
     let Some(out) = &c.out else { return Ok(None) };
     let bad = |why: String| CliError::Input(format!("--out {}: {why}", out.display()));
     if !matches!(out.extension().and_then(|e| e.to_str()), Some("csv" | "parquet")) {
@@ -308,7 +365,13 @@ fn open_output(study: &Study, c: &CommonArgs, collector: &mut Collector) -> Resu
 /// Rows of a sweep kept for the printed table (a larger grid is summarised only).
 const SWEEP_TABLE_ROWS: u64 = 1000;
 
-fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), CliError> {
+fn run_study(
+    study: &Study,
+    c: &RunArgs,
+    plot: Option<&std::path::Path>,
+    format: StudyFormat,
+    spec: Option<Spec>,
+) -> Result<(), CliError> {
     let jobs = pdl_core::limits::check_jobs("--jobs", c.jobs).map_err(input)?;
     pdl_core::limits::check_summary(
         study.len(),
@@ -317,7 +380,7 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
         "fewer runs or --metric, or --max-summary-bytes",
     )
     .map_err(input)?;
-    if let Some(p) = &c.plot {
+    if let Some(p) = plot {
         crate::study_plot::check(study, p, c.resume)?;
     }
     let mut collector = Collector::new(&study.metrics, spec);
@@ -326,7 +389,7 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
     let stop = crate::signals::stop_flag();
     let reporter = Reporter::new(c.progress, study.len(), start, "runs");
     let is_sweep = matches!(study.design, Design::Sweep(_));
-    let plot_sweep = is_sweep && c.plot.is_some();
+    let plot_sweep = is_sweep && plot.is_some();
     let keep = is_sweep && (study.len() <= SWEEP_TABLE_ROWS || plot_sweep);
     let mut kept: Vec<RunRecord> = Vec::new();
     let mut text = String::new();
@@ -361,8 +424,14 @@ fn run_study(study: &Study, c: &CommonArgs, spec: Option<Spec>) -> Result<(), Cl
     } else {
         &[]
     };
-    print_summary(study, &summary, table_rows, c.summary);
-    if let (Some(path), Completion::Finished) = (&c.plot, &completion) {
+    if study.scenario == StudyScenario::Table3 && matches!(completion, Completion::Finished) {
+        // The nominal unit beside the spread: one more unit, as the table's reference.
+        let nominal = study.scenario.run(&study.nominal, &study.metrics).ok();
+        print_robustness(study, &summary, nominal.as_deref(), format);
+    } else {
+        print_summary(study, &summary, table_rows, format);
+    }
+    if let (Some(path), Completion::Finished) = (plot, &completion) {
         if is_sweep {
             crate::study_plot::sweep(study, &kept, path)?;
         } else {
@@ -547,6 +616,104 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                     100.0 * y.hi
                 );
             }
+        }
+    }
+}
+
+/// The robustness table of a `table3` study (docs/model.md §10.6): per scenario and arm, the
+/// nominal unit's RMSE and mean deceleration beside their P5 / P50 / P95 over the units.
+fn print_robustness(study: &Study, s: &StudySummary, nominal: Option<&[f64]>, format: StudyFormat) {
+    let rows = robustness::table(s);
+    let at = |name: String| -> f64 {
+        nominal
+            .and_then(|v| study.metrics.iter().position(|m| *m == name).map(|k| v[k]))
+            .unwrap_or(f64::NAN)
+    };
+    let name = |r: &robustness::Row, kpi: &str| format!("{}_{}_{kpi}", r.scenario.name(), r.arm.name);
+    let ecu = |r: &robustness::Row| if r.arm.calibrated { "end-of-line" } else { "nominal" };
+    match format {
+        StudyFormat::Json => {
+            let mut out = summary_json(study, s, &[], &[]);
+            out["robustness"] = rows
+                .iter()
+                .map(|r| {
+                    let q = |nom: f64, p: [f64; 3]| json!({"nominal": num(nom), "p5": num(p[0]), "p50": num(p[1]), "p95": num(p[2])});
+                    json!({
+                        "scenario": r.scenario.name(),
+                        "controller": r.arm.controller.name(),
+                        "ecu": ecu(r),
+                        "units": r.n,
+                        "rmse_mpa": q(at(name(r, "rmse_mpa")), r.rmse_mpa),
+                        "mean_decel_mps2": q(at(name(r, "mean_decel_mps2")), r.mean_decel_mps2),
+                    })
+                })
+                .collect();
+            outln!("{out}");
+        }
+        StudyFormat::Table => {
+            outln!(
+                "scenario {} ({}), {} units: {} ok, {} failed",
+                study.scenario.name(),
+                study.scenario.describe(&study.nominal),
+                s.runs,
+                s.ok,
+                s.runs - s.ok
+            );
+            for (kind, n) in &s.failures {
+                outln!("  failed: {n} {kind}");
+            }
+            if let Design::MonteCarlo(mc) = &study.design {
+                outln!(
+                    "tolerances: {}; sampling {}, seed {}",
+                    mc.tolerances
+                        .iter()
+                        .map(|t| format!("{}={}", t.param.path, t.spec))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    mc.sampling.name(),
+                    mc.seed
+                );
+            }
+            outln!(
+                "\n| scenario | controller | ECU | RMSE nominal unit (MPa) | P5 | P50 | P95 | mean decel nominal unit (m/s²) | P5 | P50 | P95 |"
+            );
+            outln!("|---|---|---|---|---|---|---|---|---|---|---|");
+            for r in &rows {
+                let e = |x: f64| if x.is_nan() { "—".into() } else { format!("{x:.3e}") };
+                let d = |x: f64| if x.is_nan() { "—".into() } else { format!("{x:.3}") };
+                outln!(
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    r.scenario.name(),
+                    r.arm.controller.name().to_uppercase(),
+                    ecu(r),
+                    e(at(name(r, "rmse_mpa"))),
+                    e(r.rmse_mpa[0]),
+                    e(r.rmse_mpa[1]),
+                    e(r.rmse_mpa[2]),
+                    d(at(name(r, "mean_decel_mps2"))),
+                    d(r.mean_decel_mps2[0]),
+                    d(r.mean_decel_mps2[1]),
+                    d(r.mean_decel_mps2[2]),
+                );
+            }
+            let eol: Vec<String> = s
+                .metrics
+                .iter()
+                .filter(|m| m.name.starts_with("eol_"))
+                .map(|m| {
+                    let p: Vec<String> = m
+                        .percentiles
+                        .iter()
+                        .filter(|p| [0.05, 0.5, 0.95].contains(&p.q))
+                        .map(|p| fmt(p.value))
+                        .collect();
+                    format!("{} {}", m.name, p.join(" / "))
+                })
+                .collect();
+            if !eol.is_empty() {
+                outln!("\nend-of-line fit over the units (P5 / P50 / P95): {}", eol.join("; "));
+            }
+            outln!("every unit's KPIs: --out FILE.csv, or --json");
         }
     }
 }

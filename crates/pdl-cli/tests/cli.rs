@@ -339,6 +339,52 @@ fn compare_prints_table3_beside_the_paper() {
 }
 
 #[test]
+fn compare_over_tolerances_prints_the_spread_of_every_arm_and_keeps_every_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("units.csv");
+    let args = [
+        "compare",
+        "--tol",
+        "valve.ki=norm:5%",
+        "--samples",
+        "2",
+        "--progress",
+        "off",
+    ];
+    let o = pdl(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    // Three scenarios, two controllers, two ECUs.
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("| nominal |") || l.contains("| end-of-line |"))
+        .collect();
+    assert_eq!(rows.len(), 12, "{text}");
+    assert!(
+        text.contains("2 units: 2 ok") && text.contains("valve.ki=norm:5%"),
+        "{text}"
+    );
+    // One row per unit, the table3 KPIs as columns.
+    let csv = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(csv.lines().next().unwrap().contains("mild_pdl_eol_rmse_mpa"), "{csv}");
+    // JSON: the same rows, machine-readable, and the nominal unit's PDL error is Table 3's.
+    let o = pdl(&[&args[..], &["--json"]].concat());
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let rows = v["robustness"].as_array().unwrap();
+    assert_eq!(rows.len(), 12);
+    let mild_pdl = rows
+        .iter()
+        .find(|r| r["scenario"] == "mild" && r["controller"] == "pdl" && r["ecu"] == "nominal")
+        .unwrap();
+    let table3 = serde_json::from_str::<serde_json::Value>(&stdout(&pdl(&["compare", "--json"]))).unwrap();
+    assert_eq!(
+        mild_pdl["rmse_mpa"]["nominal"], table3[0]["pdl"]["rmse_mpa"],
+        "{mild_pdl}"
+    );
+}
+
+#[test]
 fn hil_plot_writes_a_png_and_rejects_other_extensions() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("mild.png");

@@ -38,6 +38,26 @@ const MC: &str = "mc --tol ks=norm:5% --progress off";
 
 /// The cases a plain run can show.
 const CASES: &[Case] = &[
+    // `pdl compare` over tolerances (issue 17): a study's flags without tolerances, and a
+    // tolerance of an unknown parameter, refused before any run, no file.
+    Case {
+        id: "compare-out-without-tolerances",
+        files: &[],
+        args: "compare --out u.csv",
+        needle: "--out applies to a study over tolerances",
+    },
+    Case {
+        id: "compare-unknown-tolerance",
+        files: &[],
+        args: "compare --tol valve.kj=norm:5% --samples 2 --out u.csv",
+        needle: "valve.kj",
+    },
+    Case {
+        id: "compare-zero-units",
+        files: &[],
+        args: "compare --tol valve.ki=norm:5% --samples 0 --out u.csv",
+        needle: "samples = 0",
+    },
     // `pdl fit --static` input (issue 17): each refused by name, exit 2, no calibration file.
     Case {
         id: "fit-too-few-points",

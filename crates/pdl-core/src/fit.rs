@@ -7,8 +7,8 @@
 //! With the ECU's geometry (`A_s` from `ecu.rv`, `ecu.phi_deg`; `ecu.ks`, `ecu.xm`) the slope
 //! gives `ecu.ki` and the intercept `ecu.x0`.
 
-use crate::error::ParamError;
-use crate::params::EcuParams;
+use crate::error::{ParamError, PdlError};
+use crate::params::{EcuParams, Params, Profile};
 use crate::physics::inlet_valve::StaticLaw;
 
 /// One measured point of the static curve.
@@ -224,6 +224,69 @@ impl StaticFit {
             self.x0_m,
         )
     }
+}
+
+/// The end-of-line rig's coil currents (A): 120 to 210 mA in 10 mA steps, one limit each, the
+/// span of limits (0.7-2.5 MPa) the ECU commands in the three braking scenarios.
+pub const EOL_CURRENTS_A: [f64; 10] = [0.12, 0.13, 0.14, 0.15, 0.16, 0.17, 0.18, 0.19, 0.2, 0.21];
+/// The inlet pressure the rig ramps to at each current (Pa): 6 MPa, well above the largest limit.
+pub const EOL_INLET_PEAK_PA: f64 = 6e6;
+/// The rig's inlet ramp (s): 2 MPa/s, slow beside the valve's 8-12 ms modulation period, so the
+/// settled Δp is the quasi-static curve a production line measures.
+pub const EOL_RAMP_S: f64 = 3.0;
+/// The rig's wait after the ramp before it reads Δp (s).
+pub const EOL_SETTLE_S: f64 = 0.4;
+/// The rig's fluid temperature (°C): 20, the paper's bench. The coil sits at its reference
+/// temperature `coil.temp_ref_c`, where the line also measures its resistance.
+pub const EOL_FLUID_TEMP_C: f64 = 20.0;
+
+/// The valve `unit` on the end-of-line rig (docs/model.md §10.6): the unit's own valve, fluid and
+/// caliper, at the rig's conditions (fluid at [`EOL_FLUID_TEMP_C`], the coil at its reference
+/// temperature), the inlet ramped from 0 to [`EOL_INLET_PEAK_PA`] over [`EOL_RAMP_S`] at one
+/// current.
+pub fn end_of_line_rig(unit: &Params, current_a: f64) -> Params {
+    let mut p = unit.clone();
+    p.fluid.temp_c = EOL_FLUID_TEMP_C;
+    p.coil.temp_c = p.coil.temp_ref_c;
+    p.inputs.current_a = Profile::Constant { value: current_a };
+    p.inputs.pm_pa = Profile::Ramp {
+        t_start_s: 0.1,
+        t_end_s: 0.1 + EOL_RAMP_S,
+        from: 0.0,
+        to: EOL_INLET_PEAK_PA,
+    };
+    p.inputs.t_end_s = 0.1 + EOL_RAMP_S + EOL_SETTLE_S;
+    p
+}
+
+/// The static curve the end-of-line rig measures on `unit`: the settled Δp at each of
+/// [`EOL_CURRENTS_A`], noise-free (the study's spread is the plant's, not the rig's).
+pub fn end_of_line_points(unit: &Params) -> Result<Vec<StaticPoint>, PdlError> {
+    EOL_CURRENTS_A
+        .iter()
+        .map(|&current_a| {
+            let run = crate::valve_run::simulate(&end_of_line_rig(unit, current_a), &mut ())?;
+            Ok(StaticPoint {
+                current_a,
+                dp_pa: run.kpis.dp_final_pa,
+            })
+        })
+        .collect()
+}
+
+/// The ECU of `unit` calibrated at the end of its line (docs/model.md §10.6): its static curve
+/// measured on the rig and fitted ([`fit_static`], giving `ecu.ki`, `ecu.x0`), and its coil's
+/// resistance measured at the reference temperature (`ecu.coil_r_ohm`); the rest of the ECU
+/// is `unit.ecu` as it was. Returns the ECU and the fit.
+pub fn calibrate_end_of_line(unit: &Params) -> Result<(EcuParams, StaticFit), PdlError> {
+    let fit = fit_static(&end_of_line_points(unit)?, &unit.ecu)?;
+    let ecu = EcuParams {
+        ki: fit.ki_n_per_a,
+        x0: fit.x0_m,
+        coil_r_ohm: unit.coil.r_ohm,
+        ..unit.ecu.clone()
+    };
+    Ok((ecu, fit))
 }
 
 #[cfg(test)]

@@ -657,22 +657,126 @@ fn monte_carlo<'py>(
     runs: Option<(u64, u64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario = scenario_of(scenario)?;
-    let nominal = scenario.prepare(&params.inner);
-    let tolerances: Vec<Tolerance> = tolerances
-        .iter()
-        .map(|t| Tolerance::parse(t, &nominal))
-        .collect::<Result<_, _>>()
-        .map_err(param_err)?;
-    let sampling = Sampling::from_name(sampling).map_err(param_err)?;
-    let design = Design::MonteCarlo(MonteCarlo {
-        tolerances,
-        samples: samples.map_or(Ok(1000), |v| whole("samples", v))?,
-        seed: seed.map_or(Ok(1), |v| whole("seed", v))?,
+    let design = mc_design(
+        &scenario.prepare(&params.inner),
+        &tolerances,
+        samples,
+        seed,
         sampling,
-    });
+        1000,
+    )?;
     let study = Study::new(&params.inner, scenario, design, metrics).map_err(param_err)?;
     let out = run_columns(py, &study, jobs_of(n_jobs)?, runs)?.into_dict(py, &study)?;
     out.set_item("stream", out.get_item("run")?)?;
+    Ok(out)
+}
+
+/// A Monte Carlo design over `nominal` from the CLI's tolerance strings; `default_samples` runs
+/// unless `samples` says.
+fn mc_design(
+    nominal: &Params,
+    tolerances: &[String],
+    samples: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
+    sampling: &str,
+    default_samples: u64,
+) -> PyResult<Design> {
+    let tolerances: Vec<Tolerance> = tolerances
+        .iter()
+        .map(|t| Tolerance::parse(t, nominal))
+        .collect::<Result<_, _>>()
+        .map_err(param_err)?;
+    let sampling = Sampling::from_name(sampling).map_err(param_err)?;
+    Ok(Design::MonteCarlo(MonteCarlo {
+        tolerances,
+        samples: samples.map_or(Ok(default_samples), |v| whole("samples", v))?,
+        seed: seed.map_or(Ok(1), |v| whole("seed", v))?,
+        sampling,
+    }))
+}
+
+/// Table 3 of the nominal unit, and with `tolerances` over a Monte Carlo of units, each with
+/// the ECU nominal and end-of-line calibrated (docs/model.md §10.6), as `pdl compare
+/// [--tolerances]` computes it: `rows` (one per scenario, controller and ECU: the nominal unit's
+/// KPIs, their P5 / P50 / P95 over the units, the paper's Table 3 for the nominal ECU) and
+/// `units` (every unit's columns, as `monte_carlo` gives them; `None` without tolerances).
+#[pyfunction]
+#[pyo3(signature = (params, tolerances, samples = None, seed = None, sampling = "random", n_jobs = None))]
+fn compare<'py>(
+    py: Python<'py>,
+    params: PyParams,
+    tolerances: Vec<String>,
+    samples: Option<&Bound<'py, PyAny>>,
+    seed: Option<&Bound<'py, PyAny>>,
+    sampling: &str,
+    n_jobs: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use pdl_core::batch::robustness;
+    use pdl_core::batch::summary::Collector;
+    let scenario = StudyScenario::Table3;
+    let jobs = jobs_of(n_jobs)?;
+    let names: Vec<String> = robustness::metric_names().iter().map(|s| s.to_string()).collect();
+    let base = params.inner.clone();
+    base.validate().map_err(param_err)?;
+    let study = if tolerances.is_empty() {
+        None
+    } else {
+        let design = mc_design(&scenario.prepare(&base), &tolerances, samples, seed, sampling, 200)?;
+        Some(Study::new(&base, scenario.clone(), design, Vec::new()).map_err(param_err)?)
+    };
+    let nominal = released(py, |_| scenario.run(&base, &names))?.map_err(|e| pdl_err_with(py, e, None))?;
+    let out = PyDict::new(py);
+    let mut table = Vec::new();
+    match &study {
+        Some(study) => {
+            let cols = run_columns(py, study, jobs, None)?;
+            let mut collector = Collector::new(&study.metrics, None);
+            for (k, status) in cols.status.iter().enumerate() {
+                if status == "ok" {
+                    let row: Vec<f64> = cols.values.iter().map(|c| c[k]).collect();
+                    collector.add_outcome(Ok(&row));
+                } else {
+                    collector.add_outcome(Err(status));
+                }
+            }
+            table = robustness::table(&collector.summary());
+            out.set_item("units", cols.into_dict(py, study)?)?;
+        }
+        None => out.set_item("units", py.None())?,
+    }
+    let rows = PyList::empty(py);
+    for sc in pdl_core::scenario::BrakingScenario::ALL {
+        for arm in robustness::ARMS {
+            let d = PyDict::new(py);
+            d.set_item("scenario", sc.name())?;
+            d.set_item("controller", arm.controller.name())?;
+            d.set_item("ecu", if arm.calibrated { "end-of-line" } else { "nominal" })?;
+            let spread = table.iter().find(|r| r.scenario == sc && r.arm == arm);
+            d.set_item("units", spread.map_or(0, |r| r.n))?;
+            for (kpi, q) in [
+                ("rmse_mpa", spread.map(|r| r.rmse_mpa)),
+                ("mean_decel_mps2", spread.map(|r| r.mean_decel_mps2)),
+            ] {
+                let name = format!("{}_{}_{kpi}", sc.name(), arm.name);
+                let k = names.iter().position(|n| *n == name).expect("a table3 KPI");
+                d.set_item(format!("{kpi}_nominal"), nominal[k])?;
+                let q = q.unwrap_or([f64::NAN; 3]);
+                for (p, v) in ["p5", "p50", "p95"].iter().zip(q) {
+                    d.set_item(format!("{kpi}_{p}"), v)?;
+                }
+            }
+            let ((pwm_decel, pwm_rmse), (pdl_decel, pdl_rmse)) = sc.paper_table3();
+            let (decel, rmse) = match (arm.controller, arm.calibrated) {
+                (_, true) => (None, None),
+                (ControllerKind::Pwm, false) => (Some(pwm_decel), Some(pwm_rmse)),
+                (ControllerKind::Pdl, false) => (Some(pdl_decel), Some(pdl_rmse)),
+            };
+            d.set_item("paper_rmse_mpa", rmse)?;
+            d.set_item("paper_mean_decel_mps2", decel)?;
+            rows.append(d)?;
+        }
+    }
+    out.set_item("rows", rows)?;
     Ok(out)
 }
 
@@ -808,6 +912,7 @@ fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(vocabulary, m)?)?;
     m.add_function(wrap_pyfunction!(fit_static, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add("PdlError", py.get_type::<PdlError>())?;
     m.add("ParamError", py.get_type::<ParamError>())?;
     m.add("SolverError", py.get_type::<SolverError>())?;

@@ -344,3 +344,34 @@ def test_fit_static_recovers_the_law_and_its_calibration_reads_back():
         pdl.fit_static([130, 160, 190], [0.9, 2.3])
     with pytest.raises(pdl.ParamError, match="point 1"):
         pdl.fit_static([130, float("nan"), 190], [0.9, 1.6, 2.3])
+
+
+def test_compare_over_tolerances_is_the_cli_s_bit_for_bit_and_calibration_brings_pdl_back():
+    """docs/model.md §10.6: three units of a ±5 % K_i spread, PWM and PDL, the ECU nominal and
+    end-of-line calibrated; the rows are `pdl compare --tol ... --json`'s."""
+    c = pdl.compare({"valve.ki": "norm:5%"}, samples=3, seed=1, n_jobs=2)
+    rows = c.rows  # also c.table: a DataFrame with pandas, these dicts without
+    assert len(c.table) == 12
+    assert len(rows) == 12 and all(r["units"] == 3 for r in rows)
+    by = {(r["scenario"], r["controller"], r["ecu"]): r for r in rows}
+    mild_nominal, mild_eol = by["mild", "pdl", "nominal"], by["mild", "pdl", "end-of-line"]
+    # Uncalibrated, a unit a percent off is far worse than the nominal one; calibrated, it is not.
+    assert mild_nominal["rmse_mpa_p50"] > 3 * mild_nominal["rmse_mpa_nominal"]
+    assert mild_eol["rmse_mpa_p95"] < 1.5 * mild_nominal["rmse_mpa_nominal"]
+    assert mild_nominal["paper_rmse_mpa"] == 3.105e-3 and mild_eol["paper_rmse_mpa"] is None
+    units = c.units
+    assert list(units["valve.ki"]) != [13.15] * 3 and len(units["mild_pdl_eol_rmse_mpa"]) == 3
+    v = cli("compare", "--tol", "valve.ki=norm:5%", "--samples", "3", "--seed", "1", "--progress", "off", "--json")
+    for r in v["robustness"]:
+        mine = by[r["scenario"], r["controller"], r["ecu"]]
+        assert r["units"] == mine["units"]
+        for kpi in ("rmse_mpa", "mean_decel_mps2"):
+            for q in ("nominal", "p5", "p50", "p95"):
+                assert r[kpi][q] == mine[f"{kpi}_{q}"], (r, kpi, q)
+    # Without tolerances: the nominal unit only (Table 3).
+    t3 = pdl.compare()
+    assert t3.units is None
+    assert {r["units"] for r in t3.rows} == {0}
+    assert t3.rows[2]["rmse_mpa_nominal"] == mild_nominal["rmse_mpa_nominal"]
+    with pytest.raises(pdl.ParamError, match="valve.kj"):
+        pdl.compare({"valve.kj": "norm:5%"}, samples=2)

@@ -7,6 +7,7 @@
 //! index order; memory is bounded by the chunk, whatever the number of runs.
 
 pub mod design;
+pub mod robustness;
 pub mod sampling;
 pub mod scenario;
 pub mod summary;

@@ -9,6 +9,8 @@ use crate::params::{Params, Profile};
 use crate::scenario::{self, BrakingScenario, ValveScenario, pedal_time_s, with_pedal};
 use crate::valve_run;
 
+use super::robustness;
+
 /// KPIs reported when the user names none.
 const VALVE_DEFAULT: [&str; 5] = [
     "dp_final_mpa",
@@ -39,6 +41,9 @@ pub enum StudyScenario {
         /// Coil current (A).
         current_a: f64,
     },
+    /// Table 3 under tolerances (`table3`): each run one unit braked in the three scenarios by
+    /// PWM and PDL, the ECU nominal and end-of-line calibrated ([`super::robustness`]).
+    Table3,
     /// A braking event of the whole system from 80 km/h.
     Braking {
         /// Scenario name (`mild`, `medium`, `dynamic`) or the pedal file's name.
@@ -51,7 +56,7 @@ pub enum StudyScenario {
 impl StudyScenario {
     /// The names [`StudyScenario::from_name`] accepts, for help and errors.
     pub const NAMES: &'static str =
-        "valve, fig7 (= fig7-3.5), fig7-1.5|2.5|3.5|4.5, fig9-130|150|170|190, mild, medium, dynamic";
+        "valve, fig7 (= fig7-3.5), fig7-1.5|2.5|3.5|4.5, fig9-130|150|170|190, mild, medium, dynamic, table3";
 
     /// A scenario by name, or a braking event from a pedal file `NAME.csv` (the resolver every
     /// surface uses: [`scenario::pedal`]).
@@ -65,6 +70,9 @@ impl StudyScenario {
         };
         if name == "valve" {
             return Ok(StudyScenario::Valve);
+        }
+        if name == "table3" {
+            return Ok(StudyScenario::Table3);
         }
         if BrakingScenario::from_name(name).is_some() || scenario::is_pedal_file(name) {
             let pedal = scenario::pedal(name)?;
@@ -100,6 +108,7 @@ impl StudyScenario {
     pub fn name(&self) -> &str {
         match self {
             StudyScenario::Valve => "valve",
+            StudyScenario::Table3 => "table3",
             StudyScenario::ValveCase { name, .. } | StudyScenario::Braking { name, .. } => name,
         }
     }
@@ -108,6 +117,12 @@ impl StudyScenario {
     /// plateau, or the braking event's start speed, peak pedal pressure and controller.
     pub fn describe(&self, nominal: &Params) -> String {
         let i = &nominal.inputs;
+        if *self == StudyScenario::Table3 {
+            return format!(
+                "mild, medium and dynamic braking from {} km/h, PWM and PDL, the ECU nominal and end-of-line calibrated",
+                nominal.vehicle.v0_kmh
+            );
+        }
         if self.is_braking() {
             format!(
                 "braking from {} km/h, pedal to {} MPa, {} controller",
@@ -126,12 +141,14 @@ impl StudyScenario {
 
     /// Whether runs simulate the braking system (else the valve alone).
     pub fn is_braking(&self) -> bool {
-        matches!(self, StudyScenario::Braking { .. })
+        matches!(self, StudyScenario::Braking { .. } | StudyScenario::Table3)
     }
 
     /// Names of every KPI this scenario can report.
     pub fn metric_names(&self) -> Vec<&'static str> {
-        if self.is_braking() {
+        if *self == StudyScenario::Table3 {
+            robustness::metric_names().to_vec()
+        } else if self.is_braking() {
             keys::study_names(&braking_run::SUMMARY)
         } else {
             keys::study_names(&valve_run::SUMMARY)
@@ -140,7 +157,9 @@ impl StudyScenario {
 
     /// Whether a sweep's slope of the KPI `name` means something (its key's `slope`).
     pub fn has_slope(&self, name: &str) -> bool {
-        if self.is_braking() {
+        if *self == StudyScenario::Table3 {
+            robustness::metric_names().contains(&name)
+        } else if self.is_braking() {
             keys::find(&braking_run::SUMMARY, name).is_some_and(|k| k.slope)
         } else {
             keys::find(&valve_run::SUMMARY, name).is_some_and(|k| k.slope)
@@ -149,7 +168,9 @@ impl StudyScenario {
 
     /// The KPIs reported when none are named.
     pub fn default_metrics(&self) -> Vec<&'static str> {
-        if self.is_braking() {
+        if *self == StudyScenario::Table3 {
+            robustness::metric_names().to_vec()
+        } else if self.is_braking() {
             HIL_DEFAULT.to_vec()
         } else {
             VALVE_DEFAULT.to_vec()
@@ -175,7 +196,7 @@ impl StudyScenario {
     /// points are applied to.
     pub fn prepare(&self, base: &Params) -> Params {
         match self {
-            StudyScenario::Valve => base.clone(),
+            StudyScenario::Valve | StudyScenario::Table3 => base.clone(),
             StudyScenario::ValveCase { pm_pa, current_a, .. } => {
                 let mut p = base.clone();
                 p.inputs.pm_pa = Profile::paper_ramp(*pm_pa);
@@ -199,7 +220,9 @@ impl StudyScenario {
                 })
                 .collect()
         }
-        if self.is_braking() {
+        if *self == StudyScenario::Table3 {
+            robustness::run(params, metrics)
+        } else if self.is_braking() {
             let run = braking_run::simulate(params, pedal_time_s(&params.inputs.pm_pa), &mut ())?;
             Ok(pick(&braking_run::SUMMARY, &run, metrics))
         } else {

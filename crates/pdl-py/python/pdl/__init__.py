@@ -35,6 +35,8 @@ __all__ = [
     "monte_carlo",
     "evaluate",
     "fit_static",
+    "compare",
+    "Comparison",
     "PdlError",
     "ParamError",
     "SolverError",
@@ -551,6 +553,57 @@ def fit_static(i_ma: Sequence[float], dp_mpa: Sequence[float], *, params: Option
     except (TypeError, ValueError) as e:
         raise ParamError(f"i_ma and dp_mpa must be sequences of numbers ({e})") from None
     return _pdl.fit_static(_params_of(params)._inner, i, dp)
+
+
+class Comparison:
+    """Table 3, as ``pdl compare [--tolerances]`` computes it (docs/model.md §10.6).
+
+    ``table``: one row per scenario, controller (``pwm``, ``pdl``) and ECU (``nominal``, or
+    ``end-of-line``: calibrated on the unit's own static sweep), with the nominal unit's
+    ``rmse_mpa_nominal`` and ``mean_decel_mps2_nominal``, their ``_p5`` / ``_p50`` / ``_p95``
+    over the units (NaN without tolerances), ``units`` counted, and the paper's Table 3 for the
+    nominal ECU (``paper_rmse_mpa``, ``paper_mean_decel_mps2``). A pandas DataFrame if pandas is
+    installed, else a list of dicts. ``units``: every unit's KPIs, as :func:`monte_carlo` gives
+    them (``None`` without tolerances)."""
+
+    def __init__(self, raw: Dict[str, Any]) -> None:
+        rows: List[Dict[str, Any]] = list(raw["rows"])
+        self.rows = rows
+        try:
+            import pandas as pd
+        except ImportError:
+            self.table: Any = rows
+        else:
+            self.table = pd.DataFrame(rows)
+        units = raw.get("units")
+        self.units: Any = None if units is None else _table(units)
+
+    def __repr__(self) -> str:
+        n = max((int(r["units"]) for r in self.rows), default=0)
+        return f"Comparison({len(self.rows)} rows, {n} units)"
+
+
+def compare(
+    tolerances: Union[None, Mapping[str, str], Sequence[str]] = None,
+    *,
+    samples: int = 200,
+    seed: int = 1,
+    sampling: str = "random",
+    params: Optional[Params] = None,
+    n_jobs: Optional[int] = None,
+) -> Comparison:
+    """PDL against PWM in the three braking scenarios, as ``pdl compare`` does, bit for bit.
+
+    Without ``tolerances``: the nominal unit (Table 3), with the ECU nominal and end-of-line
+    calibrated. With them (as :func:`monte_carlo` takes them): also ``samples`` units drawn
+    from the tolerances (the plant only; the ECU keeps its calibration), each braked by both
+    controllers with the nominal ECU and with its own end-of-line calibration, and the
+    distribution of each KPI (P5 / P50 / P95). Runs on ``n_jobs`` threads; the result does not
+    depend on it. Returns a :class:`Comparison`.
+    """
+    specs = [] if tolerances is None else _tolerance_specs(tolerances, samples, seed)
+    raw = _pdl.compare(_params_of(params)._inner, specs, samples, seed, sampling, n_jobs)
+    return Comparison(raw)
 
 
 def evaluate(

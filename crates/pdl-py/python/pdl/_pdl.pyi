@@ -18,6 +18,7 @@ __all__ = [
     "sweep",
     "vocabulary",
     "fit_static",
+    "compare",
 ]
 
 class PdlError(Exception): ...
@@ -72,6 +73,14 @@ def monte_carlo(
     runs: Optional[Tuple[int, int]] = None,
 ) -> Dict[str, Any]: ...
 def fit_static(params: _Params, i_ma: List[float], dp_mpa: List[float]) -> Dict[str, Any]: ...
+def compare(
+    params: _Params,
+    tolerances: List[str],
+    samples: Any = None,
+    seed: Any = None,
+    sampling: str = "random",
+    n_jobs: Any = None,
+) -> Dict[str, Any]: ...
 def evaluate(
     params: _Params,
     x: Any,
