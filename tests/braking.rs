@@ -49,7 +49,7 @@ fn energy_and_fluid_volume_close_in_every_scenario() {
 }
 
 #[test]
-fn pdl_beats_the_tuned_pwm_and_decelerates_like_the_paper() {
+fn pdl_beats_the_tuned_pwm_where_the_demand_moves_and_decelerates_like_the_paper() {
     for sc in BrakingScenario::ALL {
         let (pwm, pdl) = (run(sc, ControllerKind::Pwm).kpis, run(sc, ControllerKind::Pdl).kpis);
         let improvement = 1.0 - pdl.rmse_mpa / pwm.rmse_mpa;
@@ -59,10 +59,14 @@ fn pdl_beats_the_tuned_pwm_and_decelerates_like_the_paper() {
             pdl.rmse_mpa,
             100.0 * improvement
         );
-        // Table 3 in kind: the paper's 77-90 %. With the flat valve pdl gave 74-80 %; the
-        // modulating valve (docs/model.md §7), like the paper's, cannot throttle small Δp, and
-        // PDL's blend error where the motor fades out grows: 59 / 67 / 71 % (§10.3).
-        assert!(improvement >= 0.55, "{sc:?}: improvement {improvement}");
+        // Table 3: the paper's 77-90 %. With the current-regulated driver (docs/model.md §10.1)
+        // the coil's L/R no longer slows PWM, and PWM retuned for it (500 Hz) beats PDL in the
+        // mild scenario (−17 %); PDL still wins the medium and dynamic ones by 25-26 % (§10.3).
+        if sc == BrakingScenario::Mild {
+            assert!(improvement < 0.0, "{sc:?}: improvement {improvement}");
+        } else {
+            assert!(improvement >= 0.2, "{sc:?}: improvement {improvement}");
+        }
         // And PDL's own error is the paper's in size: 3.1 / 5.4 / 2.9e-3 MPa there.
         let (_, (_, paper_rmse)) = sc.paper_table3();
         assert!(
@@ -426,13 +430,21 @@ fn the_ecu_calibration_and_the_plant_are_separate_paths() {
         low.mean_decel_mps2
     );
     assert!(high.current_max_ma < nominal.current_max_ma && low.current_max_ma > nominal.current_max_ma);
-    // The coil: a driver that believes the resistance 2 % high applies 2 % more voltage, so 2 %
-    // more current flows than commanded, the valve limits more Δp and the wheel brakes less.
+    // The coil: a current regulator does not use the resistance the ECU believes ...
     let hot_belief = mild(&|p| p.ecu.coil_r_ohm = 1.02 * p.coil.r_ohm);
+    assert_eq!(hot_belief.rmse_mpa, nominal.rmse_mpa);
+    // ... but a voltage driver that believes it 2 % high applies 2 % more voltage, so 2 % more
+    // current flows than commanded, the valve limits more Δp and the wheel brakes less.
+    let voltage = |p: &mut Params| p.coil.driver = pdl_core::params::CoilDriver::Voltage;
+    let v_nominal = mild(&voltage);
+    let v_hot_belief = mild(&|p| {
+        voltage(p);
+        p.ecu.coil_r_ohm = 1.02 * p.coil.r_ohm;
+    });
     assert!(
-        hot_belief.mean_decel_mps2 < nominal.mean_decel_mps2 - 0.03,
+        v_hot_belief.mean_decel_mps2 < v_nominal.mean_decel_mps2 - 0.03,
         "{}",
-        hot_belief.mean_decel_mps2
+        v_hot_belief.mean_decel_mps2
     );
-    assert!(hot_belief.rmse_mpa > 10.0 * nominal.rmse_mpa);
+    assert!(v_hot_belief.rmse_mpa > 10.0 * v_nominal.rmse_mpa);
 }

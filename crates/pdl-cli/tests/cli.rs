@@ -334,7 +334,14 @@ fn compare_prints_table3_beside_the_paper() {
     let o = pdl(&["compare", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     for row in v.as_array().unwrap() {
-        assert!(row["improvement"].as_f64().unwrap() > 0.0, "PDL beats PWM: {row}");
+        let (pdl, pwm) = (
+            row["pdl"]["rmse_mpa"].as_f64().unwrap(),
+            row["pwm"]["rmse_mpa"].as_f64().unwrap(),
+        );
+        assert_eq!(row["improvement"].as_f64().unwrap(), 1.0 - pdl / pwm, "{row}");
+        // docs/model.md §10.3: with the current-regulated driver PDL wins the medium and dynamic
+        // scenarios; the tuned PWM wins mild.
+        assert_eq!(pdl < pwm, row["scenario"] != "mild", "{row}");
     }
 }
 
@@ -402,25 +409,28 @@ fn hil_plot_writes_a_png_and_rejects_other_extensions() {
 
 #[test]
 fn tune_pwm_ranks_the_grid_and_the_default_gains_come_out_on_top() {
-    // A small grid around the defaults: the tuned defaults must win against their neighbours.
+    // A small grid around the defaults, judged at the default regulator time constants: the
+    // tuned defaults must win against their neighbours (K_i 768 is better at the nominal τ, and
+    // worse at 1 ms).
     let o = pdl(&[
         "tune-pwm",
         "--hz",
-        "125,250",
+        "500",
         "--kp",
-        "1.75",
+        "6",
         "--ki",
-        "64,96",
+        "512,768",
         "--deadband-kpa",
         "0",
         "--hold-band-kpa",
-        "25",
+        "2",
         "--top",
         "4",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     let first = text.lines().nth(2).expect("a ranked row");
-    assert!(first.starts_with("| 1 | 250 | 1.75 | 96 | 0 | 25 |"), "{text}");
-    assert_eq!(text.lines().count(), 2 + 4);
+    assert!(first.starts_with("| 1 | 500 | 6 | 512 | 0 | 2 |"), "{text}");
+    // Two settings ranked, and the line naming the time constants.
+    assert_eq!(text.lines().count(), 2 + 2 + 1, "{text}");
 }

@@ -128,17 +128,19 @@ fn sweep_slopes_only_where_they_mean_something_and_the_heading_restates_the_case
 }
 
 /// The default setting of the tuned baseline, as one grid point.
-const ONE_SETTING: [&str; 10] = [
+const ONE_SETTING: [&str; 12] = [
     "--hz",
-    "250",
+    "500",
     "--kp",
-    "1.75",
+    "6",
     "--ki",
-    "96",
+    "512",
     "--deadband-kpa",
     "0",
     "--hold-band-kpa",
-    "25",
+    "2",
+    "--tau-ms",
+    "0.5",
 ];
 
 #[test]
@@ -169,7 +171,7 @@ fn a_setting_the_solver_cannot_run_is_a_simulation_failure_not_bad_input() {
     let out = pdl(&args);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
     let err = text(&out.stderr);
-    assert!(err.contains("mild: 250 Hz") && err.contains("steps"), "{err}");
+    assert!(err.contains("mild: 500 Hz") && err.contains("steps"), "{err}");
 }
 
 #[test]

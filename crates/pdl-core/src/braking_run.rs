@@ -31,6 +31,8 @@ pub struct BrakingRun {
     pub method: Method,
     /// The relative tolerance.
     pub rtol: f64,
+    /// Where the run left the model's validity, one sentence each (docs/model.md §9).
+    pub warnings: Vec<String>,
 }
 
 impl solver_keys::Work for BrakingRun {
@@ -52,7 +54,7 @@ impl solver_keys::Work for BrakingRun {
 }
 
 /// The braking run's own keys, before the solver's.
-const BRAKING_KEYS: [Key<BrakingRun>; 19] = [
+const BRAKING_KEYS: [Key<BrakingRun>; 22] = [
     shown("controller", "text", "valve modulation: pdl or pwm", |r| {
         Value::Text(r.controller.name().to_string())
     }),
@@ -182,11 +184,31 @@ const BRAKING_KEYS: [Key<BrakingRun>; 19] = [
         |r| Value::Flag(r.stopped),
         false,
     ),
+    real(
+        "coil_temp_max_c",
+        "°C",
+        "hottest the inlet coil got (its Joule heat, docs/model.md §10.1)",
+        |r| Value::Real(r.kpis.extremes.coil_temp_max_c),
+        true,
+    ),
+    real(
+        "supply_limited_s",
+        "s",
+        "time the driver's supply kept the coil from its commanded current",
+        |r| Value::Real(r.kpis.extremes.supply_limited_s),
+        true,
+    ),
+    shown(
+        "warnings",
+        "text",
+        "where the run left the model's validity (currents, pressures, temperatures), `; ` between them; empty if nowhere",
+        |r| Value::Text(crate::metrics::validity::joined(&r.warnings)),
+    ),
 ];
 
 /// Every key of a braking run's summary, in the order every surface shows them (`pdl braking
 /// --summary json`, `pdl.simulate_braking().summary`; docs/keys.md).
-pub const SUMMARY: [Key<BrakingRun>; 29] = join(BRAKING_KEYS, solver_keys::table());
+pub const SUMMARY: [Key<BrakingRun>; 32] = join(BRAKING_KEYS, solver_keys::table());
 
 /// The summary of `run` of the scenario `scenario` (its name or pedal file), which comes first.
 pub fn summary(run: &BrakingRun, scenario: &str) -> Summary {
@@ -256,8 +278,10 @@ fn simulate_system<R: Recorder<N, BrakingMode>>(
     );
     let wall_s = start.elapsed().as_secs_f64();
     let sol = result.map_err(|f| PdlError::Solver(f.error))?;
+    let kpis = tee.0.finish(sol.t, &sol.y, &sol.mode);
     Ok(BrakingRun {
-        kpis: tee.0.finish(sol.t, &sol.y, &sol.mode),
+        warnings: kpis.extremes.warnings(params),
+        kpis,
         stats: sol.stats,
         wall_s,
         stopped: matches!(sol.reason, StopReason::Terminal { .. }),

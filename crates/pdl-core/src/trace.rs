@@ -242,11 +242,15 @@ pub struct BrakingColumns {
     pub outlet_open: Vec<f64>,
     /// Distance travelled (m).
     pub dist_m: Vec<f64>,
+    /// Inlet coil current command (mA).
+    pub i_cmd_ma: Vec<f64>,
+    /// Inlet coil temperature (°C).
+    pub t_coil_c: Vec<f64>,
 }
 
 /// The columns of a braking run at the ECU rate, in the order of `pdl braking --out` and
 /// `pdl.simulate_braking().arrays` (docs/keys.md).
-pub const BRAKING_COLUMNS: [Column; 13] = [
+pub const BRAKING_COLUMNS: [Column; 15] = [
     col(
         "t_s",
         "s",
@@ -268,11 +272,13 @@ pub const BRAKING_COLUMNS: [Column; 13] = [
     col("decel_mps2", "m/s²", "vehicle deceleration"),
     col("outlet_open", "flag", "outlet valve open (1) or shut (0)"),
     col("dist_m", "m", "distance travelled"),
+    col("i_cmd_ma", "mA", "inlet coil current the ECU commands"),
+    col("t_coil_c", "°C", "inlet coil temperature"),
 ];
 
 impl BrakingColumns {
     /// Each column with its values, in the order of [`BRAKING_COLUMNS`].
-    pub fn named(&self) -> [(&'static Column, &[f64]); 13] {
+    pub fn named(&self) -> [(&'static Column, &[f64]); 15] {
         let c = &BRAKING_COLUMNS;
         [
             (&c[0], &self.t_s),
@@ -288,14 +294,16 @@ impl BrakingColumns {
             (&c[10], &self.decel_mps2),
             (&c[11], &self.outlet_open),
             (&c[12], &self.dist_m),
+            (&c[13], &self.i_cmd_ma),
+            (&c[14], &self.t_coil_c),
         ]
     }
 }
 
 impl BrakingTrace {
-    /// Memory one row costs (bytes): the recorded state and its thirteen output columns.
+    /// Memory one row costs (bytes): the recorded state and its output columns.
     pub const ROW_BYTES: usize =
-        std::mem::size_of::<(f64, Vector<BRAKE_N>, BrakingMode)>() + 13 * std::mem::size_of::<f64>();
+        std::mem::size_of::<(f64, Vector<BRAKE_N>, BrakingMode)>() + BRAKING_COLUMNS.len() * std::mem::size_of::<f64>();
 
     /// Refuse, before the run, a braking run whose trace (one row per ECU sample up to
     /// `inputs.t_end_s`) would exceed `limit_bytes` in memory; `raise` says how to raise it.
@@ -330,6 +338,8 @@ impl BrakingTrace {
             c.decel_mps2.push(-s.accel_m_s2);
             c.outlet_open.push(f64::from(u8::from(mode.outlet_open)));
             c.dist_m.push(y[ix::DIST]);
+            c.i_cmd_ma.push(mode.ctrl.inlet_current_a * 1e3);
+            c.t_coil_c.push(y[ix::T_COIL]);
         }
         c
     }

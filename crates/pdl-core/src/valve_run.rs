@@ -31,6 +31,8 @@ pub struct ValveRun {
     pub method: Method,
     /// The relative tolerance.
     pub rtol: f64,
+    /// Where the run's inputs leave the model's validity, one sentence each (docs/model.md §9).
+    pub warnings: Vec<String>,
 }
 
 impl solver_keys::Work for ValveRun {
@@ -54,7 +56,7 @@ impl solver_keys::Work for ValveRun {
 const MPA: f64 = 1e-6;
 
 /// The valve's own keys, before the solver's.
-const VALVE_KEYS: [Key<ValveRun>; 20] = [
+const VALVE_KEYS: [Key<ValveRun>; 21] = [
     shown(
         "pm_plateau_mpa",
         "MPa",
@@ -189,11 +191,17 @@ const VALVE_KEYS: [Key<ValveRun>; 20] = [
         |r| Value::Real(r.kpis.volume_error_rel),
         false,
     ),
+    shown(
+        "warnings",
+        "text",
+        "where the run's inputs leave the model's validity (coil current, inlet pressure), `; ` between them; empty if nowhere",
+        |r| Value::Text(crate::metrics::validity::joined(&r.warnings)),
+    ),
 ];
 
 /// Every key of a valve run's summary, in the order every surface shows them (`pdl valve
 /// --summary json`, `pdl.simulate_valve().summary`; docs/keys.md).
-pub const SUMMARY: [Key<ValveRun>; 30] = join(VALVE_KEYS, solver_keys::table());
+pub const SUMMARY: [Key<ValveRun>; 31] = join(VALVE_KEYS, solver_keys::table());
 
 /// The summary of `run`; `case` (a scenario's label, e.g. `pm 3.5 MPa`) first when given.
 pub fn summary(run: &ValveRun, case: Option<&str>) -> Summary {
@@ -264,6 +272,12 @@ pub fn simulate_system<R: Recorder<4, ValveMode>>(
         current_a: params.inputs.current_a.max_value(),
         method: params.solver.method,
         rtol: params.solver.rtol,
+        warnings: crate::metrics::validity::Extremes {
+            current_max_a: params.inputs.current_a.max_value(),
+            pm_max_pa: params.inputs.pm_pa.max_value(),
+            ..Default::default()
+        }
+        .warnings(params),
     })
 }
 

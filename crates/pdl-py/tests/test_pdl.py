@@ -133,12 +133,14 @@ def test_solver_failures_raise_solver_error_with_kind_and_time():
 
 
 def test_hil_run_summary_matches_table3_in_kind():
-    pdl_run = pdl.simulate_hil("mild", "pdl").summary
-    pwm_run = pdl.simulate_hil("mild", "pwm").summary
+    pdl_run = pdl.simulate_hil("medium", "pdl").summary
+    pwm_run = pdl.simulate_hil("medium", "pwm").summary
     assert pdl_run["stopped"] is True
-    # 41 % of PWM's error in mild (docs/model.md §10.3).
-    assert pdl_run["rmse_mpa"] < 0.5 * pwm_run["rmse_mpa"]
-    assert math.isclose(pdl_run["mean_decel_mps2"], 2.33, rel_tol=0.1)
+    # 75 % of PWM's error in medium (docs/model.md §10.3; PWM wins mild).
+    assert pdl_run["rmse_mpa"] < 0.8 * pwm_run["rmse_mpa"]
+    assert math.isclose(pdl_run["mean_decel_mps2"], 3.49, rel_tol=0.1)
+    # The coil warms a little, nothing leaves the model's range.
+    assert 20.0 < pdl_run["coil_temp_max_c"] < 21.0 and pdl_run["warnings"] == ""
 
 
 cli_text = pdl_cli.run

@@ -48,7 +48,8 @@ pub struct PdlController {
     check: crate::physics::check_valve::CheckValve,
     lpa: Accumulator,
     pump: crate::physics::accumulator::ReturnPump,
-    /// Fraction of a current step the coil makes in one sample, `1 − exp(−Δt R/L)` (1: direct).
+    /// Fraction of a current step the coil makes in one sample, `1 − exp(−Δt/τ)` with `τ` its
+    /// `L/R`, or the current regulator's time constant (1: direct).
     coil_step: f64,
     /// Lead of the Δp target over the measured regen share (s): the coil's `L/R` (0 for a
     /// direct coil) plus half an ECU sample.
@@ -85,10 +86,10 @@ impl PdlController {
             check: crate::physics::check_valve::CheckValve::new(&p.check_valve, &ecu_valve, &p.fluid),
             lpa: Accumulator::new(&p.lpa),
             pump: crate::physics::accumulator::ReturnPump::new(&p.pump),
-            coil_step: if coil.direct {
-                1.0
-            } else {
-                1.0 - (-coil.r_ohm / coil.inductance_h / p.control.sample_hz).exp()
+            coil_step: match (coil.direct, coil.regulator_tau_s) {
+                (true, _) => 1.0,
+                (false, Some(tau_s)) => 1.0 - (-1.0 / (tau_s * p.control.sample_hz)).exp(),
+                (false, None) => 1.0 - (-coil.r_ohm / coil.inductance_h / p.control.sample_hz).exp(),
             },
             motor_tau_s: p.motor.tau_s,
             lead_s: 0.5 / p.control.sample_hz + coil.lag_s(),

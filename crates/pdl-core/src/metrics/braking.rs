@@ -1,5 +1,6 @@
 //! KPIs of a braking run (docs/model.md §9), computed at the ECU samples while the run goes.
 
+use super::validity::Extremes;
 use crate::solver::Recorder;
 use crate::system::Vector;
 use crate::system::braking::{BrakingMode, BrakingSystem, N, event, ix};
@@ -48,6 +49,9 @@ pub struct BrakingKpis {
     pub lpa_volume_cm3: f64,
     /// ECU samples in the braking event.
     pub samples: u64,
+    /// Where the run went: largest coil current and inlet pressure, hottest coil, time
+    /// supply-limited; the run's `warnings` are judged on them.
+    pub extremes: Extremes,
 }
 
 /// The energy balance of a run (J).
@@ -93,6 +97,7 @@ pub struct BrakingTracker<'a> {
     i_min: f64,
     i_max: f64,
     regen_end_s: f64,
+    extremes: Extremes,
 }
 
 impl<'a> BrakingTracker<'a> {
@@ -117,11 +122,19 @@ impl<'a> BrakingTracker<'a> {
             i_min: f64::INFINITY,
             i_max: f64::NEG_INFINITY,
             regen_end_s: f64::NAN,
+            extremes: Extremes::default(),
         }
     }
 
     fn sample(&mut self, t: f64, y: &Vector<N>, mode: &BrakingMode) {
         let snap = self.sys.snapshot(t, y, mode);
+        let x = &mut self.extremes;
+        x.current_max_a = x.current_max_a.max(y[ix::COIL].abs());
+        x.pm_max_pa = x.pm_max_pa.max(snap.pm_pa);
+        x.coil_temp_max_c = x.coil_temp_max_c.max(y[ix::T_COIL]);
+        if self.sys.supply_limits(y, mode) {
+            x.supply_limited_s += 1.0 / self.sys.params().control.sample_hz;
+        }
         let p_regen = self.sys.blending().p_regen_pa(y[ix::TORQUE]);
         if p_regen > 1.0 {
             self.regen_end_s = t;
@@ -208,6 +221,7 @@ impl<'a> BrakingTracker<'a> {
             current_final_ma: mode.ctrl.inlet_current_a * 1e3,
             lpa_volume_cm3: y[ix::VLPA] * 1e6,
             samples: self.n,
+            extremes: self.extremes,
         }
     }
 }

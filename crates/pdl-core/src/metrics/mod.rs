@@ -3,6 +3,7 @@
 
 pub mod braking;
 pub mod keys;
+pub mod validity;
 pub mod valve;
 
 pub use valve::{KPI_HISTORY, KpiTracker, ValveKpis};

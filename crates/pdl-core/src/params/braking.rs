@@ -127,39 +127,83 @@ impl LpaParams {
 pub enum CoilModel {
     /// The commanded current acts at once (the paper's valve simulations).
     Direct,
-    /// `L dI/dt = V − R(T) I`, the driver applying `V = R(T_ref) I_cmd` (the default: a switched
-    /// valve cannot be judged without its `L/R` of 2.7 ms; at constant current it settles in 15 ms).
+    /// `L dI/dt = V − R(T) I`, the voltage `V` from the driver (`coil.driver`); the default: a
+    /// switched valve cannot be judged without its `L/R` of 2.7 ms.
     #[default]
     FirstOrder,
 }
 
-/// Inlet-valve coil (docs/model.md §10.1).
+/// The coil driver of the ECU's output stage (docs/model.md §10.1, "Coil and driver").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CoilDriver {
+    /// Applies `V = R_ecu I_cmd` (at most the supply): the current settles at `I_cmd R_ecu /
+    /// R(T)`, so it falls as the coil warms (2 % at +5 K); pdl's driver before issue 17.
+    Voltage,
+    /// A current regulator (shunt feedback, `I → I_t = I_cmd (1 + ε_g) + ε_0` with time
+    /// constant `coil.regulator_tau_s`), its voltage limited to `±coil.supply_v`: where the
+    /// coil's `R(T) I_t` or the wanted slew needs more, the current follows `L dI/dt = ±V_s −
+    /// R(T) I` (a located event). The default: a PDL valve needs its current, whatever the
+    /// coil's temperature, and a brake ECU's valve stage regulates it.
+    #[default]
+    Current,
+}
+
+/// Inlet-valve coil and its driver (docs/model.md §10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CoilParams {
     /// Coil model. Default `first_order` (see [`CoilModel`]).
     pub model: CoilModel,
+    /// Driver. Default `current` (see [`CoilDriver`]).
+    pub driver: CoilDriver,
     /// Inductance `L` (H). Default 0.02 (range 5-60 mH).
     pub inductance_h: f64,
     /// Resistance at the reference temperature (Ω). Default 7.4 (Table 1).
     pub r_ohm: f64,
-    /// Coil temperature (°C). Default 20.
+    /// Coil temperature at the start of a run, and of its surroundings (the valve block) (°C).
+    /// Default 20.
     pub temp_c: f64,
     /// Reference temperature of `r_ohm` and of the driver's calibration (°C). Default 20.
     pub temp_ref_c: f64,
     /// Temperature coefficient of resistance (1/K). Default 0.0039 (copper).
     pub alpha_per_k: f64,
+    /// Heat capacity `C_th` of the coil and the iron it heats (J/K):
+    /// `C_th dT/dt = I² R(T) − (T − T_block)/R_th`. Default 15: about 10 g of copper winding
+    /// (3.9 J/K) and 25 g of steel yoke and armature (11 J/K); an estimate.
+    pub thermal_capacity_j_per_k: f64,
+    /// Thermal resistance `R_th` from the coil to the valve block (K/W). Default 10 (a coil
+    /// pressed onto the aluminium block; 5-20 K/W for such solenoids); an estimate.
+    pub thermal_resistance_k_per_w: f64,
+    /// Supply voltage of the driver (V). Default 13.5 (a 12 V car's system running, 12-14 V).
+    pub supply_v: f64,
+    /// Closed-loop time constant of the current regulator (s), `coil.driver = current`.
+    /// Default 0.5e-3 (a loop of about 300 Hz, a solenoid driver's few-kHz PWM current
+    /// control); an estimate.
+    pub regulator_tau_s: f64,
+    /// Gain error `ε_g` of the current regulator (-): it regulates to `I_cmd (1 + ε_g) + ε_0`.
+    /// Default 0 (a shunt's 1 % is `norm:±0.01` in a study).
+    pub gain_error: f64,
+    /// Offset error `ε_0` of the current regulator (A). Default 0.
+    pub offset_a: f64,
 }
 
 impl Default for CoilParams {
     fn default() -> Self {
         CoilParams {
             model: CoilModel::FirstOrder,
+            driver: CoilDriver::Current,
             inductance_h: 0.02,
             r_ohm: 7.4,
             temp_c: 20.0,
             temp_ref_c: 20.0,
             alpha_per_k: 0.0039,
+            thermal_capacity_j_per_k: 15.0,
+            thermal_resistance_k_per_w: 10.0,
+            supply_v: 13.5,
+            regulator_tau_s: 0.5e-3,
+            gain_error: 0.0,
+            offset_a: 0.0,
         }
     }
 }
@@ -170,19 +214,47 @@ impl CoilParams {
         positive("coil.r_ohm", self.r_ohm, "Ω")?;
         in_open_range("coil.temp_c", self.temp_c, -60.0, 250.0, "°C")?;
         in_open_range("coil.temp_ref_c", self.temp_ref_c, -60.0, 250.0, "°C")?;
-        non_negative("coil.alpha_per_k", self.alpha_per_k, "1/K")
+        non_negative("coil.alpha_per_k", self.alpha_per_k, "1/K")?;
+        below("coil.alpha_per_k", self.alpha_per_k, 0.1, "1/K")?;
+        positive("coil.thermal_capacity_j_per_k", self.thermal_capacity_j_per_k, "J/K")?;
+        positive(
+            "coil.thermal_resistance_k_per_w",
+            self.thermal_resistance_k_per_w,
+            "K/W",
+        )?;
+        positive("coil.supply_v", self.supply_v, "V")?;
+        below("coil.supply_v", self.supply_v, 1000.0, "V")?;
+        positive("coil.regulator_tau_s", self.regulator_tau_s, "s")?;
+        below("coil.regulator_tau_s", self.regulator_tau_s, 1.0, "s")?;
+        in_open_range("coil.gain_error", self.gain_error, -0.5, 0.5, "")?;
+        in_open_range("coil.offset_a", self.offset_a, -1.0, 1.0, "A")
     }
 
-    /// Resistance at the coil temperature (Ω).
+    /// Resistance at temperature `temp_c` (°C) (Ω).
+    #[inline]
+    pub fn resistance_at_ohm(&self, temp_c: f64) -> f64 {
+        self.r_ohm * (1.0 + self.alpha_per_k * (temp_c - self.temp_ref_c))
+    }
+
+    /// Resistance at the coil's starting temperature (Ω).
     pub fn resistance_ohm(&self) -> f64 {
-        self.r_ohm * (1.0 + self.alpha_per_k * (self.temp_c - self.temp_ref_c))
+        self.resistance_at_ohm(self.temp_c)
     }
 
-    /// Time constant of the coil current behind its command (s): `L/R`, 0 for a direct coil.
+    /// The current the regulator drives to for a command `cmd_a` (A): `I_cmd (1 + ε_g) + ε_0`,
+    /// not below 0 (the stage cannot reverse the current).
+    #[inline]
+    pub fn regulated_target_a(&self, cmd_a: f64) -> f64 {
+        (cmd_a * (1.0 + self.gain_error) + self.offset_a).max(0.0)
+    }
+
+    /// Time constant of the coil current behind its command (s): 0 for a direct coil, the
+    /// regulator's for a current driver, `L/R` for a voltage driver.
     pub fn lag_s(&self) -> f64 {
-        match self.model {
-            CoilModel::Direct => 0.0,
-            CoilModel::FirstOrder => self.inductance_h / self.resistance_ohm(),
+        match (self.model, self.driver) {
+            (CoilModel::Direct, _) => 0.0,
+            (CoilModel::FirstOrder, CoilDriver::Current) => self.regulator_tau_s,
+            (CoilModel::FirstOrder, CoilDriver::Voltage) => self.inductance_h / self.resistance_ohm(),
         }
     }
 }
@@ -552,13 +624,14 @@ impl Default for ControlParams {
             inlet_engage_lead_s: 0.005,
             stable_margin: 0.75,
             regen_off_pa: 5e3,
-            // Tuned for the lowest mean RMSE over mild/medium/dynamic by grid searches refined
-            // until the optimum was inside the grid (docs/model.md §10).
-            pwm_hz: 250.0,
-            pwm_kp_per_mpa: 1.75,
-            pwm_ki_per_mpa_s: 96.0,
+            // Tuned for the lowest worst-case (over the regulator's time constant, 0.3-1 ms) mean
+            // RMSE over mild/medium/dynamic by grid searches refined until the optimum was
+            // inside the grid (docs/model.md §10.2, `pdl tune-pwm`).
+            pwm_hz: 500.0,
+            pwm_kp_per_mpa: 6.0,
+            pwm_ki_per_mpa_s: 512.0,
             pwm_deadband_pa: 0.0,
-            pwm_hold_band_pa: 0.025e6,
+            pwm_hold_band_pa: 2e3,
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{CoilModel, CoilParams, MagnetLaw, ParamError, ValveParams, below, non_negative, positive};
+use super::{CoilDriver, CoilModel, CoilParams, MagnetLaw, ParamError, ValveParams, below, non_negative, positive};
 
 /// Where the PDL ECU's valve model comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -53,6 +53,22 @@ pub struct EcuParams {
     /// The coil inductance the ECU's coil model assumes (H). Default: `coil.inductance_h`'s
     /// default.
     pub coil_inductance_h: f64,
+    /// What the voltage driver knows of the coil's temperature. Default `ignored` (it applies
+    /// `R_ecu I_cmd`); `measured`: it applies `R_ecu (1 + α (T − T_ref)) I_cmd` with `T` the
+    /// coil's temperature (a sensor on the valve block, or the coil's resistance measured from
+    /// its current). A current driver needs neither.
+    pub coil_temperature: CoilTemperature,
+}
+
+/// What the ECU's voltage driver knows of the coil's temperature (docs/model.md §10.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CoilTemperature {
+    /// Nothing: it applies `R_ecu I_cmd` (the default).
+    #[default]
+    Ignored,
+    /// The coil's temperature: it corrects `R_ecu` for it.
+    Measured,
 }
 
 /// The coil as the ECU and its driver believe it (docs/model.md §10.4).
@@ -66,15 +82,18 @@ pub struct EcuCoil {
     pub inductance_h: f64,
     /// The coil follows its command at once (`coil.model = direct`).
     pub direct: bool,
+    /// The current regulator's time constant (s), with `coil.driver = current`: the ECU knows
+    /// its own output stage, so its coil model lags by this instead of `L/R`.
+    pub regulator_tau_s: Option<f64>,
 }
 
 impl EcuCoil {
     /// The coil current's time constant behind its command (s): `L/R`, 0 for a direct coil.
     pub fn lag_s(&self) -> f64 {
-        if self.direct {
-            0.0
-        } else {
-            self.inductance_h / self.r_ohm
+        match (self.direct, self.regulator_tau_s) {
+            (true, _) => 0.0,
+            (false, Some(tau_s)) => tau_s,
+            (false, None) => self.inductance_h / self.r_ohm,
         }
     }
 }
@@ -92,6 +111,7 @@ impl EcuParams {
         EcuParams {
             coil_r_ohm: coil.r_ohm,
             coil_inductance_h: coil.inductance_h,
+            coil_temperature: CoilTemperature::Ignored,
             model: EcuModel::Calibrated,
             ki: v.ki,
             ks: v.ks,
@@ -128,18 +148,21 @@ impl EcuParams {
     /// coil's actual temperature: pdl before issue 17).
     pub fn coil(&self, plant: &CoilParams) -> EcuCoil {
         let direct = plant.model == CoilModel::Direct;
+        let regulator_tau_s = (plant.driver == CoilDriver::Current).then_some(plant.regulator_tau_s);
         match self.model {
             EcuModel::Calibrated => EcuCoil {
                 driver_r_ohm: self.coil_r_ohm,
                 r_ohm: self.coil_r_ohm,
                 inductance_h: self.coil_inductance_h,
                 direct,
+                regulator_tau_s,
             },
             EcuModel::Plant => EcuCoil {
                 driver_r_ohm: plant.r_ohm,
                 r_ohm: plant.resistance_ohm(),
                 inductance_h: plant.inductance_h,
                 direct,
+                regulator_tau_s,
             },
         }
     }

@@ -15,10 +15,10 @@ pub mod paths;
 pub mod units;
 
 pub use braking::{
-    BatteryParams, BrakeParams, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams, MotorParams,
-    OutletParams, PumpModel, PumpParams, TyreModel, TyreParams, VehicleParams,
+    BatteryParams, BrakeParams, CoilDriver, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams,
+    MotorParams, OutletParams, PumpModel, PumpParams, TyreModel, TyreParams, VehicleParams,
 };
-pub use ecu::{EcuCoil, EcuModel, EcuParams};
+pub use ecu::{CoilTemperature, EcuCoil, EcuModel, EcuParams};
 
 /// The whole parameter tree of a valve-level simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -142,6 +142,17 @@ pub struct ValveParams {
     pub ki: f64,
     /// Displacement-force coefficient `K_xv` (N/m), linear magnet law only. Default 0.
     pub kxv: f64,
+    /// Coil current up to which the force is linear in it, `K_i I` (A): above it the magnet
+    /// saturates (docs/model.md §2, "Saturation"). Default 0.5, the current that holds the valve
+    /// shut (`control.i_close_a`), so every current pdl commands by default is in the linear
+    /// range; the paper's law was measured at 130-190 mA. An estimate: the paper gives no
+    /// saturation data.
+    pub sat_current_a: f64,
+    /// Span of the saturation (A): above `sat_current_a` the force follows
+    /// `K_i (I_k + I_w tanh((I − I_k)/I_w))`, tangent to the line at the knee, at most
+    /// `K_i (I_k + I_w)`. Default 0.5 (the force at most twice the knee's: 13.15 N, a limit of
+    /// 20.4 MPa). An estimate.
+    pub sat_span_a: f64,
     /// Magnet force law. Default `reluctance` (the paper's eq 3): its force falls as the core
     /// opens, so the core modulates as the paper's Figs 7-10 show; `linear` (eq 4-5, flat with
     /// `kxv = 0`) has the same static law and throttles instead (docs/model.md §7).
@@ -199,6 +210,8 @@ impl Default for ValveParams {
             cd: 0.62,
             ki: 13.15,
             kxv: 0.0,
+            sat_current_a: 0.5,
+            sat_span_a: 0.5,
             magnet: MagnetLaw::Reluctance,
             l0: 4e-3,
             damping_length: 2e-3,
@@ -645,6 +658,10 @@ impl Params {
         in_half_open_range("valve.cd", v.cd, 0.0, 1.0, "")?;
         positive("valve.ki", v.ki, "N/A")?;
         finite("valve.kxv", v.kxv)?;
+        positive("valve.sat_current_a", v.sat_current_a, "A")?;
+        below("valve.sat_current_a", v.sat_current_a, 100.0, "A")?;
+        positive("valve.sat_span_a", v.sat_span_a, "A")?;
+        below("valve.sat_span_a", v.sat_span_a, 100.0, "A")?;
         positive("valve.l0", v.l0, "m")?;
         non_negative("valve.damping_length", v.damping_length, "m")?;
         if !(0.0..=1.0).contains(&v.restitution) {

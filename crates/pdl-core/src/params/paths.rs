@@ -159,7 +159,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 120] = [
+const FIELDS: [ParamPath; 128] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -178,6 +178,8 @@ const FIELDS: [ParamPath; 120] = [
     field!(valve.ki, "N/A"),
     field!(valve.kxv, "N/m"),
     field!(valve.l0, "m"),
+    field!(valve.sat_current_a, "A"),
+    field!(valve.sat_span_a, "A"),
     field!(valve.damping_length, "m"),
     field!(valve.restitution, "-"),
     field!(valve.v_stick, "m/s"),
@@ -220,6 +222,12 @@ const FIELDS: [ParamPath; 120] = [
     field!(coil.temp_c, "°C"),
     field!(coil.temp_ref_c, "°C"),
     field!(coil.alpha_per_k, "1/K"),
+    field!(coil.thermal_capacity_j_per_k, "J/K"),
+    field!(coil.thermal_resistance_k_per_w, "K/W"),
+    field!(coil.supply_v, "V"),
+    field!(coil.regulator_tau_s, "s"),
+    field!(coil.gain_error, "-"),
+    field!(coil.offset_a, "A"),
     field!(vehicle.mass, "kg"),
     field!(vehicle.wheelbase, "m"),
     field!(vehicle.cg_to_front, "m"),

@@ -157,8 +157,8 @@ mod tests {
             let back = current_for_dp_limit_a(&p, dp * 1e6) * 1e3;
             assert!((back - i_ma).abs() < 1e-9);
         }
-        // Slope 22.38 MPa/A and offset −1.968 MPa (docs/model.md §2).
-        let slope = (static_dp_limit_pa(&p, 1.0) - static_dp_limit_pa(&p, 0.0)) * 1e-6;
+        // Slope 22.38 MPa/A and offset −1.968 MPa (docs/model.md §2), linear up to the knee.
+        let slope = (static_dp_limit_pa(&p, 0.5) - static_dp_limit_pa(&p, 0.0)) * 2e-6;
         assert!((slope - 22.38).abs() < 0.02, "{slope}");
         assert!((static_dp_limit_pa(&p, 0.0) * 1e-6 + 1.968).abs() < 0.002);
     }

@@ -12,6 +12,9 @@ pub struct Magnet {
     kxv: f64,
     /// `l_0` (m), reluctance law only.
     l0: f64,
+    /// Saturation knee `I_k` (A) and span `I_w` (A).
+    sat_knee_a: f64,
+    sat_span_a: f64,
 }
 
 /// Magnet force and its partial derivatives at one operating point.
@@ -33,17 +36,41 @@ impl Magnet {
             ki: p.ki,
             kxv: p.kxv,
             l0: p.l0,
+            sat_knee_a: p.sat_current_a,
+            sat_span_a: p.sat_span_a,
         }
+    }
+
+    /// The current the flux follows (A) and its derivative in `I` (-): `I` itself up to the knee
+    /// `I_k`, then `I_k + I_w tanh((I − I_k)/I_w)` (odd in `I`), tangent to the line at the knee
+    /// and bounded by `I_k + I_w`: the iron saturates (docs/model.md §2, "Saturation").
+    #[inline]
+    pub fn effective_current(&self, current_a: f64) -> (f64, f64) {
+        let over = current_a.abs() - self.sat_knee_a;
+        if over <= 0.0 {
+            return (current_a, 1.0);
+        }
+        let th = (over / self.sat_span_a).tanh();
+        (
+            (self.sat_knee_a + self.sat_span_a * th).copysign(current_a),
+            1.0 - th * th,
+        )
+    }
+
+    /// Whether `current_a` (A) is beyond the linear range (the saturation is an estimate there).
+    pub fn saturates(&self, current_a: f64) -> bool {
+        current_a.abs() > self.sat_knee_a
     }
 
     /// Force at coil current `current_a` (A) and core position `x_m` (m).
     #[inline]
     pub fn force(&self, current_a: f64, x_m: f64) -> MagnetForce {
+        let (current_a, slope) = self.effective_current(current_a);
         match self.law {
             MagnetLaw::Linear => MagnetForce {
                 force_n: self.ki * current_a + self.kxv * x_m,
                 d_dx: self.kxv,
-                d_di: self.ki,
+                d_di: self.ki * slope,
             },
             MagnetLaw::Reluctance => {
                 // F = K_i I (l0/(l0+x))²: the air gap grows with x, so the force falls.
@@ -52,7 +79,7 @@ impl Magnet {
                 MagnetForce {
                     force_n: self.ki * current_a * r2,
                     d_dx: -2.0 * self.ki * current_a * r2 / (self.l0 + x_m),
-                    d_di: self.ki * r2,
+                    d_di: self.ki * r2 * slope,
                 }
             }
         }
@@ -62,6 +89,25 @@ impl Magnet {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_force_saturates_above_the_knee_and_is_linear_below_it() {
+        let p = ValveParams::default();
+        let m = Magnet::new(&p);
+        // Below the knee, exactly K_i I (bit for bit: the default runs do not move).
+        assert_eq!(m.force(0.16, 0.0).force_n, 13.15 * 0.16);
+        assert_eq!(m.force(0.5, 0.0).force_n, 13.15 * 0.5);
+        // Above it, less than the line, rising, and bounded by K_i (I_k + I_w).
+        let (f1, f2, f20) = (m.force(1.0, 0.0), m.force(2.0, 0.0), m.force(20.0, 0.0));
+        assert!(f1.force_n < 13.15 * 1.0 && f2.force_n > f1.force_n, "{f1:?} {f2:?}");
+        assert!(f20.force_n <= 13.15 * 1.0 + 1e-9 && f20.force_n > 13.15 * 0.999);
+        // Tangent at the knee, the slope falling above it.
+        let h = 1e-7;
+        let d = (m.force(0.5 + h, 0.0).force_n - m.force(0.5, 0.0).force_n) / h;
+        assert!((d / 13.15 - 1.0).abs() < 1e-5, "{d}");
+        assert!((f1.d_di - (m.force(1.0 + h, 0.0).force_n - f1.force_n) / h).abs() < 1e-4 * f1.d_di);
+        assert!(f2.d_di < f1.d_di && f1.d_di < 13.15);
+    }
 
     #[test]
     fn linear_law_matches_hand_value_and_reluctance_falls_with_gap() {

@@ -7,6 +7,7 @@ pub mod accumulator;
 pub mod battery;
 pub mod caliper;
 pub mod check_valve;
+pub mod coil;
 pub mod damping;
 pub mod fluid;
 pub mod inlet_valve;

@@ -7,7 +7,7 @@
 //! are integrated as quadrature states so the energy balance can be checked, not assumed.
 //!
 //! The Jacobian is by forward differences over the columns that can be non-zero (the quadrature
-//! states feed nothing back): an analytic one for 19 states is future work, and the Rosenbrock
+//! states feed nothing back): an analytic one for 20 states is future work, and the Rosenbrock
 //! methods tolerate the `√ε` error of a difference Jacobian at the tolerances used here.
 
 use super::inlet::{CORE_EVENT_KINDS, Core, G_CHECK, InletState, InletValve, Slide, Zone, event as core_event};
@@ -21,11 +21,12 @@ use crate::params::{CoilModel, ControllerKind, Params, TyreModel};
 use crate::physics::accumulator::{Accumulator, LpaStop, ReturnPump};
 use crate::physics::caliper::PvCurve;
 use crate::physics::check_valve::CheckValve;
+use crate::physics::coil::{Coil, DriverStage};
 use crate::physics::orifice::Orifice;
 use crate::physics::{battery, motor, tyre, vehicle};
 
 /// Size of the braking system's state.
-pub const N: usize = 19;
+pub const N: usize = 20;
 
 /// State indices (units in the doc of each).
 pub mod ix {
@@ -67,6 +68,8 @@ pub mod ix {
     pub const E_BATTERY_LOSS: usize = 17;
     /// Energy stored in the battery, `∫ V_oc I dt` (J).
     pub const E_BATTERY: usize = 18;
+    /// Inlet coil temperature (°C).
+    pub const T_COIL: usize = 19;
 }
 use ix::*;
 
@@ -88,6 +91,10 @@ pub mod event {
     pub const LPA_FULL: usize = CORE + 5;
     /// The accumulator's piston left a stop.
     pub const LPA_LEAVES_STOP: usize = CORE + 6;
+    /// The coil's current regulator reached its supply voltage (either sign).
+    pub const DRIVER_AT_SUPPLY: usize = CORE + 7;
+    /// The coil's current regulator is back within its supply.
+    pub const DRIVER_REGULATES: usize = CORE + 8;
 }
 
 const G_SEG_LO: usize = 2;
@@ -95,6 +102,8 @@ const G_SEG_HI: usize = 3;
 const G_STOP: usize = 5;
 /// Guard slot of the accumulator's stops.
 const G_LPA: usize = 7;
+/// Guard slot of the coil driver's supply limit.
+const G_DRIVER: usize = 9;
 /// The time over which a flow off an accumulator stop is expressed as a volume for its guard (s).
 const LPA_GUARD_TIME_S: f64 = 1e-3;
 
@@ -115,6 +124,8 @@ pub struct BrakingMode {
     pub check_open: bool,
     /// Where the accumulator's piston is.
     pub lpa: LpaStop,
+    /// Where the coil's current regulator is (always `Regulating` for a voltage driver).
+    pub driver: DriverStage,
     /// The accumulator volumes at which its piston last reached its empty and its full stop
     /// (m³; 0 and the capacity to begin with, then within an event tolerance of them).
     pub lpa_low_m3: f64,
@@ -197,9 +208,8 @@ pub struct BrakingSystem {
     /// Front and rear axle inertias (kg·m²); the front one carries the motor rotor.
     j_front: f64,
     j_rear: f64,
-    /// Coil resistance at its temperature and at the driver's reference (Ω).
-    r_coil: f64,
-    r_coil_ref: f64,
+    /// The inlet coil and its driver.
+    coil: Coil,
     dt_sample_s: f64,
     v_stop_m_s: f64,
     scales: Vector<N>,
@@ -219,6 +229,7 @@ impl BrakingSystem {
         scales[VIN] = clearance;
         scales[VLPA] = clearance;
         scales[COIL] = 0.1;
+        scales[T_COIL] = 100.0;
         scales[SPEED] = v0;
         scales[DIST] = v0;
         scales[OMEGA_F] = omega0;
@@ -244,9 +255,12 @@ impl BrakingSystem {
             pwm: PwmController::new(p),
             j_front: 2.0 * p.tyre.j_wheel + p.motor.j_rotor * ratio * ratio,
             j_rear: 2.0 * p.tyre.j_wheel,
-            r_coil: p.coil.resistance_ohm(),
-            // The driver applies R I_cmd with the resistance the ECU believes (docs/model.md §10.4).
-            r_coil_ref: p.ecu.coil(&p.coil).driver_r_ohm,
+            // A voltage driver applies R I_cmd with the resistance the ECU believes (docs/model.md §10.4).
+            coil: Coil::new(
+                &p.coil,
+                p.ecu.coil(&p.coil).driver_r_ohm,
+                p.ecu.coil_temperature == crate::params::CoilTemperature::Measured,
+            ),
             dt_sample_s: 1.0 / p.control.sample_hz,
             v_stop_m_s: p.vehicle.v_stop_kmh / 3.6,
             scales,
@@ -273,6 +287,7 @@ impl BrakingSystem {
         y[OMEGA_F] = v0 / p.tyre.radius;
         y[OMEGA_R] = v0 / p.tyre.radius;
         y[SOC] = p.battery.soc0;
+        y[T_COIL] = p.coil.temp_c;
         y
     }
 
@@ -380,7 +395,8 @@ impl BrakingSystem {
         f[COIL] = match p.coil.model {
             CoilModel::Direct => 0.0,
             CoilModel::FirstOrder => {
-                (self.r_coil_ref * mode.ctrl.inlet_current_a - self.r_coil * y[COIL]) / p.coil.inductance_h
+                self.coil
+                    .current_rate_a_s(y[COIL], y[T_COIL], mode.ctrl.inlet_current_a, mode.driver)
             }
         };
         f[TORQUE] = motor::torque_rate_nm_s(&p.motor, mode.ctrl.torque_cmd_nm, y[TORQUE]);
@@ -471,6 +487,7 @@ impl BrakingSystem {
         f[E_MOTOR_LOSS] = p_mech - p_elec;
         f[E_BATTERY_LOSS] = i_batt * i_batt * b.r_int;
         f[E_BATTERY] = b.v_oc * i_batt;
+        f[T_COIL] = self.coil.heating_rate_k_s(y[COIL], y[T_COIL]);
 
         let snap = Snapshot {
             pm_pa: pm,
@@ -553,10 +570,30 @@ impl BrakingSystem {
         k as f64 * self.dt_sample_s
     }
 
-    /// The coil follows a new command at once in the direct model.
-    fn apply_current(&self, y: &mut Vector<N>, mode: &BrakingMode) {
-        if self.params.coil.model == CoilModel::Direct {
-            y[COIL] = mode.ctrl.inlet_current_a;
+    /// The coil follows a new command at once in the direct model; a current regulator's stage
+    /// is the one the new command puts it in.
+    fn apply_current(&self, y: &mut Vector<N>, mode: &mut BrakingMode) {
+        match self.params.coil.model {
+            CoilModel::Direct => y[COIL] = mode.ctrl.inlet_current_a,
+            CoilModel::FirstOrder => {
+                mode.driver = self.coil.stage(y[COIL], y[T_COIL], mode.ctrl.inlet_current_a);
+            }
+        }
+    }
+
+    /// Whether the driver's supply keeps the coil from its command at this state.
+    pub fn supply_limits(&self, y: &Vector<N>, mode: &BrakingMode) -> bool {
+        self.params.coil.model == CoilModel::FirstOrder && self.coil.supply_limits(y[T_COIL], mode.ctrl.inlet_current_a)
+    }
+
+    /// The guard of the driver's stage (V): infinite unless a current regulator drives a
+    /// first-order coil.
+    fn driver_guard(&self, y: &Vector<N>, mode: &BrakingMode) -> f64 {
+        match self.params.coil.model {
+            CoilModel::Direct => f64::INFINITY,
+            CoilModel::FirstOrder => self
+                .coil
+                .guard_v(y[COIL], y[T_COIL], mode.ctrl.inlet_current_a, mode.driver),
         }
     }
 }
@@ -583,6 +620,8 @@ impl HybridSystem<N> for BrakingSystem {
         "lpa_empty",
         "lpa_full",
         "lpa_leaves_stop",
+        "driver_at_supply",
+        "driver_regulates",
     ];
     const BREAKPOINT_KIND: usize = event::INPUT_BREAKPOINT;
 
@@ -603,7 +642,7 @@ impl HybridSystem<N> for BrakingSystem {
         jac.fill(0.0);
         // Columns of states that feed back into the dynamics; the energy integrals, the distance
         // and the delivered volume feed nothing.
-        const COLUMNS: [usize; 10] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC];
+        const COLUMNS: [usize; 11] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC, T_COIL];
         for &j in &COLUMNS {
             // Just off the seat the laminar slot flow grows as x², so a step of the stroke's
             // scale would be a large part of x: the core's column steps relative to x itself,
@@ -634,6 +673,7 @@ impl HybridSystem<N> for BrakingSystem {
         let pm = self.pm.eval(t).0;
         g[G_CHECK] = self.check.guard_m3(mode.check_open, y[VW], &self.caliper, pm);
         g[G_LPA] = self.lpa_guard(pm, y, mode);
+        g[G_DRIVER] = self.driver_guard(y, mode);
         let held = || {
             let (x, _, zone) = self.inlet.effective(mode.core, mode.zone, y[X], 0.0);
             self.core_force_at(t, y, mode, x, zone)
@@ -654,6 +694,16 @@ impl HybridSystem<N> for BrakingSystem {
                 event::CALIPER_PHASE
             }
             G_STOP => event::VEHICLE_STOP,
+            G_DRIVER => {
+                mode.driver = self
+                    .coil
+                    .next_stage(mode.driver, y[COIL], y[T_COIL], mode.ctrl.inlet_current_a);
+                if mode.driver == DriverStage::Regulating {
+                    event::DRIVER_REGULATES
+                } else {
+                    event::DRIVER_AT_SUPPLY
+                }
+            }
             G_CHECK => {
                 mode.check_open = !mode.check_open;
                 event::CHECK_VALVE
@@ -709,6 +759,7 @@ impl HybridSystem<N> for BrakingSystem {
             lpa: LpaStop::Empty,
             lpa_low_m3: 0.0,
             lpa_high_m3: self.lpa.capacity_m3(),
+            driver: DriverStage::Regulating,
             ctrl: ControllerState::default(),
         };
         let pw = self.caliper.pressure(y[VW], mode.segment).0;
@@ -814,6 +865,7 @@ impl HybridSystem<N> for BrakingSystem {
         g[G_STOP] = self.scales[SPEED];
         g[G_CHECK] = self.scales[VW];
         g[G_LPA] = self.scales[VW];
+        g[G_DRIVER] = self.coil.supply_v();
         g
     }
 

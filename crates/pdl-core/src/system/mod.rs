@@ -12,7 +12,7 @@ pub type Vector<const N: usize> = SVector<f64, N>;
 pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
 
 /// Largest number of guard functions a system may have.
-pub const MAX_GUARDS: usize = 9;
+pub const MAX_GUARDS: usize = 10;
 
 /// Largest number of event kinds a system may name.
 pub const MAX_EVENT_KINDS: usize = 20;
