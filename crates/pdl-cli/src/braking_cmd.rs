@@ -135,7 +135,18 @@ fn panels(c: &BrakingColumns) -> Vec<crate::plot::Panel> {
             "pressure (MPa)",
             vec![one("p_regen", 2, &c.p_regen_mpa)],
         ),
-        Panel::curves("Inlet coil current", t, "current (mA)", vec![one("I", 3, &c.i_ma)]),
+        Panel::curves(
+            "Inlet coil current",
+            t,
+            "current (mA)",
+            vec![one("I_cmd (command)", 0, &c.i_cmd_ma), one("I", 3, &c.i_ma)],
+        ),
+        Panel::curves(
+            "Inlet coil temperature",
+            t,
+            "temperature (°C)",
+            vec![one("T_coil", 4, &c.t_coil_c)],
+        ),
     ]
 }
 

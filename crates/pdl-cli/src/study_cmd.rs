@@ -496,6 +496,21 @@ fn fmt(x: f64) -> String {
     }
 }
 
+/// The first lines of a study's table: what was simulated, how many `noun` ran and failed.
+fn print_heading(study: &Study, s: &StudySummary, noun: &str) {
+    outln!(
+        "scenario {} ({}), {} {noun}: {} ok, {} failed",
+        study.scenario.name(),
+        study.scenario.describe(&study.nominal),
+        s.runs,
+        s.ok,
+        s.runs - s.ok
+    );
+    for (kind, n) in &s.failures {
+        outln!("  failed: {n} {kind}");
+    }
+}
+
 fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: StudyFormat) {
     let params = study.design.params();
     let sweep_slopes: Vec<Slope> = if params.len() == 1 && !kept.is_empty() {
@@ -514,17 +529,7 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
     match format {
         StudyFormat::Json => outln!("{}", summary_json(study, s, kept, &sweep_slopes)),
         StudyFormat::Table => {
-            outln!(
-                "scenario {} ({}), {} runs: {} ok, {} failed",
-                study.scenario.name(),
-                study.scenario.describe(&study.nominal),
-                s.runs,
-                s.ok,
-                s.runs - s.ok
-            );
-            for (kind, n) in &s.failures {
-                outln!("  failed: {n} {kind}");
-            }
+            print_heading(study, s, "runs");
             if !kept.is_empty() {
                 let head: Vec<String> = params
                     .iter()
@@ -651,17 +656,7 @@ fn print_robustness(study: &Study, s: &StudySummary, nominal: Option<&[f64]>, fo
             outln!("{out}");
         }
         StudyFormat::Table => {
-            outln!(
-                "scenario {} ({}), {} units: {} ok, {} failed",
-                study.scenario.name(),
-                study.scenario.describe(&study.nominal),
-                s.runs,
-                s.ok,
-                s.runs - s.ok
-            );
-            for (kind, n) in &s.failures {
-                outln!("  failed: {n} {kind}");
-            }
+            print_heading(study, s, "units");
             if let Design::MonteCarlo(mc) = &study.design {
                 outln!(
                     "tolerances: {}; sampling {}, seed {}",

@@ -585,10 +585,10 @@ pub struct ControlParams {
     /// the caliper would first have to travel its clearance (about 0.1 s). Default 0.1e6, the end
     /// of the clearance phase (`k_wp x_wm`).
     pub prefill_pa: f64,
-    /// End of the pre-fill: how much earlier than the coil's `L/R` and half a sample the inlet is
-    /// shut before `p_w` (rising) reaches the pre-fill, for the core's travel from the open stop
-    /// (s). Default 0.005: the blend error is flat within 10 % from 3 to 20 ms
-    /// (docs/model.md §10).
+    /// End of the pre-fill: how much earlier than the coil's lag (the current regulator's time
+    /// constant, or `L/R` with a voltage driver) and half a sample the inlet is shut before `p_w`
+    /// (rising) reaches the pre-fill, for the core's travel from the open stop (s). Default
+    /// 0.005: the blend error is flat within 10 % from 3 to 20 ms (docs/model.md §10).
     pub inlet_engage_lead_s: f64,
     /// PDL: the inlet is engaged at the end of the pre-fill, and held shut, at a `Δp` limit of
     /// no less than `1 +` this margin times the valve's smallest stable `Δp`

@@ -46,12 +46,13 @@ pub struct EcuParams {
     pub magnet: MagnetLaw,
     /// The ECU's air gap `l_0` of the reluctance law (m). Default: `valve.l0`'s default.
     pub l0: f64,
-    /// The coil resistance the ECU's driver and its coil model assume (Ω): the driver applies
-    /// `R I_cmd`, and the ECU times the coil's `L/R` with it. It cannot see the coil's
-    /// temperature. Default: `coil.r_ohm`'s default (the coil at its reference temperature).
+    /// The coil resistance a voltage driver and the ECU's coil model assume (Ω), with
+    /// `coil.driver = voltage`: the driver applies `R I_cmd`, and the ECU times the coil's `L/R`
+    /// with it (a current regulator uses neither). Default: `coil.r_ohm`'s default (the coil at
+    /// its reference temperature).
     pub coil_r_ohm: f64,
-    /// The coil inductance the ECU's coil model assumes (H). Default: `coil.inductance_h`'s
-    /// default.
+    /// The coil inductance the ECU's coil model assumes with a voltage driver (H). Default:
+    /// `coil.inductance_h`'s default.
     pub coil_inductance_h: f64,
     /// What the voltage driver knows of the coil's temperature. Default `ignored` (it applies
     /// `R_ecu I_cmd`); `measured`: it applies `R_ecu (1 + α (T − T_ref)) I_cmd` with `T` the

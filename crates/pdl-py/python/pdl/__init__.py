@@ -281,7 +281,8 @@ class BrakingResult(_Trace):
              [("p_m (demand)", a["pm_mpa"]), ("p_equiv = p_regen + p_w", a["p_equiv_mpa"])]),
             ("Master and wheel cylinder", "pressure (MPa)", [("p_m", a["pm_mpa"]), ("p_w", a["pw_mpa"])]),
             ("Regenerative braking, equivalent pressure", "pressure (MPa)", [("p_regen", a["p_regen_mpa"])]),
-            ("Inlet coil current", "current (mA)", [("I", a["i_ma"])]),
+            ("Inlet coil current", "current (mA)", [("I_cmd (command)", a["i_cmd_ma"]), ("I", a["i_ma"])]),
+            ("Inlet coil temperature", "temperature (°C)", [("T_coil", a["t_coil_c"])]),
         ]
         for ax, (title, label, series) in zip(axes.flat, panels):
             for name, y in series:
@@ -290,7 +291,6 @@ class BrakingResult(_Trace):
             ax.set_ylabel(label)
             if len(series) > 1:
                 ax.legend()
-        axes.flat[-1].set_visible(False)
         for ax in axes[-1]:
             ax.set_xlabel("time (s)")
         s = self.summary
