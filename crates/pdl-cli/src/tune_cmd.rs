@@ -72,6 +72,21 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
             })
             .collect::<Result<_, CliError>>()?,
     };
+    // Every value of every list must be a valid parameter on its own: bad input before any run
+    // (exit 2), not a failed run (each value is checked once, not every combination).
+    for (axis, flag) in grid
+        .axes
+        .iter()
+        .zip(["--hz", "--kp", "--ki", "--deadband-kpa", "--hold-band-kpa", "--tau-ms"])
+    {
+        for &v in &axis.values {
+            let mut p = base.clone();
+            axis.param
+                .set(&mut p, v)
+                .and_then(|()| p.validate())
+                .map_err(|e| crate::flag_error(e, flag))?;
+        }
+    }
     let studies = BrakingScenario::ALL
         .iter()
         .map(|sc| {

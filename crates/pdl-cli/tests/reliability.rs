@@ -38,6 +38,20 @@ const MC: &str = "mc --tol ks=norm:5% --progress off";
 
 /// The cases a plain run can show.
 const CASES: &[Case] = &[
+    // The coil's driver (issue 17): an unknown driver, and a regulator time constant of 0 in
+    // `tune-pwm`'s list, refused before any run.
+    Case {
+        id: "coil-unknown-driver",
+        files: &[],
+        args: "braking --set coil.driver=pwm --out b.csv",
+        needle: "expected `voltage` or `current`",
+    },
+    Case {
+        id: "tune-pwm-zero-tau",
+        files: &[],
+        args: "tune-pwm --tau-ms 0 --progress off",
+        needle: "--tau-ms coil.regulator_tau_s = 0: must be > 0 s",
+    },
     // `pdl compare` over tolerances (issue 17): a study's flags without tolerances, and a
     // tolerance of an unknown parameter, refused before any run, no file.
     Case {
