@@ -196,6 +196,9 @@ proptest! {
         method in 0..Method::ALL.len(),
         dry in any::<bool>(),
         friction_n in 0.0..0.02f64,
+        voltage_driver in any::<bool>(),
+        gain_error in -0.05..0.05f64,
+        supply_v in 6.0..16.0f64,
     ) {
         let method = Method::ALL[method];
         let pedal = Profile::Table { points: vec![[1.0, 0.0], [1.0 + ramp_s, plateau_mpa * 1e6]] };
@@ -210,6 +213,13 @@ proptest! {
         if dry {
             (p.valve.friction_n, p.valve.stiction_n) = (friction_n, 1.5 * friction_n);
         }
+        // The coil's driver (docs/model.md §10.1): either kind, the regulator's gain off by up
+        // to 5 %, a supply from a weak battery's 6 V (the regulator then spends long at its
+        // limit) to 16 V.
+        if voltage_driver {
+            p.coil.driver = pdl_core::params::CoilDriver::Voltage;
+        }
+        (p.coil.gain_error, p.coil.supply_v) = (gain_error, supply_v);
         prop_assume!(p.validate().is_ok());
         let sys = BrakingSystem::new(&p);
         let mut range = BrakeRange(&sys, &p, Range::new(plateau_mpa * 1e6));
@@ -222,6 +232,16 @@ proptest! {
         let k = run.kpis;
         prop_assert!(k.energy_balance_error_rel < 1e-6, "{}: energy balance {:e}", method.name(), k.energy_balance_error_rel);
         prop_assert!(k.volume_error_rel < 1e-6, "{}: volume {:e}", method.name(), k.volume_error_rel);
+        // The supply bounds the coil current, `I ≤ V_s / R(T_0)` (the coil only warms), and the
+        // coil warms by its Joule heat alone: not below where it started, and by at most all of
+        // `I_max² R(T_max)` over the whole run with none lost to the block.
+        let x = k.extremes;
+        let reach = supply_v / p.coil.resistance_ohm();
+        prop_assert!(x.current_max_a <= reach * (1.0 + 1e-6), "{}: I up to {} A, V_s/R = {reach} A", method.name(), x.current_max_a);
+        let heat_bound_k = x.current_max_a.powi(2) * p.coil.resistance_at_ohm(x.coil_temp_max_c)
+            * (k.stop_time_s + 1.0) / p.coil.thermal_capacity_j_per_k;
+        prop_assert!(x.coil_temp_max_c >= p.coil.temp_c && x.coil_temp_max_c <= p.coil.temp_c + heat_bound_k * (1.0 + 1e-6),
+            "{}: coil to {} °C, at most +{heat_bound_k} K", method.name(), x.coil_temp_max_c);
         let xm = p.valve.xm;
         prop_assert!(r.x.0 >= -STROKE_SLACK * xm && r.x.1 <= xm * (1.0 + STROKE_SLACK), "{}: x in [{:e}, {:e}]", method.name(), r.x.0, r.x.1);
         // When the de-energised inlet opens wide the wheel equalises with the pedal with a time
