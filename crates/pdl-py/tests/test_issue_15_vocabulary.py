@@ -137,9 +137,10 @@ def test_pictures_are_titled_with_units():
     assert fig.axes[1].get_ylabel() == "x (mm)" and "140 mA" in fig._suptitle.get_text()
     fig = pdl.simulate_braking("mild").plot()
     shown = [ax for ax in fig.axes if ax.get_visible()]
-    assert len(shown) == 5 and all(ax.get_title() for ax in shown)
-    # A legend only where a panel has more than one curve.
-    assert [ax.get_legend() is not None for ax in shown] == [False, True, True, False, False]
+    assert len(shown) == 6 and all(ax.get_title() for ax in shown)
+    # A legend only where a panel has more than one curve (the current beside its command).
+    assert [ax.get_legend() is not None for ax in shown] == [False, True, True, False, True, False]
+    assert shown[-1].get_ylabel() == "temperature (°C)"
     sweep = pdl.sweep({"ks": [320.0, 340.0, 360.0]}, scenario="fig7")
     fig = pdl.plot_study(sweep)
     assert "dp_final_mpa" in [ax.get_title() for ax in fig.axes]
