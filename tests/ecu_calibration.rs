@@ -4,7 +4,7 @@
 mod presets;
 
 use pdl_core::fit::{StaticPoint, fit_static};
-use pdl_core::params::{Params, Profile};
+use pdl_core::params::Params;
 use pdl_core::scenario::{BrakingScenario, PEDAL_TIME_S};
 
 /// A valve off nominal as a production spread makes it: `K_i` −4 %, `x_0` +0.05 mm.
@@ -13,27 +13,16 @@ fn off_nominal(p: &mut Params) {
     p.valve.x0 += 0.05e-3;
 }
 
-/// The end-of-line measurement: the limited Δp the valve settles at, inlet ramped slowly to
-/// 6 MPa at each current, with a deterministic 5 kPa (RMS) measurement noise.
+/// The end-of-line measurement: the rig's settled Δp at its ten currents (120-210 mA, a slow
+/// ramp to 6 MPa; `fit::end_of_line_points`) with a deterministic 5 kPa (RMS) measurement noise.
 fn measure(plant: &Params) -> Vec<StaticPoint> {
-    (0..10)
-        .map(|k| {
-            let current_a = 0.12 + 0.01 * k as f64;
-            let mut p = plant.clone();
-            p.inputs.current_a = Profile::Constant { value: current_a };
-            p.inputs.pm_pa = Profile::Ramp {
-                t_start_s: 0.1,
-                t_end_s: 3.1,
-                from: 0.0,
-                to: 6e6,
-            };
-            p.inputs.t_end_s = 3.5;
-            let run = pdl_core::valve_run::simulate(&p, &mut ()).expect("valve run");
-            let noise_pa = 5e3 * std::f64::consts::SQRT_2 * (2.399_963 * k as f64 + 0.7).sin();
-            StaticPoint {
-                current_a,
-                dp_pa: run.kpis.dp_final_pa + noise_pa,
-            }
+    pdl_core::fit::end_of_line_points(plant)
+        .expect("valve runs")
+        .into_iter()
+        .enumerate()
+        .map(|(k, pt)| StaticPoint {
+            dp_pa: pt.dp_pa + 5e3 * std::f64::consts::SQRT_2 * (2.399_963 * k as f64 + 0.7).sin(),
+            ..pt
         })
         .collect()
 }

@@ -150,7 +150,7 @@ pub enum CoilDriver {
 }
 
 /// Inlet-valve coil and its driver (docs/model.md §10.1).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CoilParams {
     /// Coil model. Default `first_order` (see [`CoilModel`]).
@@ -246,16 +246,6 @@ impl CoilParams {
     #[inline]
     pub fn regulated_target_a(&self, cmd_a: f64) -> f64 {
         (cmd_a * (1.0 + self.gain_error) + self.offset_a).max(0.0)
-    }
-
-    /// Time constant of the coil current behind its command (s): 0 for a direct coil, the
-    /// regulator's for a current driver, `L/R` for a voltage driver.
-    pub fn lag_s(&self) -> f64 {
-        match (self.model, self.driver) {
-            (CoilModel::Direct, _) => 0.0,
-            (CoilModel::FirstOrder, CoilDriver::Current) => self.regulator_tau_s,
-            (CoilModel::FirstOrder, CoilDriver::Voltage) => self.inductance_h / self.resistance_ohm(),
-        }
     }
 }
 

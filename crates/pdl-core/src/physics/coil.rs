@@ -21,19 +21,13 @@ pub enum DriverStage {
 /// The coil and its driver, with the constants derived once.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coil {
-    driver: CoilDriver,
-    inductance_h: f64,
+    /// The coil's and driver's parameters (its resistance law and the regulator's target are
+    /// theirs, [`CoilParams::resistance_at_ohm`], [`CoilParams::regulated_target_a`]).
+    p: CoilParams,
     inv_inductance: f64,
-    r_ohm: f64,
-    alpha_per_k: f64,
-    temp_ref_c: f64,
-    temp_block_c: f64,
     inv_capacity: f64,
     inv_thermal_resistance: f64,
-    supply_v: f64,
     inv_tau: f64,
-    gain: f64,
-    offset_a: f64,
     /// The resistance the voltage driver is calibrated to (Ω), and whether it corrects it for
     /// the coil's temperature.
     r_driver_ohm: f64,
@@ -45,19 +39,11 @@ impl Coil {
     /// docs/model.md §10.4), corrected for temperature if `temp_compensation`.
     pub fn new(p: &CoilParams, r_driver_ohm: f64, temp_compensation: bool) -> Self {
         Coil {
-            driver: p.driver,
-            inductance_h: p.inductance_h,
+            p: *p,
             inv_inductance: 1.0 / p.inductance_h,
-            r_ohm: p.r_ohm,
-            alpha_per_k: p.alpha_per_k,
-            temp_ref_c: p.temp_ref_c,
-            temp_block_c: p.temp_c,
             inv_capacity: 1.0 / p.thermal_capacity_j_per_k,
             inv_thermal_resistance: 1.0 / p.thermal_resistance_k_per_w,
-            supply_v: p.supply_v,
             inv_tau: 1.0 / p.regulator_tau_s,
-            gain: 1.0 + p.gain_error,
-            offset_a: p.offset_a,
             r_driver_ohm,
             temp_compensation,
         }
@@ -66,7 +52,7 @@ impl Coil {
     /// Resistance at `temp_c` (°C) (Ω).
     #[inline]
     pub fn resistance_ohm(&self, temp_c: f64) -> f64 {
-        self.r_ohm * (1.0 + self.alpha_per_k * (temp_c - self.temp_ref_c))
+        self.p.resistance_at_ohm(temp_c)
     }
 
     /// The resistance a voltage driver applies its command through (Ω): the one it is
@@ -74,7 +60,7 @@ impl Coil {
     #[inline]
     fn voltage_driver_r_ohm(&self, temp_c: f64) -> f64 {
         if self.temp_compensation {
-            self.r_driver_ohm * (1.0 + self.alpha_per_k * (temp_c - self.temp_ref_c))
+            self.r_driver_ohm * (1.0 + self.p.alpha_per_k * (temp_c - self.p.temp_ref_c))
         } else {
             self.r_driver_ohm
         }
@@ -83,24 +69,24 @@ impl Coil {
     /// The current regulator's target for a command (A), `I_cmd (1 + ε_g) + ε_0` and ≥ 0.
     #[inline]
     fn target_a(&self, cmd_a: f64) -> f64 {
-        (cmd_a * self.gain + self.offset_a).max(0.0)
+        self.p.regulated_target_a(cmd_a)
     }
 
     /// The voltage a current regulator asks for at current `i_a` (A), coil temperature
     /// `temp_c` and command `cmd_a` (V): `R(T) I + L (I_t − I)/τ`.
     #[inline]
     fn regulator_voltage_v(&self, i_a: f64, temp_c: f64, cmd_a: f64) -> f64 {
-        self.resistance_ohm(temp_c) * i_a + self.inductance_h * (self.target_a(cmd_a) - i_a) * self.inv_tau
+        self.resistance_ohm(temp_c) * i_a + self.p.inductance_h * (self.target_a(cmd_a) - i_a) * self.inv_tau
     }
 
     /// `dI/dt` (A/s) at current `i_a`, temperature `temp_c`, command `cmd_a` and stage.
     #[inline]
     pub fn current_rate_a_s(&self, i_a: f64, temp_c: f64, cmd_a: f64, stage: DriverStage) -> f64 {
-        let v = match (self.driver, stage) {
-            (CoilDriver::Voltage, _) => (self.voltage_driver_r_ohm(temp_c) * cmd_a).min(self.supply_v),
+        let v = match (self.p.driver, stage) {
+            (CoilDriver::Voltage, _) => (self.voltage_driver_r_ohm(temp_c) * cmd_a).min(self.p.supply_v),
             (CoilDriver::Current, DriverStage::Regulating) => return (self.target_a(cmd_a) - i_a) * self.inv_tau,
-            (CoilDriver::Current, DriverStage::AtSupply) => self.supply_v,
-            (CoilDriver::Current, DriverStage::AtNegativeSupply) => -self.supply_v,
+            (CoilDriver::Current, DriverStage::AtSupply) => self.p.supply_v,
+            (CoilDriver::Current, DriverStage::AtNegativeSupply) => -self.p.supply_v,
         };
         (v - self.resistance_ohm(temp_c) * i_a) * self.inv_inductance
     }
@@ -109,20 +95,20 @@ impl Coil {
     /// what flows to the block.
     #[inline]
     pub fn heating_rate_k_s(&self, i_a: f64, temp_c: f64) -> f64 {
-        (i_a * i_a * self.resistance_ohm(temp_c) - (temp_c - self.temp_block_c) * self.inv_thermal_resistance)
+        (i_a * i_a * self.resistance_ohm(temp_c) - (temp_c - self.p.temp_c) * self.inv_thermal_resistance)
             * self.inv_capacity
     }
 
     /// The stage a current regulator is in at this state (its voltage within the supply, or at
     /// which end); always `Regulating` for a voltage driver.
     pub fn stage(&self, i_a: f64, temp_c: f64, cmd_a: f64) -> DriverStage {
-        if self.driver == CoilDriver::Voltage {
+        if self.p.driver == CoilDriver::Voltage {
             return DriverStage::Regulating;
         }
         let v = self.regulator_voltage_v(i_a, temp_c, cmd_a);
-        if v > self.supply_v {
+        if v > self.p.supply_v {
             DriverStage::AtSupply
-        } else if v < -self.supply_v {
+        } else if v < -self.p.supply_v {
             DriverStage::AtNegativeSupply
         } else {
             DriverStage::Regulating
@@ -133,14 +119,14 @@ impl Coil {
     /// regulating, how far past it the regulator still asks while at a limit. Infinite for a
     /// voltage driver.
     pub fn guard_v(&self, i_a: f64, temp_c: f64, cmd_a: f64, stage: DriverStage) -> f64 {
-        if self.driver == CoilDriver::Voltage {
+        if self.p.driver == CoilDriver::Voltage {
             return f64::INFINITY;
         }
         let v = self.regulator_voltage_v(i_a, temp_c, cmd_a);
         match stage {
-            DriverStage::Regulating => (self.supply_v - v).min(v + self.supply_v),
-            DriverStage::AtSupply => v - self.supply_v,
-            DriverStage::AtNegativeSupply => -self.supply_v - v,
+            DriverStage::Regulating => (self.p.supply_v - v).min(v + self.p.supply_v),
+            DriverStage::AtSupply => v - self.p.supply_v,
+            DriverStage::AtNegativeSupply => -self.p.supply_v - v,
         }
     }
 
@@ -162,15 +148,15 @@ impl Coil {
     /// regulator's target needs more than `V_s` through `R(T)`, or a voltage driver's `R_ecu
     /// I_cmd` is more than `V_s`.
     pub fn supply_limits(&self, temp_c: f64, cmd_a: f64) -> bool {
-        match self.driver {
-            CoilDriver::Current => self.target_a(cmd_a) * self.resistance_ohm(temp_c) > self.supply_v,
-            CoilDriver::Voltage => self.voltage_driver_r_ohm(temp_c) * cmd_a > self.supply_v,
+        match self.p.driver {
+            CoilDriver::Current => self.target_a(cmd_a) * self.resistance_ohm(temp_c) > self.p.supply_v,
+            CoilDriver::Voltage => self.voltage_driver_r_ohm(temp_c) * cmd_a > self.p.supply_v,
         }
     }
 
     /// The supply voltage (V), the scale of the stage's guard.
     pub fn supply_v(&self) -> f64 {
-        self.supply_v
+        self.p.supply_v
     }
 }
 
