@@ -10,6 +10,7 @@ mod atomic_file;
 mod braking_cmd;
 mod csv_out;
 mod fit_cmd;
+mod fit_plot;
 mod parquet_out;
 mod plot;
 mod progress;
@@ -92,7 +93,18 @@ impl std::fmt::Display for CliError {
 
 /// The words the core uses for a name it cannot resolve (`parameter = kss: …`), where the CLI
 /// puts its flag instead.
-const CONCEPTS: [&str; 6] = ["parameter", "tolerance", "scenario", "metric", "spec", "controller"];
+const CONCEPTS: [&str; 10] = [
+    "parameter",
+    "tolerance",
+    "scenario",
+    "metric",
+    "spec",
+    "controller",
+    "fit",
+    "bounds",
+    "loss",
+    "jacobian",
+];
 
 /// A core error about user text given to `flag`: the core names the parameter (or says
 /// `parameter` / `tolerance` when the name itself is wrong); the message names the flag.

@@ -434,3 +434,92 @@ fn tune_pwm_ranks_the_grid_and_the_default_gains_come_out_on_top() {
     // Two settings ranked, and the line naming the time constants.
     assert_eq!(text.lines().count(), 2 + 2 + 1, "{text}");
 }
+
+/// `pdl valve --out` traces of a perturbed valve, and `pdl fit --traces` on them (issue 17).
+fn perturbed_traces(dir: &Path) -> String {
+    let plant = [
+        "--set",
+        "valve.ki=12.624",
+        "--set",
+        "valve.x0=3.15mm",
+        "--dt-out-s",
+        "1e-3",
+    ];
+    let mut files = Vec::new();
+    for (name, pm, ma) in [("a.csv", "3.5", "140"), ("b.csv", "3", "190")] {
+        let out = dir.join(name);
+        let mut args = vec![
+            "valve",
+            "--pm-mpa",
+            pm,
+            "--current-ma",
+            ma,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(plant);
+        let o = pdl(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        files.push(out.display().to_string());
+    }
+    files.join(",")
+}
+
+#[test]
+fn fit_traces_recovers_a_perturbed_valve_from_its_own_trajectories_and_writes_a_parameter_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let traces = perturbed_traces(dir.path());
+    let out = dir.path().join("fitted.toml");
+    let plot = dir.path().join("fit.png");
+    let o = pdl(&[
+        "fit",
+        "--traces",
+        &traces,
+        "--fit",
+        "valve.ki,valve.x0",
+        "--out",
+        out.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("| valve.ki |") && text.contains("correlation:"), "{text}");
+    let fitted = pdl_core::Params::from_toml_str(&std::fs::read_to_string(&out).unwrap(), "fitted.toml").unwrap();
+    assert!((fitted.valve.ki / 12.624 - 1.0).abs() < 1e-4, "{}", fitted.valve.ki);
+    assert!((fitted.valve.x0 / 3.15e-3 - 1.0).abs() < 1e-4, "{}", fitted.valve.x0);
+    assert!(std::fs::metadata(&plot).unwrap().len() > 10_000);
+    // The fitted file drives the valve it describes: `--params` reads it back.
+    let o = pdl(&["valve", "--params", out.to_str().unwrap(), "--summary", "json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn a_fit_that_does_not_converge_exits_1_and_still_writes_its_best_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let traces = perturbed_traces(dir.path());
+    let out = dir.path().join("fitted.toml");
+    let o = pdl(&[
+        "fit",
+        "--traces",
+        &traces,
+        "--fit",
+        "valve.ki,valve.x0",
+        "--max-evaluations",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("did not converge (stopped: the evaluation budget ran out)"),
+        "{}",
+        stderr(&o)
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.contains("NOT converged"), "{text}");
+    let best = pdl_core::Params::from_toml_str(&text, "fitted.toml").unwrap();
+    assert!(best.valve.ki != pdl_core::Params::default().valve.ki);
+}

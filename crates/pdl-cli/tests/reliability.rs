@@ -109,6 +109,88 @@ const CASES: &[Case] = &[
         args: "fit --static s.csv --set ecu.ks=-1 --out e.toml",
         needle: "ecu.ks",
     },
+    // `pdl fit --traces` input (issue 17): each refused by name before any run, no file.
+    Case {
+        id: "fit-trace-too-few-rows",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,1,140,0.5\n0.01,1,140,0.5\n0.02,1,140,0.5\n0.03,1,140,0.5\n0.04,1,140,0.5\n",
+        )],
+        args: "fit --traces t.csv --fit valve.ki --out f.toml",
+        needle: "5 rows; a trace needs at least 10",
+    },
+    Case {
+        id: "fit-trace-missing-column",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,pw_mpa\n0,1,0.5\n0.01,1,0.5\n0.02,1,0.5\n0.03,1,0.5\n0.04,1,0.5\n0.05,1,0.5\n0.06,1,0.5\n0.07,1,0.5\n0.08,1,0.5\n0.09,1,0.5\n0.1,1,0.5\n0.11,1,0.5\n",
+        )],
+        args: "fit --traces t.csv --fit valve.ki --out f.toml",
+        needle: "no column `i_ma`",
+    },
+    Case {
+        id: "fit-trace-nan",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,0,140,0\n0.01,0.5,140,0.3\n0.02,1,140,0.6\n0.03,1.5,140,0.9\n0.04,2,140,nan\n0.05,2.5,140,1.5\n0.06,3,140,1.8\n0.07,3,140,2\n0.08,3,140,2\n0.09,3,140,2\n0.1,3,140,2\n0.11,3,140,2\n",
+        )],
+        args: "fit --traces t.csv --fit valve.ki --out f.toml",
+        needle: "line 6: pw_mpa `nan` is not a finite number",
+    },
+    Case {
+        id: "fit-unknown-parameter",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,0,140,0\n0.01,0.5,140,0.3\n0.02,1,140,0.6\n0.03,1.5,140,0.9\n0.04,2,140,1.2\n0.05,2.5,140,1.5\n0.06,3,140,1.8\n0.07,3,140,2\n0.08,3,140,2\n0.09,3,140,2\n0.1,3,140,2\n0.11,3,140,2\n",
+        )],
+        args: "fit --traces t.csv --fit valve.kii --out f.toml",
+        needle: "--fit valve.kii: no such parameter; closest: valve.ki",
+    },
+    Case {
+        id: "fit-not-the-plant",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,0,140,0\n0.01,0.5,140,0.3\n0.02,1,140,0.6\n0.03,1.5,140,0.9\n0.04,2,140,1.2\n0.05,2.5,140,1.5\n0.06,3,140,1.8\n0.07,3,140,2\n0.08,3,140,2\n0.09,3,140,2\n0.1,3,140,2\n0.11,3,140,2\n",
+        )],
+        args: "fit --traces t.csv --fit vehicle.mass --out f.toml",
+        needle: "--fit vehicle.mass: a dynamic fit fits the valve run's plant",
+    },
+    Case {
+        id: "fit-bounds-inverted",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,0,140,0\n0.01,0.5,140,0.3\n0.02,1,140,0.6\n0.03,1.5,140,0.9\n0.04,2,140,1.2\n0.05,2.5,140,1.5\n0.06,3,140,1.8\n0.07,3,140,2\n0.08,3,140,2\n0.09,3,140,2\n0.1,3,140,2\n0.11,3,140,2\n",
+        )],
+        args: "fit --traces t.csv --fit valve.ki --bounds ki=14:12 --out f.toml",
+        needle: "--bounds valve.ki = 14:12: bounds inverted",
+    },
+    Case {
+        id: "fit-bounds-not-fitted",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,0,140,0\n0.01,0.5,140,0.3\n0.02,1,140,0.6\n0.03,1.5,140,0.9\n0.04,2,140,1.2\n0.05,2.5,140,1.5\n0.06,3,140,1.8\n0.07,3,140,2\n0.08,3,140,2\n0.09,3,140,2\n0.1,3,140,2\n0.11,3,140,2\n",
+        )],
+        args: "fit --traces t.csv --fit valve.ki --bounds x0=3mm:3.2mm --out f.toml",
+        needle: "--bounds valve.x0: is not a fitted parameter",
+    },
+    Case {
+        id: "fit-starts-without-spread",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,0,140,0\n0.01,0.5,140,0.3\n0.02,1,140,0.6\n0.03,1.5,140,0.9\n0.04,2,140,1.2\n0.05,2.5,140,1.5\n0.06,3,140,1.8\n0.07,3,140,2\n0.08,3,140,2\n0.09,3,140,2\n0.1,3,140,2\n0.11,3,140,2\n",
+        )],
+        args: "fit --traces t.csv --fit valve.ki --starts 4 --out f.toml",
+        needle: "--starts 4: drawing starts needs a spread or both bounds for valve.ki",
+    },
+    Case {
+        id: "fit-traces-without-names",
+        files: &[(
+            "t.csv",
+            "t_s,pm_mpa,i_ma,pw_mpa\n0,0,140,0\n0.01,0.5,140,0.3\n0.02,1,140,0.6\n0.03,1.5,140,0.9\n0.04,2,140,1.2\n0.05,2.5,140,1.5\n0.06,3,140,1.8\n0.07,3,140,2\n0.08,3,140,2\n0.09,3,140,2\n0.1,3,140,2\n0.11,3,140,2\n",
+        )],
+        args: "fit --traces t.csv --out f.toml",
+        needle: "--fit <PATHS>",
+    },
     // Parameter files.
     Case {
         id: "params-malformed-toml",

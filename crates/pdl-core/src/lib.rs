@@ -4,7 +4,8 @@
 //! data) → [`physics`] (component laws), [`input`] → [`control`] (the ECU) → [`system`] (hybrid
 //! ODE systems) → [`solver`] (the integrator) → [`metrics`] (KPIs and their vocabulary) →
 //! [`trace`] → [`scenario`] → [`valve_run`], [`braking_run`] (runs and their summary tables) →
-//! [`batch`] (studies), [`fit`] (end-of-line calibration). See `ARCHITECTURE.md` (the order, checked against the imports) and
+//! [`fit`] (end-of-line calibration) → [`batch`] (studies) → [`trace_fit`] (the dynamic fit on
+//! the batch engine). See `ARCHITECTURE.md` (the order, checked against the imports) and
 //! `docs/model.md` (the specification).
 //!
 //! ```
@@ -20,6 +21,7 @@ pub mod control;
 pub mod csv_in;
 pub mod error;
 pub mod fit;
+pub mod trace_fit;
 
 pub mod input;
 pub mod limits;

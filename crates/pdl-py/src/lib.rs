@@ -23,6 +23,8 @@ use pdl_core::trace::{BrakingTrace, ColumnValues, ValveTrace};
 use pdl_core::valve_run::{self, ValveRun};
 use pdl_core::{ParamError as CoreParamError, PdlError as CorePdlError};
 
+mod fit;
+
 create_exception!(pdl, PdlError, PyException, "Base class of every error pdl raises.");
 create_exception!(
     pdl,
@@ -841,42 +843,6 @@ fn evaluate<'py>(
     Ok((arr.into_pyarray(py), cols.errors))
 }
 
-/// End-of-line static fit (docs/model.md §10.5): the ECU's law fitted to measured points
-/// (`i_ma` in mA, `dp_mpa` in MPa), expressed with `params`' ECU geometry.
-#[pyfunction]
-fn fit_static<'py>(
-    py: Python<'py>,
-    params: PyParams,
-    i_ma: Vec<f64>,
-    dp_mpa: Vec<f64>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let fit = shielded(|| {
-        let points = pdl_core::fit::static_points(&i_ma, &dp_mpa)?;
-        pdl_core::fit::fit_static(&points, &params.inner.ecu)
-    })?
-    .map_err(param_err)?;
-    let d = PyDict::new(py);
-    let l = &fit.line;
-    d.set_item("n", l.n)?;
-    d.set_item("ki_n_per_a", fit.ki_n_per_a)?;
-    d.set_item("ki_se_n_per_a", fit.ki_se_n_per_a)?;
-    d.set_item("x0_m", fit.x0_m)?;
-    d.set_item("x0_se_m", fit.x0_se_m)?;
-    d.set_item("slope_mpa_per_a", l.slope_pa_per_a * 1e-6)?;
-    d.set_item("slope_se_mpa_per_a", l.slope_se_pa_per_a * 1e-6)?;
-    d.set_item("intercept_mpa", l.intercept_pa * 1e-6)?;
-    d.set_item("intercept_se_mpa", l.intercept_se_pa * 1e-6)?;
-    d.set_item("r2", fit.r2)?;
-    d.set_item("residual_rms_mpa", fit.residual_rms_pa * 1e-6)?;
-    d.set_item(
-        "residuals_mpa",
-        fit.residuals_pa.iter().map(|r| r * 1e-6).collect::<Vec<f64>>(),
-    )?;
-    d.set_item("hysteresis_mpa", fit.hysteresis_pa.map(|h| h * 1e-6))?;
-    d.set_item("ecu_toml", fit.ecu_toml())?;
-    Ok(d)
-}
-
 /// The vocabulary of a run kind, `(name, unit, meaning)`: `valve` and `braking` summaries,
 /// `valve_columns` and `braking_columns` trajectories.
 #[pyfunction]
@@ -911,7 +877,10 @@ fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(vocabulary, m)?)?;
-    m.add_function(wrap_pyfunction!(fit_static, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::fit_static, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::fit, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::residuals, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::read_trace, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add("PdlError", py.get_type::<PdlError>())?;
     m.add("ParamError", py.get_type::<ParamError>())?;

@@ -12,15 +12,15 @@ pub mod sampling;
 pub mod scenario;
 pub mod summary;
 pub mod table;
+pub mod workers;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use rayon::prelude::*;
-
 pub use design::{Axis, Design, Distribution, Grid, MonteCarlo, Tolerance};
 pub use sampling::Sampling;
 pub use scenario::StudyScenario;
+pub use workers::{ThreadsError, Workers};
 
 use crate::error::{ParamError, PdlError};
 use crate::params::Params;
@@ -155,11 +155,6 @@ pub struct Progress {
     pub elapsed_s: f64,
 }
 
-/// The worker threads of a study could not be started (the system refused them).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("cannot start the worker threads: {0}")]
-pub struct ThreadsError(pub String);
-
 /// Wall time a chunk aims at: long enough to amortise the hand-over, short enough for prompt
 /// progress and cancellation.
 const CHUNK_TARGET_S: f64 = 0.25;
@@ -179,13 +174,8 @@ pub fn execute<E>(
 where
     E: From<ThreadsError>,
 {
-    let jobs = jobs.max(1);
-    let pool = if jobs > 1 {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build();
-        Some(pool.map_err(|e| ThreadsError(e.to_string()))?)
-    } else {
-        None
-    };
+    let workers = Workers::new(jobs)?;
+    let jobs = workers.jobs();
     let total = runs.end.min(study.len());
     let began = Instant::now();
     let mut next = runs.start;
@@ -201,10 +191,7 @@ where
                 Some(study.run(i))
             }
         };
-        let results: Vec<Option<RunRecord>> = match &pool {
-            Some(pool) => pool.install(|| (next..end).into_par_iter().map(one).collect()),
-            None => (next..end).map(one).collect(),
-        };
+        let results: Vec<Option<RunRecord>> = workers.map(next..end, one);
         let done: Vec<RunRecord> = results.into_iter().map_while(|r| r).collect();
         failed += done.iter().filter(|r| r.outcome.is_err()).count() as u64;
         let n_done = done.len() as u64;

@@ -12,6 +12,7 @@ carries its unit (``dp_final_mpa``, ``t_s``).
 from __future__ import annotations
 
 import numbers
+import os
 from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -35,6 +36,11 @@ __all__ = [
     "monte_carlo",
     "evaluate",
     "fit_static",
+    "fit",
+    "FitResult",
+    "read_trace",
+    "residuals",
+    "jacobian",
     "compare",
     "Comparison",
     "PdlError",
@@ -390,6 +396,16 @@ def _real(name: str, x: Any) -> float:
     return float(x)
 
 
+def _whole(name: str, x: Any) -> int:
+    """``x`` as an int if it is a whole number ≥ 0 below 2^64 (int, NumPy integer), never a bool
+    or a float."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Integral):
+        raise ParamError(f"{name} = {x!r}: must be a whole number")
+    if not 0 <= int(x) < 2**64:
+        raise ParamError(f"{name} = {x!r}: must be ≥ 0 and below 2^64")
+    return int(x)
+
+
 def _axes_spec(axes: Union[str, Mapping[str, Optional[Sequence[float]]]]) -> List[Tuple[str, Optional[List[float]]]]:
     if isinstance(axes, str):
         axes = {axes: None}
@@ -553,6 +569,226 @@ def fit_static(i_ma: Sequence[float], dp_mpa: Sequence[float], *, params: Option
     except (TypeError, ValueError) as e:
         raise ParamError(f"i_ma and dp_mpa must be sequences of numbers ({e})") from None
     return _pdl.fit_static(_params_of(params)._inner, i, dp)
+
+
+_TRACE_COLUMNS = ("t_s", "pm_mpa", "i_ma", "pw_mpa")
+
+TraceLike = Union[str, "os.PathLike[str]", Mapping[str, Any], Any]
+
+
+def read_trace(path: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
+    """A measured trace file, read and checked as ``pdl fit --traces`` reads it.
+
+    The CSV holds ``t_s,pm_mpa,i_ma,pw_mpa`` (other columns are ignored, so ``pdl valve --out``
+    files do). Returns ``{"name", "t_s", "pm_mpa", "i_ma", "pw_mpa"}`` with NumPy arrays; read a
+    file once and pass the dict to :func:`residuals` in a loop.
+    """
+    name, t, pm, i, pw = _pdl.read_trace(os.fspath(path))
+    return {"name": name, "t_s": np.asarray(t), "pm_mpa": np.asarray(pm), "i_ma": np.asarray(i), "pw_mpa": np.asarray(pw)}
+
+
+def _trace_items(traces: Union[TraceLike, Sequence[TraceLike]]) -> List[Any]:
+    """Traces as the engine takes them: a path stays a path; a mapping, DataFrame or
+    :class:`ValveResult` with the four columns becomes ``(name, t_s, pm_mpa, i_ma, pw_mpa)``."""
+    if isinstance(traces, (str, os.PathLike, _Trace)) or hasattr(traces, "keys") or hasattr(traces, "columns"):
+        traces = [traces]
+    items: List[Any] = []
+    for k, tr in enumerate(traces):
+        if isinstance(tr, (str, os.PathLike)):
+            items.append(os.fspath(tr))
+            continue
+        if isinstance(tr, _Trace):
+            tr = tr.arrays
+        try:
+            cols = [np.asarray(tr[c], dtype=np.float64).ravel().tolist() for c in _TRACE_COLUMNS]
+        except (KeyError, IndexError, TypeError, ValueError) as e:
+            raise ParamError(
+                f"traces[{k}]: must be a CSV path or a mapping / DataFrame with columns "
+                f"{', '.join(_TRACE_COLUMNS)} ({type(e).__name__}: {e})"
+            ) from None
+        name = str(tr["name"]) if hasattr(tr, "keys") and "name" in tr.keys() and not hasattr(tr, "columns") else f"trace {k}"
+        items.append((name, *cols))
+    if not items:
+        raise ParamError("traces: give at least one measured trace")
+    return items
+
+
+def _names_list(names: Union[str, Sequence[str]]) -> List[str]:
+    return [names] if isinstance(names, str) else [str(n) for n in names]
+
+
+def residuals(
+    x: Any,
+    names: Union[str, Sequence[str]],
+    traces: Union[TraceLike, Sequence[TraceLike]],
+    *,
+    params: Optional[Params] = None,
+    n_jobs: Optional[int] = None,
+) -> np.ndarray:
+    """The valve's misfit to measured traces: ``p_w,sim − p_w,measured`` (MPa) at every sample
+    of every trace in turn (docs/model.md §10.7), with ``names`` (SI values ``x``) set over
+    ``params``.
+
+    ``x`` of shape (D,) gives (M,); of shape (K, D) gives (K, M), the K·traces runs in parallel
+    on the batch engine's ``n_jobs`` threads. So ``scipy.optimize.least_squares(lambda x:
+    pdl.residuals(x, names, traces), x0, jac=lambda x: pdl.jacobian(x, names, traces))`` fits
+    with pdl's parallel map. A value the valve refuses raises ParamError (give least_squares
+    its bounds), a point it cannot run at SolverError.
+    """
+    names = _names_list(names)
+    arr = np.asarray(x, dtype=np.float64)
+    single = arr.ndim == 1
+    rows = np.atleast_2d(arr)
+    if rows.ndim != 2 or rows.shape[1] != len(names):
+        raise ParamError(f"x has shape {arr.shape}; it must be (D,) or (K, D) with D = len(names) = {len(names)}")
+    if not np.all(np.isfinite(rows)):
+        raise ParamError("x holds a value that is not finite")
+    y, errors = _pdl.residuals(_params_of(params)._inner, rows.tolist(), names, _trace_items(traces), n_jobs)
+    failed = [(i, e) for i, e in enumerate(errors) if e is not None]
+    if failed:
+        i, (kind, message) = failed[0]
+        error = ParamError if kind == "invalid_parameters" else SolverError
+        raise error(f"row {i} of x ({len(failed)} rows failed): {message}")
+    return np.asarray(y[0]) if single else np.asarray(y)
+
+
+def jacobian(
+    x: Any,
+    names: Union[str, Sequence[str]],
+    traces: Union[TraceLike, Sequence[TraceLike]],
+    *,
+    rel_step: float = 1e-3,
+    params: Optional[Params] = None,
+    n_jobs: Optional[int] = None,
+) -> np.ndarray:
+    """The (M, D) Jacobian of :func:`residuals` at ``x`` (MPa per SI unit) by central
+    differences of ``rel_step`` times each value (times 1 where it is 0), the 2·D points run at
+    once on the batch engine: what ``least_squares(..., jac=...)`` takes. Central, not forward:
+    a hybrid valve's trajectory has kinks (docs/model.md §10.7)."""
+    x0 = np.asarray(x, dtype=np.float64)
+    if x0.ndim != 1:
+        raise ParamError(f"x has shape {x0.shape}; it must be (D,)")
+    if not (0.0 < rel_step <= 0.1):
+        raise ParamError(f"rel_step = {rel_step!r}: must be in (0, 0.1]")
+    h = rel_step * np.where(x0 != 0.0, np.abs(x0), 1.0)
+    points = np.concatenate([x0 + np.diag(h), x0 - np.diag(h)])
+    r = residuals(points, names, traces, params=params, n_jobs=n_jobs)
+    d = len(x0)
+    return np.asarray(((r[:d] - r[d:]) / (2.0 * h[:, None])).T)
+
+
+class FitResult:
+    """A dynamic fit, as ``pdl fit --traces`` reports it (docs/model.md §10.7).
+
+    ``estimates`` / ``se``: dicts by parameter path (SI); ``table``: one row per parameter
+    (``parameter``, ``estimate``, ``se``, ``start``, ``unit``, ``at_bound``), a DataFrame if
+    pandas is installed; ``correlation``: (D, D) array; ``residual_rms_mpa``; ``traces``: per
+    trace ``name``, ``rows``, ``residual_rms_mpa`` and ``fitted_pw_mpa``; ``converged`` and
+    ``termination``; ``starts`` (each start's start, estimate, cost, termination, evaluations,
+    iterations) and ``best``; ``runs`` (valve runs in all); ``params_toml``, the fitted values
+    as a parameter file, and ``params``, a :class:`Params` with them applied."""
+
+    def __init__(self, raw: Dict[str, Any], base: Params) -> None:
+        rows: List[Dict[str, Any]] = list(raw["params"])
+        self.rows = rows
+        self.estimates: Dict[str, float] = {r["parameter"]: float(r["estimate"]) for r in rows}
+        self.se: Dict[str, float] = {r["parameter"]: float(r["se"]) for r in rows}
+        try:
+            import pandas as pd
+        except ImportError:
+            self.table: Any = rows
+        else:
+            self.table = pd.DataFrame(rows)
+        self.correlation = np.asarray(raw["correlation"], dtype=np.float64)
+        self.residual_rms_mpa: float = float(raw["residual_rms_mpa"])
+        self.traces: List[Dict[str, Any]] = [
+            {**t, "fitted_pw_mpa": np.asarray(t["fitted_pw_mpa"])} for t in raw["traces"]
+        ]
+        self.converged: bool = bool(raw["converged"])
+        self.termination: str = str(raw["termination"])
+        self.starts: List[Dict[str, Any]] = list(raw["starts"])
+        self.best: int = int(raw["best"])
+        self.runs: int = int(raw["runs"])
+        self.iterations: int = int(self.starts[self.best]["iterations"])
+        self.loss: str = str(raw["loss"])
+        self.params_toml: str = str(raw["params_toml"])
+        fitted = base.copy()
+        for path, value in self.estimates.items():
+            fitted[path] = value
+        self.params = fitted
+
+    def __repr__(self) -> str:
+        body = ", ".join(f"{p} = {v:.6g} ± {self.se[p]:.2g}" for p, v in self.estimates.items())
+        state = "converged" if self.converged else f"not converged: {self.termination}"
+        return f"FitResult({body}; residual RMS {self.residual_rms_mpa * 1e3:.3g} kPa, {state})"
+
+
+def _bound_specs(bounds: Optional[Mapping[str, Tuple[Optional[float], Optional[float]]]]) -> List[str]:
+    if bounds is None:
+        return []
+    specs = []
+    for name, pair in bounds.items():
+        try:
+            lo, hi = pair
+        except (TypeError, ValueError):
+            raise ParamError(f"bounds[{name!r}] = {pair!r}: must be a pair (lo, hi), either None") from None
+        lo_s, hi_s = ("" if v is None else repr(_real(f"bounds[{name!r}]", v)) for v in (lo, hi))
+        specs.append(f"{name}={lo_s}:{hi_s}")
+    return specs
+
+
+def fit(
+    traces: Union[TraceLike, Sequence[TraceLike]],
+    params: Union[str, Sequence[str]],
+    *,
+    bounds: Optional[Mapping[str, Tuple[Optional[float], Optional[float]]]] = None,
+    loss: str = "linear",
+    f_scale_mpa: float = 0.01,
+    starts: int = 1,
+    tolerances: Union[None, Mapping[str, str], Sequence[str]] = None,
+    seed: int = 1,
+    sampling: str = "random",
+    jacobian: str = "central",
+    diff_step: float = 1e-3,
+    tol: float = 1e-8,
+    max_evaluations: int = 200,
+    base: Optional[Params] = None,
+    n_jobs: Optional[int] = None,
+) -> FitResult:
+    """Fit plant parameters to measured wheel-pressure traces, as ``pdl fit --traces`` does
+    (docs/model.md §10.7), with the same result.
+
+    ``traces``: CSV paths, or mappings / DataFrames / :class:`ValveResult` with ``t_s, pm_mpa,
+    i_ma, pw_mpa``;
+    ``params``: the paths to fit (``["valve.ki", "valve.x0", "valve.damping_length"]``),
+    started from their values in ``base`` (default parameters if None). ``bounds``: ``{path:
+    (lo, hi)}`` in SI, either side None. ``loss``: linear, soft_l1, huber or cauchy, at scale
+    ``f_scale_mpa``. ``starts`` > 1 draws further starts from ``tolerances`` (as
+    :func:`monte_carlo` takes them) or uniformly between both bounds, and keeps the best.
+    Returns a :class:`FitResult`; ``converged`` False is a result (the best estimate), not an
+    error. Ctrl-C stops it with KeyboardInterrupt.
+    """
+    base_params = _params_of(base)
+    names = _names_list(params)
+    specs = [] if tolerances is None else _tolerance_specs(tolerances, starts, seed)
+    raw = _pdl.fit(
+        base_params._inner,
+        _trace_items(traces),
+        names,
+        _bound_specs(bounds),
+        str(loss),
+        _real("f_scale_mpa", f_scale_mpa),
+        _whole("starts", starts),
+        specs,
+        _whole("seed", seed),
+        str(sampling),
+        str(jacobian),
+        _real("diff_step", diff_step),
+        _real("tol", tol),
+        _whole("max_evaluations", max_evaluations),
+        n_jobs,
+    )
+    return FitResult(raw, base_params)
 
 
 class Comparison:

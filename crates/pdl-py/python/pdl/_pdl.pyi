@@ -18,6 +18,9 @@ __all__ = [
     "sweep",
     "vocabulary",
     "fit_static",
+    "fit",
+    "residuals",
+    "read_trace",
     "compare",
 ]
 
@@ -73,6 +76,31 @@ def monte_carlo(
     runs: Optional[Tuple[int, int]] = None,
 ) -> Dict[str, Any]: ...
 def fit_static(params: _Params, i_ma: List[float], dp_mpa: List[float]) -> Dict[str, Any]: ...
+def read_trace(path: Any) -> Tuple[str, List[float], List[float], List[float], List[float]]: ...
+def residuals(
+    params: _Params,
+    x: List[List[float]],
+    names: List[str],
+    traces: List[Any],
+    n_jobs: Any = None,
+) -> Tuple[Any, List[Optional[Tuple[str, str]]]]: ...
+def fit(
+    params: _Params,
+    traces: List[Any],
+    names: List[str],
+    bounds: List[str],
+    loss: str,
+    f_scale_mpa: float,
+    starts: int,
+    tolerances: List[str],
+    seed: int,
+    sampling: str,
+    jacobian: str,
+    diff_step: float,
+    tol: float,
+    max_evaluations: int,
+    n_jobs: Any = None,
+) -> Dict[str, Any]: ...
 def compare(
     params: _Params,
     tolerances: List[str],

@@ -1,0 +1,54 @@
+//! The study engine's worker threads: one rayon pool of the requested size, and an ordered
+//! parallel map over it, so every parallel user of the engine (a study's chunks, a fit's
+//! Jacobian) gets the same thread control and results in index order whatever the thread count.
+
+use rayon::prelude::*;
+
+/// The worker threads of a study could not be started (the system refused them).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("cannot start the worker threads: {0}")]
+pub struct ThreadsError(pub String);
+
+/// A pool of `jobs` worker threads, or the calling thread alone when `jobs` is 1 (the same
+/// code then runs serially, so a one-job run is the reference of a many-job one).
+pub struct Workers {
+    pool: Option<rayon::ThreadPool>,
+    jobs: usize,
+}
+
+impl std::fmt::Debug for Workers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Workers({})", self.jobs)
+    }
+}
+
+impl Workers {
+    /// Start `jobs` threads (0 is taken as 1).
+    pub fn new(jobs: usize) -> Result<Workers, ThreadsError> {
+        let jobs = jobs.max(1);
+        let pool = if jobs > 1 {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build();
+            Some(pool.map_err(|e| ThreadsError(e.to_string()))?)
+        } else {
+            None
+        };
+        Ok(Workers { pool, jobs })
+    }
+
+    /// Number of threads.
+    pub fn jobs(&self) -> usize {
+        self.jobs
+    }
+
+    /// `f` of every index in `range`, computed in parallel, returned in index order.
+    pub fn map<T, F>(&self, range: std::ops::Range<u64>, f: F) -> Vec<T>
+    where
+        T: Send,
+        F: Fn(u64) -> T + Sync + Send,
+    {
+        match &self.pool {
+            Some(pool) => pool.install(|| range.into_par_iter().map(f).collect()),
+            None => range.map(f).collect(),
+        }
+    }
+}
