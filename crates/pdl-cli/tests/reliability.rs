@@ -47,6 +47,12 @@ const CASES: &[Case] = &[
         needle: "expected `voltage` or `current`",
     },
     Case {
+        id: "pdl-feedback-unknown",
+        files: &[],
+        args: "braking --set control.pdl_feedback=on --out b.csv",
+        needle: "unknown variant `on`, expected `off` or `measured`",
+    },
+    Case {
         id: "tune-pwm-zero-tau",
         files: &[],
         args: "tune-pwm --tau-ms 0 --progress off",

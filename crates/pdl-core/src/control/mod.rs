@@ -61,6 +61,11 @@ pub struct ControllerState {
     pub lpa_hat_m3: f64,
     /// PDL's estimate of the coil current (A): the command through the coil's `L/R` lag.
     pub coil_hat_a: f64,
+    /// PDL with feedback: the plant's `Δp` limit less the ECU law's at the same current, as seen
+    /// while the inlet passes fluid (Pa).
+    pub law_error_pa: f64,
+    /// PDL with feedback: the measured wheel pressure at the previous sample (Pa).
+    pub pw_measured_prev_pa: f64,
     /// The wheel holds more friction than the split wants and the motor complements it.
     pub holding: bool,
     /// PDL is releasing pressure through the outlet.
@@ -99,6 +104,8 @@ impl Default for ControllerState {
             vw_hat_m3: 0.0,
             lpa_hat_m3: 0.0,
             coil_hat_a: 0.0,
+            law_error_pa: 0.0,
+            pw_measured_prev_pa: 0.0,
             holding: false,
             releasing: false,
             pump_on: false,

@@ -25,6 +25,17 @@ use crate::physics::orifice::Orifice;
 /// Sub-steps of the estimate's outlet-flow integration per ECU sample.
 const ESTIMATE_SUBSTEPS: usize = 4;
 
+/// PDL with feedback: the rise of the measured `p_w` in one sample above which the inlet is
+/// taken to pass fluid, so to sit at its limit (Pa): 1 kPa, twice a good sensor's noise.
+const LIMITING_RISE_PA: f64 = 1e3;
+
+/// PDL with feedback: how near the believed limit a `Δp` must be to be taken for the limit (-).
+const NEAR_LIMIT: f64 = 0.2;
+
+/// PDL with feedback: the largest law error it corrects (Pa): 0.5 MPa, a fifth of the largest
+/// limit the scenarios command; beyond, the valve is not the one the ECU was built for.
+const MAX_LAW_ERROR_PA: f64 = 0.5e6;
+
 /// The PDL controller's constants.
 #[derive(Debug, Clone)]
 pub struct PdlController {
@@ -62,6 +73,9 @@ pub struct PdlController {
     /// that first lifts off below it, with `p_m` rising, snaps open and passes a slug of fluid
     /// the estimate does not see; a core at the open stop is not pulled in by much less.
     dp_floor_pa: f64,
+    /// With a wheel-pressure sensor (`control.pdl_feedback = measured`): the gain per sample of
+    /// the law-error estimate, `1 − exp(−Δt/τ)`; `None` for the sensorless PDL.
+    adapt_step: Option<f64>,
 }
 
 impl PdlController {
@@ -94,23 +108,52 @@ impl PdlController {
             motor_tau_s: p.motor.tau_s,
             lead_s: 0.5 / p.control.sample_hz + coil.lag_s(),
             dp_floor_pa: min_stable_dp_pa(&ecu_valve) * (1.0 + p.control.stable_margin),
+            adapt_step: match p.control.pdl_feedback {
+                crate::params::PdlFeedback::Off => None,
+                crate::params::PdlFeedback::Measured => {
+                    Some(1.0 - (-1.0 / (p.control.pdl_adapt_tau_s * p.control.sample_hz)).exp())
+                }
+            },
         }
     }
 
-    /// The inlet current that limits `Δp` to `dp_pa` (A), the inverse linear law; 0 (valve fully
-    /// open) when there is nothing to limit.
-    pub fn current_for(&self, dp_pa: f64) -> f64 {
+    /// The inlet current that limits `Δp` to `dp_pa` (A), the inverse linear law corrected by
+    /// the law's error the controller has seen (`law_error_pa`, 0 without feedback); 0 (valve
+    /// fully open) when there is nothing to limit.
+    pub fn current_for(&self, dp_pa: f64, law_error_pa: f64) -> f64 {
         if dp_pa <= 0.0 {
             0.0
         } else {
-            self.law.current_for_pa(dp_pa).max(0.0)
+            self.law.current_for_pa(dp_pa - law_error_pa).max(0.0)
         }
     }
 
     /// The current that limits `Δp` to `dp_pa`, but never below the valve's stable floor: a
     /// seated core held at the floor stays shut while `Δp` is below it (docs/model.md §10.2).
-    fn current_at_least_floor(&self, dp_pa: f64) -> f64 {
-        self.current_for(dp_pa.max(self.dp_floor_pa))
+    fn current_at_least_floor(&self, dp_pa: f64, law_error_pa: f64) -> f64 {
+        self.current_for(dp_pa.max(self.dp_floor_pa), law_error_pa)
+    }
+
+    /// With a sensor: take the measured `p_w` as the controller's knowledge, and learn the law's
+    /// error from it while the inlet passes fluid (`p_w` rising with the coil energised and the
+    /// outlet shut): the valve then sits at its limit, so `p_m − p_w` is the plant's `Δp` limit
+    /// at the coil's current, and the difference from the ECU's law is the error to correct.
+    fn use_measurement(&self, m: &Measurements, st: &mut ControllerState, step: f64) {
+        let rising = m.pw_pa - st.pw_measured_prev_pa > LIMITING_RISE_PA;
+        st.pw_measured_prev_pa = m.pw_pa;
+        let believed = self.law.dp_limit_pa(st.coil_hat_a);
+        // A wide-open or closing inlet passes fluid too, at a Δp short of its limit: only a Δp
+        // within a fifth of the believed limit is taken for one (a 5 % `K_i` error moves it 10 %).
+        let near_limit = believed > 0.0 && ((m.pm_pa - m.pw_pa) - believed).abs() < NEAR_LIMIT * believed;
+        if rising && near_limit && st.coil_hat_a > 1e-4 && !st.releasing && !st.outlet_cmd {
+            let seen = (m.pm_pa - m.pw_pa) - believed;
+            st.law_error_pa += step * (seen - st.law_error_pa);
+            st.law_error_pa = st.law_error_pa.clamp(-MAX_LAW_ERROR_PA, MAX_LAW_ERROR_PA);
+        }
+        // The estimate keeps the valve's model and is pulled towards the sensor (an observer with
+        // the same time constant), so the modulation's ripple does not reach the blend.
+        st.pw_hat_pa += step * (m.pw_pa.max(0.0) - st.pw_hat_pa);
+        st.vw_hat_m3 = self.caliper.volume_at(st.pw_hat_pa);
     }
 
     /// The coil command that brings a rising coil current to `target_a` by the next sample
@@ -198,6 +241,10 @@ impl PdlController {
     /// command the inlet current and the outlet.
     pub fn sample(&self, m: &Measurements, blending: &Blending, st: &mut ControllerState) {
         self.update_estimate(m, st);
+        if let Some(step) = self.adapt_step {
+            self.use_measurement(m, st, step);
+        }
+        let e = st.law_error_pa;
         let p_regen_prev = st.p_regen_pa;
         st.p_regen_pa = blending.p_regen_pa(m.motor_torque_nm).max(0.0);
         // Regeneration first: the wheel pressure wanted if the motor takes all it can.
@@ -238,7 +285,7 @@ impl PdlController {
             st.torque_cmd_nm = blending.torque_command_nm(m, pw, pw);
             // While releasing, the inlet is held shut by the law's current a band above the Δp
             // the release ends on: a steady current, as PDL drives it, not a hard shut.
-            let release_current = |goal: f64| self.current_at_least_floor((m.pm_pa - goal).max(0.0) + band);
+            let release_current = |goal: f64| self.current_at_least_floor((m.pm_pa - goal).max(0.0) + band, e);
             if st.releasing {
                 st.inlet_current_a = release_current(st.release_goal_pa);
                 st.torque_cmd_nm = blending.torque_command_nm(m, st.release_goal_pa, pw);
@@ -259,7 +306,7 @@ impl PdlController {
             } else {
                 // Hold: the inverse law a band above the Δp now across the valve, so the inlet
                 // stays shut unless the driver presses harder by more than the band.
-                st.inlet_current_a = self.current_at_least_floor((m.pm_pa - pw).max(0.0) + band);
+                st.inlet_current_a = self.current_at_least_floor((m.pm_pa - pw).max(0.0) + band, e);
             }
         } else if blending.prefilling(pw) {
             // The pads take up their clearance through the open inlet while the motor covers the
@@ -268,7 +315,7 @@ impl PdlController {
             // `p_m − p_prefill`; once energised it stays so (the limiting slows the rise).
             st.torque_cmd_nm = full_regen;
             let rate = (pw - st.pw_known_prev_pa) / self.dt_s;
-            let target = self.current_at_least_floor(m.pm_pa - blending.prefill_pa());
+            let target = self.current_at_least_floor(m.pm_pa - blending.prefill_pa(), e);
             st.inlet_current_a = if st.inlet_current_a > 0.0 || blending.engage_inlet(pw, rate) {
                 self.coil_boost_a(target, st)
             } else {
@@ -282,7 +329,7 @@ impl PdlController {
             // command is held for one), so the limit follows a changing regen share on time.
             let rate = (st.p_regen_pa - p_regen_prev) / self.dt_s;
             let dp = (st.p_regen_pa + self.lead_s * rate).max(0.0);
-            st.inlet_current_a = self.current_for(dp).max(self.current_for(1.0));
+            st.inlet_current_a = self.current_for(dp, e).max(self.current_for(1.0, e));
         }
         st.pw_target_pa = (m.pm_pa - blending.p_regen_pa(st.torque_cmd_nm)).max(0.0);
         st.pw_known_prev_pa = pw;

@@ -555,6 +555,18 @@ impl std::str::FromStr for ControllerKind {
     }
 }
 
+/// What the PDL controller knows of the wheel pressure (docs/model.md §10.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PdlFeedback {
+    /// The paper's PDL: sensorless, its model-based estimate of `p_w` (the default).
+    #[default]
+    Off,
+    /// A wheel-pressure sensor, as PWM has: the controller blends on the measured `p_w` and
+    /// corrects its current by the error of its law it sees while the inlet limits.
+    Measured,
+}
+
 /// The ECU: sampling, blending and the two valve controllers (docs/model.md §10.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -590,6 +602,13 @@ pub struct ControlParams {
     /// When the motor is asked for no torque, regenerative share below which the valves act as a
     /// plain brake (inlet fully open) (Pa). Default 5e3.
     pub regen_off_pa: f64,
+    /// PDL with feedback: `off` (the paper's sensorless PDL, default) or `measured` (blend on
+    /// the measured `p_w` and correct the current by the law's error it sees while the inlet
+    /// limits; docs/model.md §10.8).
+    pub pdl_feedback: PdlFeedback,
+    /// PDL with feedback: time constant of the law-error estimate, learned while the inlet
+    /// passes fluid (s). Default 0.02: twenty ECU samples, two modulation periods.
+    pub pdl_adapt_tau_s: f64,
     /// PWM frequency (Hz). Default: the tuned value (see `pdl tune-pwm` and docs/model.md).
     pub pwm_hz: f64,
     /// PWM proportional gain: duty per MPa of `p_w` error (1/MPa). Default: tuned.
@@ -614,6 +633,8 @@ impl Default for ControlParams {
             inlet_engage_lead_s: 0.005,
             stable_margin: 0.75,
             regen_off_pa: 5e3,
+            pdl_feedback: PdlFeedback::Off,
+            pdl_adapt_tau_s: 0.02,
             // Tuned for the lowest worst-case (over the regulator's time constant, 0.3-1 ms) mean
             // RMSE over mild/medium/dynamic by grid searches refined until the optimum was
             // inside the grid (docs/model.md §10.2, `pdl tune-pwm`).
@@ -632,6 +653,7 @@ impl ControlParams {
         positive("control.i_close_a", self.i_close_a, "A")?;
         non_negative("control.release_band_pa", self.release_band_pa, "Pa")?;
         non_negative("control.regen_off_pa", self.regen_off_pa, "Pa")?;
+        in_open_range("control.pdl_adapt_tau_s", self.pdl_adapt_tau_s, 0.0, 100.0, "s")?;
         non_negative("control.prefill_pa", self.prefill_pa, "Pa")?;
         non_negative("control.inlet_engage_lead_s", self.inlet_engage_lead_s, "s")?;
         below("control.inlet_engage_lead_s", self.inlet_engage_lead_s, 1.0, "s")?;

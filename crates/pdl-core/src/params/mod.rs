@@ -16,7 +16,7 @@ pub mod units;
 
 pub use braking::{
     BatteryParams, BrakeParams, CoilDriver, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams,
-    MotorParams, OutletParams, PumpModel, PumpParams, TyreModel, TyreParams, VehicleParams,
+    MotorParams, OutletParams, PdlFeedback, PumpModel, PumpParams, TyreModel, TyreParams, VehicleParams,
 };
 pub use ecu::{CoilTemperature, EcuCoil, EcuModel, EcuParams};
 

@@ -159,7 +159,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 128] = [
+const FIELDS: [ParamPath; 129] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -273,6 +273,7 @@ const FIELDS: [ParamPath; 128] = [
     field!(control.prefill_pa, "Pa"),
     field!(control.inlet_engage_lead_s, "s"),
     field!(control.regen_off_pa, "Pa"),
+    field!(control.pdl_adapt_tau_s, "s"),
     field!(control.pwm_hz, "Hz"),
     field!(control.pwm_kp_per_mpa, "1/MPa"),
     field!(control.pwm_ki_per_mpa_s, "1/(MPa·s)"),
