@@ -448,3 +448,43 @@ fn the_ecu_calibration_and_the_plant_are_separate_paths() {
     );
     assert!(v_hot_belief.rmse_mpa > 10.0 * v_nominal.rmse_mpa);
 }
+
+#[test]
+fn the_estimate_s_hydraulics_are_the_ecu_s_own_too() {
+    // docs/model.md §10.4: the sensorless estimate integrates the ECU's caliper, outlet,
+    // accumulator and pump (`ecu.caliper.*`, ...), not the plant's: a stiffer plant caliper
+    // moves the plant only.
+    let mild = |set: &dyn Fn(&mut Params)| {
+        let mut p = BrakingScenario::Mild.params(&Params::default());
+        set(&mut p);
+        simulate(&p, PEDAL_TIME_S, &mut ())
+            .expect("braking run finishes")
+            .kpis
+            .rmse_mpa
+    };
+    let stiff = |p: &mut Params| p.caliper.kwp *= 1.3;
+    let nominal_ecu = mild(&stiff);
+    let knows = mild(&|p| {
+        stiff(p);
+        p.ecu.model = pdl_core::params::EcuModel::Plant;
+    });
+    let tracks = mild(&|p| {
+        stiff(p);
+        p.ecu.caliper.kwp = p.caliper.kwp;
+    });
+    println!("mild, plant k_wp +30 %: ECU nominal {nominal_ecu:.4e}, knows the plant {knows:.4e}");
+    assert_ne!(nominal_ecu, knows);
+    // An ECU whose caliper is the plant's is the ECU that knows the plant (the valve is nominal).
+    assert_eq!(tracks, knows);
+    // Setting the ECU's caliper alone moves nothing of the plant: PWM does not read it.
+    let pwm = |set: &dyn Fn(&mut Params)| {
+        let mut p = BrakingScenario::Mild.params(&Params::default());
+        p.control.controller = pdl_core::params::ControllerKind::Pwm;
+        set(&mut p);
+        simulate(&p, PEDAL_TIME_S, &mut ())
+            .expect("braking run finishes")
+            .kpis
+            .rmse_mpa
+    };
+    assert_eq!(pwm(&|_| {}), pwm(&|p| p.ecu.caliper.kwp *= 1.3));
+}

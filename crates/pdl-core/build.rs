@@ -7,16 +7,19 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// A struct's name and its fields: `(name, type, doc)`.
+type Struct = (String, Vec<(String, String, String)>);
+
 fn main() {
     let files = ["src/params/mod.rs", "src/params/braking.rs", "src/params/ecu.rs"];
-    let mut structs: Vec<(String, Vec<(String, String)>)> = Vec::new();
+    let mut structs: Vec<Struct> = Vec::new();
     let mut sections: Vec<(String, String)> = Vec::new();
     let mut profile: Vec<(String, String)> = Vec::new();
     for f in files {
         println!("cargo:rerun-if-changed={f}");
         let text = std::fs::read_to_string(f).expect("a params source file");
         let mut doc: Vec<String> = Vec::new();
-        let mut current: Option<(String, Vec<(String, String)>)> = None;
+        let mut current: Option<Struct> = None;
         let mut in_profile = false;
         for line in text.lines() {
             let t = line.trim();
@@ -44,7 +47,8 @@ fn main() {
                 && let Some((name, ty)) = rest.split_once(':')
             {
                 let text = doc.join(" ");
-                fields.push((name.trim().to_string(), text.clone()));
+                let ty_name = ty.trim().trim_end_matches(',').to_string();
+                fields.push((name.trim().to_string(), ty_name, text.clone()));
                 if current.as_ref().is_some_and(|(n, _)| n == "Params") {
                     sections.push((ty.trim().trim_end_matches(',').to_string(), name.trim().to_string()));
                 }
@@ -63,8 +67,18 @@ fn main() {
         let Some((_, fields)) = structs.iter().find(|(n, _)| n == ty) else {
             panic!("no struct {ty} for section {section}");
         };
-        for (name, doc) in fields {
-            let _ = writeln!(out, "    ({:?}, {:?}),", format!("{section}.{name}"), doc);
+        for (name, ty, doc) in fields {
+            // A section nested in a section (`ecu.caliper`): its fields under both names.
+            match structs.iter().find(|(n, _)| n == ty) {
+                Some((_, nested)) => {
+                    for (sub, _, doc) in nested {
+                        let _ = writeln!(out, "    ({:?}, {:?}),", format!("{section}.{name}.{sub}"), doc);
+                    }
+                }
+                None => {
+                    let _ = writeln!(out, "    ({:?}, {:?}),", format!("{section}.{name}"), doc);
+                }
+            }
         }
     }
     out.push_str("];\n/// `(field, doc)` of the fields of an input profile (build.rs).\n");

@@ -84,22 +84,24 @@ impl PdlController {
         // The valve as the ECU believes it (docs/model.md §10.4).
         let ecu_valve = p.ecu.valve(&p.valve);
         let coil = p.ecu.coil(&p.coil);
+        let hydraulics = p.ecu.hydraulics(p);
+        let (caliper, outlet, lpa, pump) = (hydraulics.caliper, hydraulics.outlet, hydraulics.lpa, hydraulics.pump);
         PdlController {
             law: StaticLaw::of_valve(&ecu_valve),
             i_close_a: p.control.i_close_a,
             release_band_pa: p.control.release_band_pa,
             regen_off_pa: p.control.regen_off_pa,
-            p_release_min_pa: p.lpa.p_preload_pa,
+            p_release_min_pa: lpa.p_preload_pa,
             dt_s: 1.0 / p.control.sample_hz,
-            delay_s: p.outlet.delay_s,
-            caliper: PvCurve::new(&p.caliper),
-            outlet: Orifice::with(p.outlet.cd, ecu_valve.re_cr, ecu_valve.p_cr_floor, &p.fluid),
-            outlet_area_m2: 0.25 * std::f64::consts::PI * p.outlet.d_bore * p.outlet.d_bore,
+            delay_s: outlet.delay_s,
+            caliper: PvCurve::new(caliper),
+            outlet: Orifice::with(outlet.cd, ecu_valve.re_cr, ecu_valve.p_cr_floor, &p.fluid),
+            outlet_area_m2: 0.25 * std::f64::consts::PI * outlet.d_bore * outlet.d_bore,
             inlet: Orifice::new(&ecu_valve, &p.fluid),
             inlet_area_m2: 0.25 * std::f64::consts::PI * ecu_valve.d1 * ecu_valve.d1,
             check: crate::physics::check_valve::CheckValve::new(&p.check_valve, &ecu_valve, &p.fluid),
-            lpa: Accumulator::new(&p.lpa),
-            pump: crate::physics::accumulator::ReturnPump::new(&p.pump),
+            lpa: Accumulator::new(lpa),
+            pump: crate::physics::accumulator::ReturnPump::new(pump),
             coil_step: match (coil.direct, coil.regulator_tau_s) {
                 (true, _) => 1.0,
                 (false, Some(tau_s)) => 1.0 - (-1.0 / (tau_s * p.control.sample_hz)).exp(),

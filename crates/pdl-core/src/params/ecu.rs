@@ -4,7 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{CoilDriver, CoilModel, CoilParams, MagnetLaw, ParamError, ValveParams, below, non_negative, positive};
+use super::{
+    CaliperParams, CoilDriver, CoilModel, CoilParams, LpaParams, MagnetLaw, OutletParams, ParamError, Params,
+    PumpParams, ValveParams, below, non_negative, positive,
+};
 
 /// Where the PDL ECU's valve model comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -59,6 +62,31 @@ pub struct EcuParams {
     /// coil's temperature (a sensor on the valve block, or the coil's resistance measured from
     /// its current). A current driver needs neither.
     pub coil_temperature: CoilTemperature,
+    /// The wheel cylinder the sensorless estimate integrates (`ecu.caliper.*`, the plant's
+    /// names). Default: the default caliper.
+    pub caliper: CaliperParams,
+    /// The outlet valve the estimate and the model-timed release compute with (`ecu.outlet.*`).
+    /// Default: the default outlet.
+    pub outlet: OutletParams,
+    /// The low-pressure accumulator the estimate fills and the release stops at
+    /// (`ecu.lpa.*`). Default: the default accumulator.
+    pub lpa: LpaParams,
+    /// The return pump the estimate empties the accumulator with (`ecu.pump.*`). Default: the
+    /// default pump.
+    pub pump: PumpParams,
+}
+
+/// The hydraulics the PDL ECU's estimate and release compute with (docs/model.md §10.4).
+#[derive(Debug, Clone, Copy)]
+pub struct EcuHydraulics<'a> {
+    /// The wheel cylinder.
+    pub caliper: &'a CaliperParams,
+    /// The outlet valve.
+    pub outlet: &'a OutletParams,
+    /// The accumulator.
+    pub lpa: &'a LpaParams,
+    /// The return pump.
+    pub pump: &'a PumpParams,
 }
 
 /// What the ECU's voltage driver knows of the coil's temperature (docs/model.md §10.4).
@@ -122,6 +150,29 @@ impl EcuParams {
             phi_deg: v.phi_deg,
             magnet: v.magnet,
             l0: v.l0,
+            caliper: CaliperParams::default(),
+            outlet: OutletParams::default(),
+            lpa: LpaParams::default(),
+            pump: PumpParams::default(),
+        }
+    }
+
+    /// The hydraulics the estimate computes with: the ECU's calibration, or with `model =
+    /// plant` the plant's own.
+    pub fn hydraulics<'a>(&'a self, plant: &'a Params) -> EcuHydraulics<'a> {
+        match self.model {
+            EcuModel::Calibrated => EcuHydraulics {
+                caliper: &self.caliper,
+                outlet: &self.outlet,
+                lpa: &self.lpa,
+                pump: &self.pump,
+            },
+            EcuModel::Plant => EcuHydraulics {
+                caliper: &plant.caliper,
+                outlet: &plant.outlet,
+                lpa: &plant.lpa,
+                pump: &plant.pump,
+            },
         }
     }
 
@@ -187,6 +238,19 @@ impl EcuParams {
         super::in_open_range("ecu.phi_deg", self.phi_deg, 0.0, 90.0, "degrees")?;
         positive("ecu.l0", self.l0, "m")?;
         below("ecu.l0", self.l0, 1.0, "m")?;
+        // The plant's checks, under the ECU's names.
+        let ecu_named = |e: ParamError| match e {
+            ParamError::Invalid { path, value, allowed } => ParamError::Invalid {
+                path: format!("ecu.{path}"),
+                value,
+                allowed,
+            },
+            other => other,
+        };
+        self.caliper.validate().map_err(ecu_named)?;
+        self.outlet.validate().map_err(ecu_named)?;
+        self.lpa.validate().map_err(ecu_named)?;
+        self.pump.validate().map_err(ecu_named)?;
         Ok(())
     }
 }

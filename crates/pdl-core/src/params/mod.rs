@@ -18,7 +18,7 @@ pub use braking::{
     BatteryParams, BrakeParams, CoilDriver, CoilModel, CoilParams, ControlParams, ControllerKind, LpaParams,
     MotorParams, OutletParams, PdlFeedback, PumpModel, PumpParams, TyreModel, TyreParams, VehicleParams,
 };
-pub use ecu::{CoilTemperature, EcuCoil, EcuModel, EcuParams};
+pub use ecu::{CoilTemperature, EcuCoil, EcuHydraulics, EcuModel, EcuParams};
 
 /// The whole parameter tree of a valve-level simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -313,6 +313,16 @@ pub struct CaliperParams {
     /// Optional tabulated law: `[volume m³, pressure Pa]` points, strictly increasing in both,
     /// starting at `[0, p0]`; extrapolated with the last slope. Empty (default): the piecewise law.
     pub pv_table_m3_pa: Vec<[f64; 2]>,
+}
+
+impl CaliperParams {
+    pub(crate) fn validate(&self) -> Result<(), ParamError> {
+        positive("caliper.aw", self.aw, "m²")?;
+        positive("caliper.xwm", self.xwm, "m")?;
+        positive("caliper.kwp", self.kwp, "Pa/m")?;
+        positive("caliper.e_over_d", self.e_over_d, "Pa/m")?;
+        validate_pv_table(&self.pv_table_m3_pa)
+    }
 }
 
 impl Default for CaliperParams {
@@ -726,12 +736,7 @@ impl Params {
             ));
         }
 
-        let c = &self.caliper;
-        positive("caliper.aw", c.aw, "m²")?;
-        positive("caliper.xwm", c.xwm, "m")?;
-        positive("caliper.kwp", c.kwp, "Pa/m")?;
-        positive("caliper.e_over_d", c.e_over_d, "Pa/m")?;
-        validate_pv_table(&c.pv_table_m3_pa)?;
+        self.caliper.validate()?;
 
         let i = &self.inputs;
         validate_profile("inputs.pm_pa", &i.pm_pa, "Pa")?;

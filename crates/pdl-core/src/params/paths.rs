@@ -91,6 +91,21 @@ macro_rules! field {
     };
 }
 
+/// A field of a section nested in a section (`ecu.caliper.aw`).
+macro_rules! nested_field {
+    ($sec:ident . $sub:ident . $f:ident, $unit:expr) => {
+        ParamPath {
+            path: concat!(stringify!($sec), ".", stringify!($sub), ".", stringify!($f)),
+            unit: $unit,
+            get: |p| Some(p.$sec.$sub.$f),
+            set: |p, v| {
+                p.$sec.$sub.$f = v;
+                Ok(())
+            },
+        }
+    };
+}
+
 macro_rules! count {
     ($sec:ident . $f:ident) => {
         ParamPath {
@@ -159,7 +174,7 @@ fn profile_slot<'a>(profile: &'a mut Profile, name: &str) -> Option<&'a mut f64>
     }
 }
 
-const FIELDS: [ParamPath; 129] = [
+const FIELDS: [ParamPath; 141] = [
     field!(valve.ks, "N/m"),
     field!(valve.x0, "m"),
     field!(valve.xm, "m"),
@@ -288,6 +303,18 @@ const FIELDS: [ParamPath; 129] = [
     field!(ecu.l0, "m"),
     field!(ecu.coil_r_ohm, "Ω"),
     field!(ecu.coil_inductance_h, "H"),
+    nested_field!(ecu.caliper.aw, "m²"),
+    nested_field!(ecu.caliper.xwm, "m"),
+    nested_field!(ecu.caliper.kwp, "Pa/m"),
+    nested_field!(ecu.caliper.e_over_d, "Pa/m"),
+    nested_field!(ecu.outlet.d_bore, "m"),
+    nested_field!(ecu.outlet.cd, "-"),
+    nested_field!(ecu.outlet.delay_s, "s"),
+    nested_field!(ecu.lpa.capacity_m3, "m³"),
+    nested_field!(ecu.lpa.p_preload_pa, "Pa"),
+    nested_field!(ecu.lpa.p_full_pa, "Pa"),
+    nested_field!(ecu.pump.q_nom_m3_s, "m³/s"),
+    nested_field!(ecu.pump.p_stall_pa, "Pa"),
     field!(inputs.t_end_s, "s"),
 ];
 
