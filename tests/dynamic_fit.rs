@@ -28,14 +28,20 @@ fn measure(plant: &Params, exp: &Params, k: u64) -> MeasuredTrace {
     MeasuredTrace::synthetic(&format!("exp {k}"), &p, 1e-3, NOISE_PA, 17 + k).expect("a trace")
 }
 
-/// The perturbed plant of issue 17: `K_i` −4 %, `x_0` +0.05 mm, the damping ×0.7; its three
-/// noisy traces, and the model that fits them from the nominal valve.
-fn problem() -> (Params, TraceModel) {
-    let nominal = Params::default();
-    let mut plant = nominal.clone();
+/// The perturbed plant of issue 17: `K_i` −4 %, `x_0` +0.05 mm, the damping ×0.7.
+fn perturbed() -> Params {
+    let mut plant = Params::default();
     plant.valve.ki *= 0.96;
     plant.valve.x0 += 0.05e-3;
     plant.valve.damping_length *= 0.7;
+    plant
+}
+
+/// The perturbed plant, its three noisy traces, and the model that fits them from the nominal
+/// valve.
+fn problem() -> (Params, TraceModel) {
+    let nominal = Params::default();
+    let plant = perturbed();
     let traces = experiments()
         .iter()
         .enumerate()
@@ -43,6 +49,18 @@ fn problem() -> (Params, TraceModel) {
         .collect();
     let fitted = FITTED.iter().map(|n| paths::resolve(n).unwrap()).collect();
     (plant, TraceModel::new(&nominal, fitted, traces).expect("a model"))
+}
+
+/// `K_i` and `x_0` free, the damping length bounded to what a valve's geometry allows, 0.5-5 mm.
+fn damping_bounded() -> [Bounds; 3] {
+    [
+        Bounds::default(),
+        Bounds::default(),
+        Bounds {
+            lo: Some(0.5e-3),
+            hi: Some(5e-3),
+        },
+    ]
 }
 
 fn check_recovered(fit: &DynamicFit, plant: &Params) {
@@ -83,15 +101,7 @@ fn check_recovered(fit: &DynamicFit, plant: &Params) {
 #[test]
 fn the_dynamic_fit_recovers_a_perturbed_valve_within_two_standard_errors() {
     let (plant, model) = problem();
-    // The damping length bounded to what a valve's geometry allows, 0.5-5 mm.
-    let bounds = [
-        Bounds::default(),
-        Bounds::default(),
-        Bounds {
-            lo: Some(0.5e-3),
-            hi: Some(5e-3),
-        },
-    ];
+    let bounds = damping_bounded();
     let options = FitOptions {
         jobs: 2,
         ..FitOptions::default()
@@ -159,19 +169,9 @@ fn multi_start_finds_the_valve_where_a_start_stops_in_a_local_minimum() {
 #[ignore]
 fn the_standard_errors_cover_the_truth_about_as_often_as_they_should() {
     let nominal = Params::default();
-    let mut plant = nominal.clone();
-    plant.valve.ki *= 0.96;
-    plant.valve.x0 += 0.05e-3;
-    plant.valve.damping_length *= 0.7;
+    let plant = perturbed();
     let truth = [plant.valve.ki, plant.valve.x0, plant.valve.damping_length];
-    let bounds = [
-        Bounds::default(),
-        Bounds::default(),
-        Bounds {
-            lo: Some(0.5e-3),
-            hi: Some(5e-3),
-        },
-    ];
+    let bounds = damping_bounded();
     let mut z = Vec::new();
     for draw in 0..20u64 {
         let traces = experiments()

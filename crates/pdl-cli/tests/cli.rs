@@ -465,25 +465,28 @@ fn perturbed_traces(dir: &Path) -> String {
     files.join(",")
 }
 
+/// `pdl fit --traces TRACES --fit valve.ki,valve.x0 --out OUT` and `extra`.
+fn fit_ki_x0(traces: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "fit",
+        "--traces",
+        traces,
+        "--fit",
+        "valve.ki,valve.x0",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    pdl(&args)
+}
+
 #[test]
 fn fit_traces_recovers_a_perturbed_valve_from_its_own_trajectories_and_writes_a_parameter_file() {
     let dir = tempfile::tempdir().unwrap();
     let traces = perturbed_traces(dir.path());
     let out = dir.path().join("fitted.toml");
     let plot = dir.path().join("fit.png");
-    let o = pdl(&[
-        "fit",
-        "--traces",
-        &traces,
-        "--fit",
-        "valve.ki,valve.x0",
-        "--out",
-        out.to_str().unwrap(),
-        "--plot",
-        plot.to_str().unwrap(),
-        "--jobs",
-        "2",
-    ]);
+    let o = fit_ki_x0(&traces, &out, &["--plot", plot.to_str().unwrap(), "--jobs", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("| valve.ki |") && text.contains("correlation:"), "{text}");
@@ -501,17 +504,7 @@ fn a_fit_that_does_not_converge_exits_1_and_still_writes_its_best_estimate() {
     let dir = tempfile::tempdir().unwrap();
     let traces = perturbed_traces(dir.path());
     let out = dir.path().join("fitted.toml");
-    let o = pdl(&[
-        "fit",
-        "--traces",
-        &traces,
-        "--fit",
-        "valve.ki,valve.x0",
-        "--max-evaluations",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = fit_ki_x0(&traces, &out, &["--max-evaluations", "3"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("did not converge (stopped: the evaluation budget ran out)"),
