@@ -80,13 +80,21 @@ fn fit(model: &TraceModel, jobs: usize, starts: u64) -> pdl_core::trace_fit::Dyn
 }
 
 fn bench_fit(c: &mut Criterion) {
+    // `cargo bench -- --test` (CI) only checks that the benches run.
+    let testing = std::env::args().any(|a| a == "--test");
     let flat = model(true);
     let modulating = model(false);
-    for (valve, model, starts) in [
-        ("flat", &flat, 1),
-        ("default", &modulating, 1),
-        ("default", &modulating, 8),
-    ] {
+    // What each fit finds, printed before the timing (not when only testing).
+    let reports: &[(&str, &TraceModel, u64)] = if testing {
+        &[]
+    } else {
+        &[
+            ("flat", &flat, 1),
+            ("default", &modulating, 1),
+            ("default", &modulating, 8),
+        ]
+    };
+    for &(valve, model, starts) in reports {
         let t0 = std::time::Instant::now();
         let once = fit(model, 2, starts);
         eprintln!(
@@ -112,8 +120,10 @@ fn bench_fit(c: &mut Criterion) {
             b.iter(|| black_box(fit(&flat, jobs, 1).cost))
         });
     }
+    // `--test` (CI) only checks that the benches run: two starts there, eight when measured.
+    let starts = if testing { 2 } else { 8 };
     g.bench_function("default_valve_8_starts_jobs/2", |b| {
-        b.iter(|| black_box(fit(&modulating, 2, 8).cost))
+        b.iter(|| black_box(fit(&modulating, 2, starts).cost))
     });
     g.finish();
     let model = &flat;
