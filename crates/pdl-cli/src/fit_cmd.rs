@@ -35,41 +35,41 @@ pub struct FitArgs {
     #[arg(long = "bounds", value_name = "PATH=LO:HI", requires = "traces")]
     bounds: Vec<String>,
     /// Loss: linear (least squares), soft_l1, huber or cauchy (robust to outliers).
-    #[arg(long, default_value = "linear", requires = "traces")]
+    #[arg(long, default_value = FitOptions::default().loss.name(), requires = "traces")]
     loss: String,
     /// Scale of a robust loss (MPa): residuals well below it count as in least squares.
     #[arg(
         long = "f-scale-mpa",
         value_name = "MPA",
-        default_value_t = 0.01,
+        default_value_t = FitOptions::default().f_scale_pa * 1e-6,
         requires = "traces"
     )]
     f_scale_mpa: f64,
     /// Number of starts: the parameters' values, then draws from `--tol` (or uniform between
     /// the bounds); the best end is reported.
-    #[arg(long, default_value_t = 1, requires = "traces")]
+    #[arg(long, default_value_t = FitOptions::default().starts, requires = "traces")]
     starts: u64,
     /// The spread further starts are drawn from, `PATH=DIST:TOL` as `pdl mc --tol`; repeatable.
     #[arg(long = "tol", value_name = "PATH=DIST:TOL", requires = "traces")]
     tolerances: Vec<String>,
     /// Seed of the drawn starts.
-    #[arg(long, default_value_t = 1, requires = "traces")]
+    #[arg(long, default_value_t = FitOptions::default().seed, requires = "traces")]
     seed: u64,
     /// How the drawn starts fill the space: random, lhs or sobol.
-    #[arg(long, default_value = "random", requires = "traces")]
+    #[arg(long, default_value = FitOptions::default().sampling.name(), requires = "traces")]
     sampling: String,
     /// The Jacobian's differences: central (two runs per parameter and trace; robust at the
     /// kinks a hybrid valve's trajectory has) or forward (one).
-    #[arg(long, default_value = "central", requires = "traces")]
+    #[arg(long, default_value = FitOptions::default().jacobian.name(), requires = "traces")]
     jacobian: String,
     /// Difference step in the optimiser's (scaled) variables.
-    #[arg(long = "diff-step", default_value_t = 1e-3, requires = "traces")]
+    #[arg(long = "diff-step", default_value_t = FitOptions::default().diff_step, requires = "traces")]
     diff_step: f64,
     /// Relative tolerance on the cost and the parameters (MINPACK's ftol and xtol).
-    #[arg(long = "fit-tol", default_value_t = 1e-8, requires = "traces")]
+    #[arg(long = "fit-tol", default_value_t = FitOptions::default().tol, requires = "traces")]
     fit_tol: f64,
     /// Most residual evaluations (runs of every trace) per start.
-    #[arg(long = "max-evaluations", default_value_t = 200, requires = "traces")]
+    #[arg(long = "max-evaluations", default_value_t = FitOptions::default().max_evaluations, requires = "traces")]
     max_evaluations: u64,
     /// Worker threads for the Jacobian's runs (default: every core).
     #[arg(long, value_name = "N")]

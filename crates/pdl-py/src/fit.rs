@@ -149,7 +149,7 @@ pub fn residuals<'py>(
 /// fitted to `traces`. `bounds` are `PATH=LO:HI` specs, `tolerances` the starts' spreads
 /// (`PATH=DIST:TOL`). Returns the report as a dict; Ctrl-C stops it (KeyboardInterrupt).
 #[pyfunction]
-#[pyo3(signature = (params, traces, names, bounds, loss, f_scale_mpa, starts, tolerances, seed, sampling, jacobian, diff_step, tol, max_evaluations, n_jobs = None))]
+#[pyo3(signature = (params, traces, names, bounds, tolerances, loss = None, f_scale_mpa = None, starts = None, seed = None, sampling = None, jacobian = None, diff_step = None, tol = None, max_evaluations = None, n_jobs = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn fit<'py>(
     py: Python<'py>,
@@ -157,16 +157,16 @@ pub fn fit<'py>(
     traces: Vec<TraceIn>,
     names: Vec<String>,
     bounds: Vec<String>,
-    loss: &str,
-    f_scale_mpa: f64,
-    starts: u64,
     tolerances: Vec<String>,
-    seed: u64,
-    sampling: &str,
-    jacobian: &str,
-    diff_step: f64,
-    tol: f64,
-    max_evaluations: u64,
+    loss: Option<&str>,
+    f_scale_mpa: Option<f64>,
+    starts: Option<u64>,
+    seed: Option<u64>,
+    sampling: Option<&str>,
+    jacobian: Option<&str>,
+    diff_step: Option<f64>,
+    tol: Option<f64>,
+    max_evaluations: Option<u64>,
     n_jobs: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let jobs = jobs_of(n_jobs)?;
@@ -177,21 +177,27 @@ pub fn fit<'py>(
         .collect::<Result<Vec<_>, _>>()
         .map_err(param_err)?;
     let bounds = model.bounds(&given).map_err(param_err)?;
+    // What is not given is the core's default (`FitOptions::default()`), stated once.
+    let d = FitOptions::default();
     let options = FitOptions {
-        loss: Loss::from_name(loss).map_err(param_err)?,
-        f_scale_pa: f_scale_mpa * 1e6,
-        starts,
+        loss: loss.map_or(Ok(d.loss), Loss::from_name).map_err(param_err)?,
+        f_scale_pa: f_scale_mpa.map_or(d.f_scale_pa, |f| f * 1e6),
+        starts: starts.unwrap_or(d.starts),
         start_tolerances: tolerances
             .iter()
             .map(|t| Tolerance::parse(t, &params.inner))
             .collect::<Result<Vec<_>, _>>()
             .map_err(param_err)?,
-        seed,
-        sampling: Sampling::from_name(sampling).map_err(param_err)?,
-        jacobian: Jacobian::from_name(jacobian).map_err(param_err)?,
-        diff_step,
-        tol,
-        max_evaluations,
+        seed: seed.unwrap_or(d.seed),
+        sampling: sampling
+            .map_or(Ok(d.sampling), Sampling::from_name)
+            .map_err(param_err)?,
+        jacobian: jacobian
+            .map_or(Ok(d.jacobian), Jacobian::from_name)
+            .map_err(param_err)?,
+        diff_step: diff_step.unwrap_or(d.diff_step),
+        tol: tol.unwrap_or(d.tol),
+        max_evaluations: max_evaluations.unwrap_or(d.max_evaluations),
         jobs,
     };
     pdl_core::trace_fit::check(&model, &bounds, &options).map_err(param_err)?;

@@ -746,7 +746,9 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Target<'_, '_> {
                 (Some(a), Some(b)) => a.iter().zip(b).map(|(a, b)| (a - b) / (ahead - behind)).collect(),
                 (Some(a), None) => a.iter().zip(r0.iter()).map(|(a, r)| (a - r) / ahead).collect(),
                 (None, Some(b)) => b.iter().zip(r0.iter()).map(|(b, r)| (b - r) / behind).collect(),
-                // A forward point that cannot be run is taken backwards, once.
+                // Central: neither side runs. Forward: the point that cannot be run is taken
+                // backwards, once.
+                (None, None) if central => return None,
                 (None, None) => {
                     let b = self.ctx.evaluate(&[step(j, -1.0).1]).pop().expect("one point").ok()?;
                     b.iter().zip(r0.iter()).map(|(b, r)| (b - r) / behind).collect()
@@ -771,12 +773,7 @@ pub fn fit_dynamic(
     cancel: &AtomicBool,
     progress: &mut dyn FnMut(FitEvent<'_>),
 ) -> Result<DynamicFit, PdlError> {
-    let (maps, starts) = setup(model, bounds, options)?;
-    let bounds: Vec<Bounds> = if bounds.is_empty() {
-        vec![Bounds::default(); model.paths.len()]
-    } else {
-        bounds.to_vec()
-    };
+    let (maps, starts, bounds) = setup(model, bounds, options)?;
     let p = model.paths.len();
     let workers = Workers::new(options.jobs).map_err(|e| ParamError::invalid("jobs", options.jobs, e.to_string()))?;
     let ctx = Context {
@@ -865,8 +862,12 @@ pub fn check(model: &TraceModel, bounds: &[Bounds], options: &FitOptions) -> Res
     setup(model, bounds, options).map(|_| ())
 }
 
-/// The optimiser's variables of each parameter and the starts (SI), checked.
-fn setup(model: &TraceModel, bounds: &[Bounds], options: &FitOptions) -> Result<(Vec<Map>, Vec<Vec<f64>>), ParamError> {
+/// The optimiser's variables of each parameter, the starts (SI) and the bounds (one per
+/// parameter), checked.
+type Setup = (Vec<Map>, Vec<Vec<f64>>, Vec<Bounds>);
+
+/// Every check before the first run, and what the fit starts from.
+fn setup(model: &TraceModel, bounds: &[Bounds], options: &FitOptions) -> Result<Setup, ParamError> {
     options.check()?;
     let p = model.paths.len();
     let bounds: Vec<Bounds> = if bounds.is_empty() {
@@ -913,7 +914,7 @@ fn setup(model: &TraceModel, bounds: &[Bounds], options: &FitOptions) -> Result<
         maps.push(Map::new(path.path, *b, x)?);
     }
     let starts = start_points(model, &maps, &nominal, options)?;
-    Ok((maps, starts))
+    Ok((maps, starts, bounds))
 }
 
 /// The first column of the Jacobian at the target's point that is exactly zero.

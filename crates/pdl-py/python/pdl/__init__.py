@@ -737,21 +737,33 @@ def _bound_specs(bounds: Optional[Mapping[str, Tuple[Optional[float], Optional[f
     return specs
 
 
+def _opt_real(name: str, x: Any) -> Optional[float]:
+    return None if x is None else _real(name, x)
+
+
+def _opt_whole(name: str, x: Any) -> Optional[int]:
+    return None if x is None else _whole(name, x)
+
+
+def _opt_str(x: Any) -> Optional[str]:
+    return None if x is None else str(x)
+
+
 def fit(
     traces: Union[TraceLike, Sequence[TraceLike]],
     params: Union[str, Sequence[str]],
     *,
     bounds: Optional[Mapping[str, Tuple[Optional[float], Optional[float]]]] = None,
-    loss: str = "linear",
-    f_scale_mpa: float = 0.01,
-    starts: int = 1,
+    loss: Optional[str] = None,
+    f_scale_mpa: Optional[float] = None,
+    starts: Optional[int] = None,
     tolerances: Union[None, Mapping[str, str], Sequence[str]] = None,
-    seed: int = 1,
-    sampling: str = "random",
-    jacobian: str = "central",
-    diff_step: float = 1e-3,
-    tol: float = 1e-8,
-    max_evaluations: int = 200,
+    seed: Optional[int] = None,
+    sampling: Optional[str] = None,
+    jacobian: Optional[str] = None,
+    diff_step: Optional[float] = None,
+    tol: Optional[float] = None,
+    max_evaluations: Optional[int] = None,
     base: Optional[Params] = None,
     n_jobs: Optional[int] = None,
 ) -> FitResult:
@@ -759,33 +771,35 @@ def fit(
     (docs/model.md §10.7), with the same result.
 
     ``traces``: CSV paths, or mappings / DataFrames / :class:`ValveResult` with ``t_s, pm_mpa,
-    i_ma, pw_mpa``;
-    ``params``: the paths to fit (``["valve.ki", "valve.x0", "valve.damping_length"]``),
-    started from their values in ``base`` (default parameters if None). ``bounds``: ``{path:
-    (lo, hi)}`` in SI, either side None. ``loss``: linear, soft_l1, huber or cauchy, at scale
-    ``f_scale_mpa``. ``starts`` > 1 draws further starts from ``tolerances`` (as
-    :func:`monte_carlo` takes them) or uniformly between both bounds, and keeps the best.
-    Returns a :class:`FitResult`; ``converged`` False is a result (the best estimate), not an
-    error. Ctrl-C stops it with KeyboardInterrupt.
+    i_ma, pw_mpa``; ``params``: the paths to fit (``["valve.ki", "valve.x0",
+    "valve.damping_length"]``), started from their values in ``base`` (default parameters if
+    None). ``bounds``: ``{path: (lo, hi)}`` in SI, either side None. ``loss``: linear, soft_l1,
+    huber or cauchy, at scale ``f_scale_mpa``. ``starts`` > 1 draws further starts from
+    ``tolerances`` (as :func:`monte_carlo` takes them) or uniformly between both bounds, and
+    keeps the best. An option left None is ``pdl fit``'s default (``pdl fit --help``: loss
+    linear, f_scale 0.01 MPa, 1 start, seed 1, random sampling, central differences of 1e-3,
+    tol 1e-8, 200 evaluations). Returns a :class:`FitResult`; ``converged`` False is a result
+    (the best estimate), not an error. Ctrl-C stops it with KeyboardInterrupt.
     """
     base_params = _params_of(base)
     names = _names_list(params)
-    specs = [] if tolerances is None else _tolerance_specs(tolerances, starts, seed)
+    n_starts = None if starts is None else _whole("starts", starts)
+    specs = [] if tolerances is None else _tolerance_specs(tolerances, n_starts, seed)
     raw = _pdl.fit(
         base_params._inner,
         _trace_items(traces),
         names,
         _bound_specs(bounds),
-        str(loss),
-        _real("f_scale_mpa", f_scale_mpa),
-        _whole("starts", starts),
         specs,
-        _whole("seed", seed),
-        str(sampling),
-        str(jacobian),
-        _real("diff_step", diff_step),
-        _real("tol", tol),
-        _whole("max_evaluations", max_evaluations),
+        _opt_str(loss),
+        _opt_real("f_scale_mpa", f_scale_mpa),
+        n_starts,
+        _opt_whole("seed", seed),
+        _opt_str(sampling),
+        _opt_str(jacobian),
+        _opt_real("diff_step", diff_step),
+        _opt_real("tol", tol),
+        _opt_whole("max_evaluations", max_evaluations),
         n_jobs,
     )
     return FitResult(raw, base_params)
