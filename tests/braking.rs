@@ -196,7 +196,7 @@ fn the_patched_right_hand_side_after_a_breakpoint_is_the_full_one() {
             let Some(mode_before) = self.mode_before.take() else {
                 return;
             };
-            if !(kind == event::CONTROL_SAMPLE || kind == event::PWM_EDGE || kind == event::OUTLET_SWITCH) {
+            if !(kind == event::CONTROL_SAMPLE || kind == event::COMMAND_EDGE || kind == event::OUTLET_SWITCH) {
                 return;
             }
             assert_eq!(before, after, "a sample with the first-order coil leaves the state");

@@ -29,7 +29,7 @@ fn a_braking_run_started_late_samples_on_its_grid_and_runs_forward() {
         assert_eq!(run.t, t1, "{}", method.name());
         // Samples at 1.171, 1.172, 1.173, 1.174, 1.175 s: five, none at the off-grid start.
         assert_eq!(run.stats.events[event::CONTROL_SAMPLE], 5, "{}", method.name());
-        assert_eq!(run.mode.ctrl.sample, 1176, "{}", method.name());
+        assert_eq!(run.mode.act.sample, 1176, "{}", method.name());
     }
 }
 

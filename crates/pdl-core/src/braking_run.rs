@@ -124,7 +124,7 @@ const BRAKING_KEYS: [Key<BrakingRun>; 22] = [
     real(
         "pw_model_estimate_rmse_mpa",
         "MPa",
-        "RMS error of the PDL controller's model estimate of p_w",
+        "RMS error of the ECU's own estimate of p_w, as it reports it (PDL's model estimate; empty for PWM, which keeps none)",
         |r| Value::Real(r.kpis.pw_model_estimate_rmse_mpa),
         true,
     ),
@@ -278,8 +278,18 @@ fn simulate_system<R: Recorder<N, BrakingMode>>(
     );
     let wall_s = start.elapsed().as_secs_f64();
     let sol = result.map_err(|f| PdlError::Solver(f.error))?;
-    let kpis = tee.0.finish(sol.t, &sol.y, &sol.mode);
-    Ok(BrakingRun {
+    Ok(finished(&tee.0, params, &sol, wall_s))
+}
+
+/// The run a finished integration of the braking system makes, from its KPI tracker.
+pub(crate) fn finished(
+    tracker: &BrakingTracker<'_>,
+    params: &Params,
+    sol: &solver::Solution<N, BrakingMode>,
+    wall_s: f64,
+) -> BrakingRun {
+    let kpis = tracker.finish(sol.t, &sol.y, &sol.mode);
+    BrakingRun {
         warnings: kpis.extremes.warnings(params),
         kpis,
         stats: sol.stats,
@@ -289,5 +299,5 @@ fn simulate_system<R: Recorder<N, BrakingMode>>(
         controller: params.control.controller,
         method: params.solver.method,
         rtol: params.solver.rtol,
-    })
+    }
 }

@@ -28,6 +28,7 @@ pub mod limits;
 pub mod metrics;
 pub mod params;
 pub mod physics;
+pub mod plant;
 pub mod scenario;
 pub mod solver;
 pub mod system;

@@ -338,7 +338,7 @@ impl BrakingTrace {
             c.decel_mps2.push(-s.accel_m_s2);
             c.outlet_open.push(f64::from(u8::from(mode.outlet_open)));
             c.dist_m.push(y[ix::DIST]);
-            c.i_cmd_ma.push(mode.ctrl.inlet_current_a * 1e3);
+            c.i_cmd_ma.push(mode.act.inlet_current_a * 1e3);
             c.t_coil_c.push(y[ix::T_COIL]);
         }
         c

@@ -1,13 +1,16 @@
 //! Sampled controllers of the brake ECU (docs/model.md §10.2): regenerative blending, the PDL valve
-//! controller and the PWM baseline. Each is called at the ECU rate with measurements and writes
-//! commands into a [`ControllerState`], which the braking system keeps in its mode so that a run
-//! stays a pure function of its inputs.
+//! controller and the PWM baseline. Each is called at the ECU rate with measurements and keeps
+//! its memory in a [`ControllerState`]; the [`ecu::Ecu`] turns a sample into the period's
+//! [`command::Command`], all the plant sees of it (docs/model.md §10.9). The braking system keeps
+//! the state in its mode so that a run stays a pure function of its inputs.
 
 pub mod blending;
+pub mod command;
+pub mod ecu;
 pub mod pdl;
 pub mod pwm;
 
-/// Most outlet-valve command changes in flight at once (each takes `outlet.delay_s` to act).
+/// Most outlet-valve command changes the ECU holds scheduled at once.
 pub const OUTLET_QUEUE: usize = 8;
 
 /// What the controllers measure at a sample.
@@ -32,13 +35,14 @@ pub struct Measurements {
 /// Every piece of controller memory, plain data (`Copy`) so it can live in the solver's mode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerState {
-    /// Index of the next ECU sample.
-    pub sample: u64,
     /// Inlet coil current command (A).
     pub inlet_current_a: f64,
-    /// Outlet valve command (true = open).
+    /// Outlet valve command, the last one scheduled (true = open).
     pub outlet_cmd: bool,
-    /// Outlet command changes not yet acted on: `(time they act, new state)`, sorted by time.
+    /// The outlet command at the start of the coming ECU period (true = open).
+    pub outlet_level: bool,
+    /// Outlet command changes scheduled and not yet sent: `(time, new state)`, sorted by time
+    /// (an output-compare timer's queue).
     pub outlet_queue: [(f64, bool); OUTLET_QUEUE],
     /// Number of entries in `outlet_queue`.
     pub outlet_pending: usize,
@@ -90,9 +94,9 @@ pub struct ControllerState {
 impl Default for ControllerState {
     fn default() -> Self {
         ControllerState {
-            sample: 0,
             inlet_current_a: 0.0,
             outlet_cmd: false,
+            outlet_level: false,
             outlet_queue: [(f64::INFINITY, false); OUTLET_QUEUE],
             outlet_pending: 0,
             torque_cmd_nm: 0.0,
@@ -120,48 +124,47 @@ impl Default for ControllerState {
 }
 
 impl ControllerState {
-    /// Command the outlet valve at `t`; it acts `delay_s` later. A repeated command is a no-op.
-    pub fn command_outlet(&mut self, open: bool, t: f64, delay_s: f64) {
+    /// Command the outlet valve at `t` (s); a repeated command is a no-op.
+    pub fn command_outlet(&mut self, open: bool, t: f64) {
         if open == self.outlet_cmd {
             return;
         }
         self.pump_on |= open;
         self.outlet_cmd = open;
         if self.outlet_pending == OUTLET_QUEUE {
-            // The queue holds 8 changes, i.e. 8 switchings within one delay: drop the oldest,
+            // The queue holds 8 changes, i.e. 8 switchings scheduled ahead: drop the oldest,
             // which only shortens a pulse shorter than the valve could follow anyway.
             self.outlet_queue.copy_within(1.., 0);
             self.outlet_pending -= 1;
         }
-        self.outlet_queue[self.outlet_pending] = (t + delay_s, open);
+        self.outlet_queue[self.outlet_pending] = (t, open);
         self.outlet_pending += 1;
     }
 
-    /// Command the outlet open at `t_open` and shut again at `t_close` (both act `delay_s` later):
-    /// a timed pulse, as a hardware timer would produce it.
-    pub fn pulse_outlet(&mut self, t_open: f64, t_close: f64, delay_s: f64) {
-        self.command_outlet(true, t_open, delay_s);
-        self.command_outlet(false, t_close, delay_s);
+    /// Command the outlet open at `t_open` and shut again at `t_close` (s): a timed pulse, as a
+    /// hardware timer would produce it.
+    pub fn pulse_outlet(&mut self, t_open: f64, t_close: f64) {
+        self.command_outlet(true, t_open);
+        self.command_outlet(false, t_close);
     }
 
-    /// The next time a queued outlet change acts (s), or +∞.
-    pub fn next_outlet_switch_s(&self) -> f64 {
-        if self.outlet_pending > 0 {
-            self.outlet_queue[0].0
-        } else {
-            f64::INFINITY
-        }
-    }
-
-    /// Pop every outlet change due by `t`; returns the physical state after them, if any changed.
-    pub fn take_outlet_switches(&mut self, t: f64) -> Option<bool> {
-        let mut state = None;
-        while self.outlet_pending > 0 && self.outlet_queue[0].0 <= t {
-            state = Some(self.outlet_queue[0].1);
+    /// The outlet's command for the period `[t_s, t_next_s)`: the scheduled changes up to `t_s`
+    /// make its level, those before `t_next_s` its edges; later ones stay scheduled. Changes
+    /// beyond [`command::MAX_EDGES`] in one period act at the period's end.
+    pub fn outlet_command(&mut self, t_s: f64, t_next_s: f64) -> command::Timed<bool> {
+        let mut timed = command::Timed::steady(self.outlet_level);
+        while self.outlet_pending > 0 && self.outlet_queue[0].0 < t_next_s {
+            let (t, open) = self.outlet_queue[0];
+            if t <= t_s {
+                timed.level = open;
+            } else if !timed.push(t, open) {
+                break;
+            }
             self.outlet_queue.copy_within(1.., 0);
             self.outlet_pending -= 1;
             self.outlet_queue[self.outlet_pending] = (f64::INFINITY, false);
         }
-        state
+        self.outlet_level = timed.final_level();
+        timed
     }
 }

@@ -303,7 +303,7 @@ impl PdlController {
                 st.release_started_s = m.t_s + wait;
                 st.release_close_s = m.t_s + wait + dt;
                 st.inlet_current_a = release_current(goal);
-                st.pulse_outlet(m.t_s + wait, m.t_s + wait + dt, self.delay_s);
+                st.pulse_outlet(m.t_s + wait, m.t_s + wait + dt);
                 st.torque_cmd_nm = blending.torque_command_nm(m, goal, pw);
             } else {
                 // Hold: the inverse law a band above the Δp now across the valve, so the inlet

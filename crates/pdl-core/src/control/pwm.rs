@@ -4,10 +4,11 @@
 //! Each PWM period starts on an ECU sample: the error `e = p_w,target − p_w` (MPa) gives
 //! `u = K_p e + K_i ∫e`; `u > 0` opens the inlet for `u·T` of the period (outlet shut), `u < 0`
 //! opens the outlet for `|u|·T` (inlet shut); inside the dead band both stay shut. The switching
-//! edges are exact breakpoints of the integration (hardware PWM), not rounded to the ECU sample.
+//! edges are exact times within the ECU period (hardware PWM), not rounded to the ECU sample.
 //! Its frequency and gains are tuned for its own best RMSE (`pdl tune-pwm`, docs/model.md).
 
 use super::blending::Blending;
+use super::command::Timed;
 use super::{ControllerState, Measurements};
 use crate::params::Params;
 
@@ -20,7 +21,6 @@ pub struct PwmController {
     ki: f64,
     deadband_mpa: f64,
     i_close_a: f64,
-    delay_s: f64,
     regen_off_pa: f64,
     hold_band_pa: f64,
     p_release_min_pa: f64,
@@ -38,7 +38,6 @@ impl PwmController {
             ki: c.pwm_ki_per_mpa_s,
             deadband_mpa: c.pwm_deadband_pa * 1e-6,
             i_close_a: c.i_close_a,
-            delay_s: p.outlet.delay_s,
             regen_off_pa: c.regen_off_pa,
             hold_band_pa: c.pwm_hold_band_pa,
             p_release_min_pa: p.lpa.p_preload_pa,
@@ -101,17 +100,23 @@ impl PwmController {
         self.apply(m.t_s, st);
     }
 
-    /// Set the valve commands for time `t` within the current period (also at PWM edges).
+    /// Set the valve commands for time `t` within the current period.
     pub fn apply(&self, t: f64, st: &mut ControllerState) {
         st.inlet_current_a = if t < st.pwm_inlet_until_s { 0.0 } else { self.i_close_a };
-        st.command_outlet(t < st.pwm_outlet_until_s, t, self.delay_s);
+        st.command_outlet(t < st.pwm_outlet_until_s, t);
     }
 
-    /// The next PWM edge strictly after `t` (s), or +∞.
-    pub fn next_edge_s(&self, t: f64, st: &ControllerState) -> f64 {
-        [st.pwm_inlet_until_s, st.pwm_outlet_until_s]
-            .into_iter()
-            .filter(|&e| e > t && e.is_finite())
-            .fold(f64::INFINITY, f64::min)
+    /// The PWM edges within the ECU period `(t_s, t_next_s)`, as the hardware PWM produces them:
+    /// the inlet's into `inlet` (the inlet is shut at its edge), the outlet's into the ECU's
+    /// outlet schedule (it shuts at its edge). The edges are exact times, not rounded to the ECU
+    /// sample.
+    pub fn edges(&self, t_s: f64, t_next_s: f64, st: &mut ControllerState, inlet: &mut Timed<f64>) {
+        let within = |e: f64| e > t_s && e < t_next_s;
+        if within(st.pwm_inlet_until_s) {
+            inlet.push(st.pwm_inlet_until_s, self.i_close_a);
+        }
+        if within(st.pwm_outlet_until_s) {
+            st.command_outlet(false, st.pwm_outlet_until_s);
+        }
     }
 }

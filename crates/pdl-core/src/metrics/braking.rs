@@ -159,14 +159,15 @@ impl<'a> BrakingTracker<'a> {
         self.n += 1;
         let e_blend = (p_regen + snap.pw_pa - snap.pm_pa) * 1e-6;
         let e_est = (snap.pm_pa - p_regen - snap.pw_pa) * 1e-6;
-        let e_model = (mode.ctrl.pw_hat_pa - snap.pw_pa) * 1e-6;
+        // The ECU's own estimate, as it reports it with its command (NaN if it keeps none).
+        let e_model = (mode.act.command.pw_estimate_pa - snap.pw_pa) * 1e-6;
         self.sum_blend += e_blend * e_blend;
         self.sum_est += e_est * e_est;
         self.sum_model += e_model * e_model;
-        let i = mode.ctrl.inlet_current_a;
-        if mode.ctrl.torque_cmd_nm > 0.0 && !mode.ctrl.releasing && i > 0.0 && i < self.sys.params().control.i_close_a {
-            self.i_min = self.i_min.min(mode.ctrl.inlet_current_a);
-            self.i_max = self.i_max.max(mode.ctrl.inlet_current_a);
+        let (command, i) = (&mode.act.command, mode.act.inlet_current_a);
+        if command.torque_request_nm > 0.0 && !command.releasing && i > 0.0 && i < self.sys.params().control.i_close_a {
+            self.i_min = self.i_min.min(i);
+            self.i_max = self.i_max.max(i);
         }
     }
 
@@ -218,7 +219,7 @@ impl<'a> BrakingTracker<'a> {
             current_min_ma: self.i_min * 1e3,
             current_max_ma: self.i_max * 1e3,
             regen_end_s: self.regen_end_s,
-            current_final_ma: mode.ctrl.inlet_current_a * 1e3,
+            current_final_ma: mode.act.inlet_current_a * 1e3,
             lpa_volume_cm3: y[ix::VLPA] * 1e6,
             samples: self.n,
             extremes: self.extremes,

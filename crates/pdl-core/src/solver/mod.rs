@@ -276,6 +276,75 @@ where
     }
 }
 
+/// Where a resumable integration stopped ([`Integration::advance`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// At a breakpoint the caller asked to see first: the breakpoint is applied by the next
+    /// `advance`, after the caller has changed the mode (an ECU command arriving from outside).
+    Paused,
+    /// At the end time or a terminal event.
+    Finished,
+}
+
+/// An integration the caller advances piece by piece: the same loop as [`integrate`], held
+/// between calls with its step size, cached stages and guards, so a run advanced in pieces is
+/// the run integrated at once, to the bit (a hardware-in-the-loop plant between ECU commands).
+pub trait Integration<S: HybridSystem<N>, R, const N: usize> {
+    /// Integrate until the next breakpoint at which `pause(t, mode)` is true (left unapplied), or
+    /// to the end. A paused breakpoint is applied first on the next call, without asking again.
+    fn advance(
+        &mut self,
+        recorder: &mut R,
+        pause: &mut dyn FnMut(f64, &S::Mode) -> bool,
+    ) -> Result<Progress, Box<Failure<N, S::Mode>>>;
+    /// Current time (s).
+    fn t(&self) -> f64;
+    /// Current state.
+    fn y(&self) -> &Vector<N>;
+    /// Current mode.
+    fn mode(&self) -> &S::Mode;
+    /// The mode, to change before a paused breakpoint is applied.
+    fn mode_mut(&mut self) -> &mut S::Mode;
+    /// The run as it stands: its end if [`Progress::Finished`], else where it was left.
+    fn solution(&self) -> Solution<N, S::Mode>;
+}
+
+/// Start a resumable [`Integration`] of `sys` from `(t0, y0)` to `t_end`: the initial mode is
+/// chosen and its guards settled, no step is taken.
+#[allow(clippy::type_complexity)]
+pub fn start<'a, S, R, const N: usize>(
+    sys: &'a S,
+    t0: f64,
+    y0: Vector<N>,
+    t_end: f64,
+    opts: &'a SolverParams,
+    recorder: &mut R,
+) -> Result<Box<dyn Integration<S, R, N> + 'a>, Box<Failure<N, S::Mode>>>
+where
+    S: HybridSystem<N>,
+    R: Recorder<N, S::Mode> + 'a,
+{
+    fn boxed<'a, S, R, M, const N: usize>(d: Driver<'a, S, M, N>) -> Box<dyn Integration<S, R, N> + 'a>
+    where
+        S: HybridSystem<N>,
+        R: Recorder<N, S::Mode> + 'a,
+        M: Stepper<N> + 'a,
+    {
+        Box::new(d)
+    }
+    Ok(match opts.method {
+        Method::Rodas4 => boxed::<S, R, _, N>(Driver::<S, Rodas4<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
+        Method::Rosenbrock23 => boxed::<S, R, _, N>(Driver::<S, Rosenbrock23<N>, N>::start(
+            sys, t0, y0, t_end, opts, recorder,
+        )?),
+        Method::Dp5 => boxed::<S, R, _, N>(Driver::<S, Dp5<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
+        Method::Tsit5 => boxed::<S, R, _, N>(Driver::<S, Tsit5<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
+        Method::Bs3 => boxed::<S, R, _, N>(Driver::<S, Bs3<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
+        Method::Dop853 => boxed::<S, R, _, N>(Driver::<S, Dop853<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
+        Method::Auto => boxed::<S, R, _, N>(Driver::<S, Auto<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
+    })
+}
+
 /// Step-size controller constants (Hairer & Wanner's usual values).
 const SAFETY: f64 = 0.9;
 const FAC_MIN: f64 = 0.2;
@@ -426,7 +495,7 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
 fn drive<S, R, M, const N: usize>(
     sys: &S,
     t0: f64,
-    mut y0: Vector<N>,
+    y0: Vector<N>,
     t_end: f64,
     opts: &SolverParams,
     recorder: &mut R,
@@ -436,157 +505,283 @@ where
     R: Recorder<N, S::Mode>,
     M: Stepper<N>,
 {
-    // A start the system cannot even classify into a mode is refused before it is asked to.
-    if !y0.iter().all(|v| v.is_finite()) {
-        return Err(Box::new(Failure {
-            error: SolverError::NonFinite { t_s: t0 },
-            y: y0,
-            mode: None,
-            stats: Stats::default(),
-        }));
-    }
-    let mode = sys.initial_mode(t0, &mut y0);
-    let mut lp = Loop {
-        sys,
-        opts,
-        atol: sys.scales() * opts.atol,
-        t: t0,
-        y: y0,
-        mode,
-        stats: Stats::default(),
-        terminal: None,
-        floor: sys.guard_scales().map(|s| s * opts.atol),
-        window_t0: t0,
-        window_events: 0,
-    };
-    let mut stepper = M::new();
-    recorder.on_start(lp.t, &lp.y, &lp.mode);
-    let mut g0 = lp.settle(recorder)?;
-    let fixed = opts.fixed_step_s > 0.0;
-    let mut h = if fixed {
-        opts.fixed_step_s
-    } else {
-        lp.initial_step(stepper.error_exponent(), t_end - t0)
-    };
-    let mut last_rejected = false;
+    let mut driver = Driver::<S, M, N>::start(sys, t0, y0, t_end, opts, recorder)?;
+    driver.run(recorder, &mut |_, _| false)?;
+    Ok(driver.solution())
+}
 
-    while lp.t < t_end && lp.terminal.is_none() {
-        if recorder.stop_requested() {
-            return Err(lp.fail(SolverError::Interrupted { t_s: lp.t }));
-        }
-        if lp.stats.accepted + lp.stats.rejected >= opts.max_steps {
-            return Err(lp.fail(SolverError::MaxStepsExceeded {
-                t_s: lp.t,
-                max_steps: opts.max_steps,
+/// A breakpoint due at the current time that a pause held back.
+#[derive(Debug, Clone, Copy)]
+enum Held {
+    /// Due at the top of the loop (an event ended a step on it).
+    Now,
+    /// Due at the end of an accepted step, with the event count before it.
+    AfterStep { events_before: u64 },
+}
+
+/// The integration loop with everything it carries from one step to the next.
+struct Driver<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> {
+    lp: Loop<'a, S, N>,
+    stepper: M,
+    t_end: f64,
+    fixed: bool,
+    h: f64,
+    g0: Guards,
+    last_rejected: bool,
+    held: Option<Held>,
+}
+
+impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> {
+    fn start<R: Recorder<N, S::Mode>>(
+        sys: &'a S,
+        t0: f64,
+        mut y0: Vector<N>,
+        t_end: f64,
+        opts: &'a SolverParams,
+        recorder: &mut R,
+    ) -> Result<Self, Box<Failure<N, S::Mode>>> {
+        // A start the system cannot even classify into a mode is refused before it is asked to.
+        if !y0.iter().all(|v| v.is_finite()) {
+            return Err(Box::new(Failure {
+                error: SolverError::NonFinite { t_s: t0 },
+                y: y0,
+                mode: None,
+                stats: Stats::default(),
             }));
         }
-        let t_stop = sys.next_breakpoint(lp.t, &lp.mode).min(t_end);
-        debug_assert!(t_stop >= lp.t, "breakpoint {t_stop} s is before t = {} s", lp.t);
-        if t_stop <= lp.t && t_stop < t_end {
-            // An event located at the very end of a step that ended on a breakpoint: the
-            // breakpoint is due now, not after a zero-length step (which Rosenbrock cannot take).
-            stepper.invalidate();
-            g0 = lp.breakpoint(recorder)?;
-            continue;
-        }
-        h = if fixed { opts.fixed_step_s } else { h.min(opts.h_max_s) };
-        // Land exactly on a breakpoint rather than leave a sliver step before it.
-        let hits_stop = lp.t + 1.01 * h >= t_stop;
-        let h_try = if hits_stop { t_stop - lp.t } else { h };
-
-        let attempt = stepper.attempt(sys, &lp.mode, lp.t, &lp.y, h_try, &mut lp.stats);
-        let (y1, err_norm) = match attempt {
-            Ok(a) => {
-                let mut e = lp.error_norm(&a.err, &a.y1);
-                if let Some(second) = stepper.second_error() {
-                    e = stepper.combine_error_norms(e, lp.error_norm(second, &a.y1));
-                }
-                (
-                    a.y1,
-                    if e.is_finite() && a.y1.iter().all(|v| v.is_finite()) {
-                        e
-                    } else {
-                        f64::INFINITY
-                    },
-                )
-            }
-            Err(SolverError::SingularMatrix { .. }) => (lp.y, f64::INFINITY),
-            Err(e) => return Err(lp.fail(e)),
+        let mode = sys.initial_mode(t0, &mut y0);
+        let mut lp = Loop {
+            sys,
+            opts,
+            atol: sys.scales() * opts.atol,
+            t: t0,
+            y: y0,
+            mode,
+            stats: Stats::default(),
+            terminal: None,
+            floor: sys.guard_scales().map(|s| s * opts.atol),
+            window_t0: t0,
+            window_events: 0,
         };
+        let stepper = M::new();
+        recorder.on_start(lp.t, &lp.y, &lp.mode);
+        let g0 = lp.settle(recorder)?;
+        let fixed = opts.fixed_step_s > 0.0;
+        let h = if fixed {
+            opts.fixed_step_s
+        } else {
+            lp.initial_step(stepper.error_exponent(), t_end - t0)
+        };
+        Ok(Driver {
+            lp,
+            stepper,
+            t_end,
+            fixed,
+            h,
+            g0,
+            last_rejected: false,
+            held: None,
+        })
+    }
 
-        if fixed && !err_norm.is_finite() {
-            return Err(lp.fail(SolverError::NonFinite { t_s: lp.t }));
+    /// Apply the breakpoint due now, as the loop does where it meets one.
+    fn apply_breakpoint<R: Recorder<N, S::Mode>>(
+        &mut self,
+        held: Held,
+        recorder: &mut R,
+    ) -> Result<(), Box<Failure<N, S::Mode>>> {
+        let lp = &mut self.lp;
+        match held {
+            Held::Now => {
+                self.stepper.invalidate();
+                self.g0 = lp.breakpoint(recorder)?;
+            }
+            Held::AfterStep { events_before } => {
+                self.g0 = lp.breakpoint(recorder)?;
+                // Only the breakpoint itself fired: the system may patch the cached first
+                // stage rather than have it recomputed.
+                let patched = lp.stats.total_events() == events_before + 1
+                    && self
+                        .stepper
+                        .fsal_mut()
+                        .is_some_and(|f| lp.sys.patch_rhs(lp.t, &lp.y, &lp.mode, f));
+                if !patched {
+                    self.stepper.invalidate();
+                }
+            }
         }
-        if err_norm > 1.0 && !fixed {
-            lp.stats.rejected += 1;
-            let factor = if err_norm.is_finite() {
-                (SAFETY * inverse_root(err_norm, stepper.error_exponent())).max(FAC_MIN)
+        Ok(())
+    }
+
+    fn run<R, P>(&mut self, recorder: &mut R, pause: &mut P) -> Result<Progress, Box<Failure<N, S::Mode>>>
+    where
+        R: Recorder<N, S::Mode>,
+        P: FnMut(f64, &S::Mode) -> bool + ?Sized,
+    {
+        if let Some(held) = self.held.take() {
+            self.apply_breakpoint(held, recorder)?;
+        }
+        let (sys, opts, t_end, fixed) = (self.lp.sys, self.lp.opts, self.t_end, self.fixed);
+        while self.lp.t < t_end && self.lp.terminal.is_none() {
+            let lp = &mut self.lp;
+            let stepper = &mut self.stepper;
+            if recorder.stop_requested() {
+                return Err(lp.fail(SolverError::Interrupted { t_s: lp.t }));
+            }
+            if lp.stats.accepted + lp.stats.rejected >= opts.max_steps {
+                return Err(lp.fail(SolverError::MaxStepsExceeded {
+                    t_s: lp.t,
+                    max_steps: opts.max_steps,
+                }));
+            }
+            let t_stop = sys.next_breakpoint(lp.t, &lp.mode).min(t_end);
+            debug_assert!(t_stop >= lp.t, "breakpoint {t_stop} s is before t = {} s", lp.t);
+            if t_stop <= lp.t && t_stop < t_end {
+                // An event located at the very end of a step that ended on a breakpoint: the
+                // breakpoint is due now, not after a zero-length step (which Rosenbrock cannot take).
+                if pause(lp.t, &lp.mode) {
+                    self.held = Some(Held::Now);
+                    return Ok(Progress::Paused);
+                }
+                self.apply_breakpoint(Held::Now, recorder)?;
+                continue;
+            }
+            let mut h = if fixed {
+                opts.fixed_step_s
             } else {
-                0.25
+                self.h.min(opts.h_max_s)
             };
-            h = h_try * factor;
-            last_rejected = true;
-            if h < opts.h_min_s {
-                let error = if err_norm.is_finite() {
-                    SolverError::StepSizeTooSmall { t_s: lp.t, h_s: h }
+            // Land exactly on a breakpoint rather than leave a sliver step before it.
+            let hits_stop = lp.t + 1.01 * h >= t_stop;
+            let h_try = if hits_stop { t_stop - lp.t } else { h };
+
+            let attempt = stepper.attempt(sys, &lp.mode, lp.t, &lp.y, h_try, &mut lp.stats);
+            let (y1, err_norm) = match attempt {
+                Ok(a) => {
+                    let mut e = lp.error_norm(&a.err, &a.y1);
+                    if let Some(second) = stepper.second_error() {
+                        e = stepper.combine_error_norms(e, lp.error_norm(second, &a.y1));
+                    }
+                    (
+                        a.y1,
+                        if e.is_finite() && a.y1.iter().all(|v| v.is_finite()) {
+                            e
+                        } else {
+                            f64::INFINITY
+                        },
+                    )
+                }
+                Err(SolverError::SingularMatrix { .. }) => (lp.y, f64::INFINITY),
+                Err(e) => return Err(lp.fail(e)),
+            };
+
+            if fixed && !err_norm.is_finite() {
+                return Err(lp.fail(SolverError::NonFinite { t_s: lp.t }));
+            }
+            if err_norm > 1.0 && !fixed {
+                lp.stats.rejected += 1;
+                let factor = if err_norm.is_finite() {
+                    (SAFETY * inverse_root(err_norm, stepper.error_exponent())).max(FAC_MIN)
                 } else {
-                    SolverError::NonFinite { t_s: lp.t }
+                    0.25
                 };
-                return Err(lp.fail(error));
+                h = h_try * factor;
+                self.h = h;
+                self.last_rejected = true;
+                if h < opts.h_min_s {
+                    let error = if err_norm.is_finite() {
+                        SolverError::StepSizeTooSmall { t_s: lp.t, h_s: h }
+                    } else {
+                        SolverError::NonFinite { t_s: lp.t }
+                    };
+                    return Err(lp.fail(error));
+                }
+                continue;
             }
-            continue;
-        }
 
-        lp.stats.accepted += 1;
-        let fac_max = if last_rejected { 1.0 } else { FAC_MAX };
-        last_rejected = false;
-        let factor = (SAFETY * inverse_root(err_norm.max(1e-10), stepper.error_exponent())).clamp(FAC_MIN, fac_max);
-        h = h_try * factor;
+            lp.stats.accepted += 1;
+            let fac_max = if self.last_rejected { 1.0 } else { FAC_MAX };
+            self.last_rejected = false;
+            let factor = (SAFETY * inverse_root(err_norm.max(1e-10), stepper.error_exponent())).clamp(FAC_MIN, fac_max);
+            self.h = h_try * factor;
 
-        let t1 = if hits_stop { t_stop } else { lp.t + h_try };
-        stepper.prepare_dense(sys, &lp.mode, &mut lp.stats);
-        let g1 = sys.guards(t1, &y1, &lp.mode);
-        match events::first_crossing(sys, &lp.mode, &stepper, &g0, &g1, &lp.floor, opts.event_tol_s) {
-            Some((t_event, guard)) => {
-                stepper.truncate(t_event);
-                recorder.on_step(&lp.mode, &stepper);
-                lp.t = t_event;
-                lp.y = stepper.eval(t_event);
-                lp.fire(guard, recorder)?;
-                stepper.invalidate();
-                g0 = lp.settle(recorder)?;
-            }
-            None => {
-                recorder.on_step(&lp.mode, &stepper);
-                lp.t = t1;
-                lp.y = y1;
-                stepper.accepted();
-                g0 = g1;
-                if hits_stop && t_stop < t_end {
-                    let events_before = lp.stats.total_events();
-                    g0 = lp.breakpoint(recorder)?;
-                    // Only the breakpoint itself fired: the system may patch the cached first
-                    // stage rather than have it recomputed.
-                    let patched = lp.stats.total_events() == events_before + 1
-                        && stepper
-                            .fsal_mut()
-                            .is_some_and(|f| sys.patch_rhs(lp.t, &lp.y, &lp.mode, f));
-                    if !patched {
-                        stepper.invalidate();
+            let t1 = if hits_stop { t_stop } else { lp.t + h_try };
+            stepper.prepare_dense(sys, &lp.mode, &mut lp.stats);
+            let g1 = sys.guards(t1, &y1, &lp.mode);
+            match events::first_crossing(sys, &lp.mode, &*stepper, &self.g0, &g1, &lp.floor, opts.event_tol_s) {
+                Some((t_event, guard)) => {
+                    stepper.truncate(t_event);
+                    recorder.on_step(&lp.mode, &*stepper);
+                    lp.t = t_event;
+                    lp.y = stepper.eval(t_event);
+                    lp.fire(guard, recorder)?;
+                    stepper.invalidate();
+                    self.g0 = lp.settle(recorder)?;
+                }
+                None => {
+                    recorder.on_step(&lp.mode, &*stepper);
+                    lp.t = t1;
+                    lp.y = y1;
+                    stepper.accepted();
+                    self.g0 = g1;
+                    if hits_stop && t_stop < t_end {
+                        let held = Held::AfterStep {
+                            events_before: lp.stats.total_events(),
+                        };
+                        if pause(lp.t, &lp.mode) {
+                            self.held = Some(held);
+                            return Ok(Progress::Paused);
+                        }
+                        self.apply_breakpoint(held, recorder)?;
                     }
                 }
             }
         }
+        Ok(Progress::Finished)
     }
-    Ok(Solution {
-        reason: lp
-            .terminal
-            .map_or(StopReason::EndTime, |kind| StopReason::Terminal { kind }),
-        t: lp.t,
-        y: lp.y,
-        mode: lp.mode,
-        stats: lp.stats,
-    })
+
+    fn solution(&self) -> Solution<N, S::Mode> {
+        let lp = &self.lp;
+        Solution {
+            reason: lp
+                .terminal
+                .map_or(StopReason::EndTime, |kind| StopReason::Terminal { kind }),
+            t: lp.t,
+            y: lp.y,
+            mode: lp.mode,
+            stats: lp.stats,
+        }
+    }
+}
+
+impl<'a, S, R, M, const N: usize> Integration<S, R, N> for Driver<'a, S, M, N>
+where
+    S: HybridSystem<N>,
+    R: Recorder<N, S::Mode>,
+    M: Stepper<N>,
+{
+    fn advance(
+        &mut self,
+        recorder: &mut R,
+        pause: &mut dyn FnMut(f64, &S::Mode) -> bool,
+    ) -> Result<Progress, Box<Failure<N, S::Mode>>> {
+        self.run(recorder, pause)
+    }
+    fn t(&self) -> f64 {
+        self.lp.t
+    }
+    fn y(&self) -> &Vector<N> {
+        &self.lp.y
+    }
+    fn mode(&self) -> &S::Mode {
+        &self.lp.mode
+    }
+    fn mode_mut(&mut self) -> &mut S::Mode {
+        &mut self.lp.mode
+    }
+    fn solution(&self) -> Solution<N, S::Mode> {
+        Driver::solution(self)
+    }
 }
 
 #[cfg(test)]

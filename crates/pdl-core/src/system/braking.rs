@@ -10,14 +10,15 @@
 //! states feed nothing back): an analytic one for 20 states is future work, and the Rosenbrock
 //! methods tolerate the `√ε` error of a difference Jacobian at the tolerances used here.
 
+use super::actuators::Actuators;
 use super::inlet::{CORE_EVENT_KINDS, Core, G_CHECK, InletState, InletValve, Slide, Zone, event as core_event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::control::blending::Blending;
-use crate::control::pdl::PdlController;
-use crate::control::pwm::PwmController;
+use crate::control::command::Command;
+use crate::control::ecu::Ecu;
 use crate::control::{ControllerState, Measurements};
 use crate::input::Signal;
-use crate::params::{CoilModel, ControllerKind, Params, TyreModel};
+use crate::params::{CoilModel, Params, TyreModel};
 use crate::physics::accumulator::{Accumulator, LpaStop, ReturnPump};
 use crate::physics::caliper::PvCurve;
 use crate::physics::check_valve::CheckValve;
@@ -81,8 +82,8 @@ pub mod event {
     pub const CONTROL_SAMPLE: usize = CORE;
     /// The outlet valve switched.
     pub const OUTLET_SWITCH: usize = CORE + 1;
-    /// A PWM edge.
-    pub const PWM_EDGE: usize = CORE + 2;
+    /// An edge of the ECU's command within its period (a PWM edge of the inlet).
+    pub const COMMAND_EDGE: usize = CORE + 2;
     /// The vehicle came to rest (below `vehicle.v_stop_kmh`): ends the run.
     pub const VEHICLE_STOP: usize = CORE + 3;
     /// The accumulator reached its lower stop (emptied).
@@ -131,8 +132,10 @@ pub struct BrakingMode {
     pub lpa_low_m3: f64,
     /// See `lpa_low_m3`.
     pub lpa_high_m3: f64,
-    /// Controller memory and commands.
+    /// The ECU's memory (unused when the ECU is outside the plant).
     pub ctrl: ControllerState,
+    /// The ECU's commands as the plant's actuators hold them.
+    pub act: Actuators,
 }
 
 /// Everything computed from the state at one instant, for the RHS, the recorder and the ECU.
@@ -203,8 +206,13 @@ pub struct BrakingSystem {
     pump: ReturnPump,
     pm: Signal,
     blending: Blending,
-    pdl: PdlController,
-    pwm: PwmController,
+    /// The ECU in the plant's process, or `None` when its commands come from outside
+    /// ([`BrakingSystem::with_external_ecu`]).
+    ecu: Option<Ecu>,
+    /// With the ECU outside: its command for the first sample, at the start of the run.
+    initial_command: Command,
+    /// The outlet valve's response to its command (s), the plant's own.
+    outlet_delay_s: f64,
     /// Front and rear axle inertias (kg·m²); the front one carries the motor rotor.
     j_front: f64,
     j_rear: f64,
@@ -216,8 +224,28 @@ pub struct BrakingSystem {
 }
 
 impl BrakingSystem {
-    /// Build the system; `pm` is the driver's master-cylinder pressure against time.
+    /// Build the system with its ECU; `pm` is the driver's master-cylinder pressure against time.
     pub fn new(p: &Params) -> Self {
+        Self::build(p, Some(Ecu::new(p)))
+    }
+
+    /// Build the plant alone: the ECU's command for the first sample is `initial_command` (its
+    /// answer to [`BrakingSystem::initial_measurement`]); at every later sample the integration
+    /// is paused ([`BrakingSystem::sample_due`]) and the caller puts the command in `mode.act.next`.
+    pub fn with_external_ecu(p: &Params, initial_command: Command) -> Self {
+        let mut sys = Self::build(p, None);
+        sys.initial_command = initial_command;
+        sys
+    }
+
+    /// What the ECU measures at the start of the run, before its first sample.
+    pub fn initial_measurement(&self) -> Measurements {
+        let y = self.initial_state();
+        let (pw, _) = self.caliper.pressure(y[VW], self.caliper.segment_of(y[VW]));
+        self.measure_with_pw(0.0, &y, pw)
+    }
+
+    fn build(p: &Params, ecu: Option<Ecu>) -> Self {
         let clearance = p.caliper.aw * p.caliper.xwm;
         let v0 = p.vehicle.v0_kmh / 3.6;
         let omega0 = v0 / p.tyre.radius;
@@ -251,8 +279,9 @@ impl BrakingSystem {
             pump: ReturnPump::new(&p.pump),
             pm: Signal::new(&p.inputs.pm_pa),
             blending: Blending::new(p),
-            pdl: PdlController::new(p),
-            pwm: PwmController::new(p),
+            ecu,
+            initial_command: Command::SAFE,
+            outlet_delay_s: p.outlet.delay_s,
             j_front: 2.0 * p.tyre.j_wheel + p.motor.j_rotor * ratio * ratio,
             j_rear: 2.0 * p.tyre.j_wheel,
             // A voltage driver applies R I_cmd with the resistance the ECU believes (docs/model.md §10.4).
@@ -375,7 +404,7 @@ impl BrakingSystem {
         } else {
             0.0
         };
-        (q, self.pump.flow_m3_s(mode.ctrl.pump_on, pm - p_lpa))
+        (q, self.pump.flow_m3_s(mode.act.command.pump_on, pm - p_lpa))
     }
 
     /// The rows a controller sample can change: the core, the hydraulic volumes, the coil
@@ -396,10 +425,10 @@ impl BrakingSystem {
             CoilModel::Direct => 0.0,
             CoilModel::FirstOrder => {
                 self.coil
-                    .current_rate_a_s(y[COIL], y[T_COIL], mode.ctrl.inlet_current_a, mode.driver)
+                    .current_rate_a_s(y[COIL], y[T_COIL], mode.act.inlet_current_a, mode.driver)
             }
         };
-        f[TORQUE] = motor::torque_rate_nm_s(&p.motor, mode.ctrl.torque_cmd_nm, y[TORQUE]);
+        f[TORQUE] = motor::torque_rate_nm_s(&p.motor, mode.act.command.torque_request_nm, y[TORQUE]);
     }
 
     fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> (Vector<N>, Snapshot) {
@@ -552,8 +581,13 @@ impl BrakingSystem {
         self.hydraulics_with(t, &y, &free, 0.0).inlet.force_n
     }
 
-    fn measure(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Measurements {
+    /// What the ECU measures at `(t, y, mode)`.
+    pub fn measure(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Measurements {
         let (pw, _) = self.caliper.pressure(y[VW], mode.segment);
+        self.measure_with_pw(t, y, pw)
+    }
+
+    fn measure_with_pw(&self, t: f64, y: &Vector<N>, pw: f64) -> Measurements {
         Measurements {
             t_s: t,
             pm_pa: self.pm_pa(t),
@@ -566,24 +600,35 @@ impl BrakingSystem {
     }
 
     /// Time of ECU sample `k` (s), by multiplication so the grid does not drift.
-    fn sample_time(&self, k: u64) -> f64 {
+    pub fn sample_time(&self, k: u64) -> f64 {
         k as f64 * self.dt_sample_s
+    }
+
+    /// Whether the ECU's next sample is due at `t` (to rounding): the breakpoint at which a plant
+    /// with its ECU outside pauses for the command.
+    pub fn sample_due(&self, t: f64, mode: &BrakingMode) -> bool {
+        t >= self.sample_time(mode.act.sample) - 1e-12
+    }
+
+    /// The ECU in the plant's process, if there is one.
+    pub fn ecu(&self) -> Option<&Ecu> {
+        self.ecu.as_ref()
     }
 
     /// The coil follows a new command at once in the direct model; a current regulator's stage
     /// is the one the new command puts it in.
     fn apply_current(&self, y: &mut Vector<N>, mode: &mut BrakingMode) {
         match self.params.coil.model {
-            CoilModel::Direct => y[COIL] = mode.ctrl.inlet_current_a,
+            CoilModel::Direct => y[COIL] = mode.act.inlet_current_a,
             CoilModel::FirstOrder => {
-                mode.driver = self.coil.stage(y[COIL], y[T_COIL], mode.ctrl.inlet_current_a);
+                mode.driver = self.coil.stage(y[COIL], y[T_COIL], mode.act.inlet_current_a);
             }
         }
     }
 
     /// Whether the driver's supply keeps the coil from its command at this state.
     pub fn supply_limits(&self, y: &Vector<N>, mode: &BrakingMode) -> bool {
-        self.params.coil.model == CoilModel::FirstOrder && self.coil.supply_limits(y[T_COIL], mode.ctrl.inlet_current_a)
+        self.params.coil.model == CoilModel::FirstOrder && self.coil.supply_limits(y[T_COIL], mode.act.inlet_current_a)
     }
 
     /// The guard of the driver's stage (V): infinite unless a current regulator drives a
@@ -593,7 +638,7 @@ impl BrakingSystem {
             CoilModel::Direct => f64::INFINITY,
             CoilModel::FirstOrder => self
                 .coil
-                .guard_v(y[COIL], y[T_COIL], mode.ctrl.inlet_current_a, mode.driver),
+                .guard_v(y[COIL], y[T_COIL], mode.act.inlet_current_a, mode.driver),
         }
     }
 }
@@ -615,7 +660,7 @@ impl HybridSystem<N> for BrakingSystem {
         CORE_EVENT_KINDS[10],
         "control_sample",
         "outlet_switch",
-        "pwm_edge",
+        "command_edge",
         "vehicle_stop",
         "lpa_empty",
         "lpa_full",
@@ -697,7 +742,7 @@ impl HybridSystem<N> for BrakingSystem {
             G_DRIVER => {
                 mode.driver = self
                     .coil
-                    .next_stage(mode.driver, y[COIL], y[T_COIL], mode.ctrl.inlet_current_a);
+                    .next_stage(mode.driver, y[COIL], y[T_COIL], mode.act.inlet_current_a);
                 if mode.driver == DriverStage::Regulating {
                     event::DRIVER_REGULATES
                 } else {
@@ -761,6 +806,7 @@ impl HybridSystem<N> for BrakingSystem {
             lpa_high_m3: self.lpa.capacity_m3(),
             driver: DriverStage::Regulating,
             ctrl: ControllerState::default(),
+            act: Actuators::default(),
         };
         let pw = self.caliper.pressure(y[VW], mode.segment).0;
         mode.check_open = self.check.opens_at(pw - self.pm.eval(t).0);
@@ -773,7 +819,10 @@ impl HybridSystem<N> for BrakingSystem {
         };
         // The ECU samples on the grid k/f_s; its first sample is the first grid time at or after
         // the start (at t itself when a run starts on the grid, as from t = 0).
-        mode.ctrl.sample = ((t - 1e-12) / self.dt_sample_s).ceil().max(0.0) as u64;
+        mode.act.sample = ((t - 1e-12) / self.dt_sample_s).ceil().max(0.0) as u64;
+        if self.ecu.is_none() {
+            mode.act.next = Some(self.initial_command);
+        }
         self.on_breakpoint(t, y, &mut mode);
         let (ys, ms) = (*y, mode);
         let force_at = |x: f64, zone: Zone| self.core_force_at(t, &ys, &ms, x, zone);
@@ -789,12 +838,9 @@ impl HybridSystem<N> for BrakingSystem {
     }
 
     fn next_breakpoint(&self, t: f64, mode: &BrakingMode) -> f64 {
-        let mut next = self.pm.next_breakpoint(t).min(self.sample_time(mode.ctrl.sample));
-        next = next.min(mode.ctrl.next_outlet_switch_s());
-        if self.params.control.controller == ControllerKind::Pwm {
-            next = next.min(self.pwm.next_edge_s(t, &mode.ctrl));
-        }
-        next
+        let act = &mode.act;
+        let next = self.pm.next_breakpoint(t).min(self.sample_time(act.sample));
+        next.min(act.next_outlet_switch_s()).min(act.next_inlet_edge_s())
     }
 
     fn on_breakpoint(&self, t: f64, y: &mut Vector<N>, mode: &mut BrakingMode) -> usize {
@@ -810,31 +856,27 @@ impl HybridSystem<N> for BrakingSystem {
                 mode.lpa_high_m3 = cap;
             }
         }
-        if let Some(open) = mode.ctrl.take_outlet_switches(t) {
+        if let Some(open) = mode.act.take_outlet_switches(t) {
             mode.outlet_open = open;
             kind = event::OUTLET_SWITCH;
         }
-        let pwm = self.params.control.controller == ControllerKind::Pwm;
-        // A sample is due when t reaches its grid time (to rounding).
-        if t >= self.sample_time(mode.ctrl.sample) - 1e-12 {
-            let m = self.measure(t, y, mode);
-            match self.params.control.controller {
-                ControllerKind::Pdl => self.pdl.sample(&m, &self.blending, &mut mode.ctrl),
-                ControllerKind::Pwm => {
-                    let k = mode.ctrl.sample;
-                    self.pwm.sample(&m, &self.blending, &mut mode.ctrl, k)
+        if self.sample_due(t, mode) {
+            let k = mode.act.sample;
+            let command = match &self.ecu {
+                Some(ecu) => {
+                    let m = self.measure(t, y, mode);
+                    ecu.sample(&m, &mut mode.ctrl, k)
                 }
-            }
-            mode.ctrl.sample += 1;
+                None => mode.act.next.take().unwrap_or(Command::SAFE),
+            };
+            mode.act.apply(command, t, self.outlet_delay_s);
+            mode.act.sample += 1;
             kind = event::CONTROL_SAMPLE;
-        } else if pwm {
-            self.pwm.apply(t, &mut mode.ctrl);
-            if kind == Self::BREAKPOINT_KIND {
-                kind = event::PWM_EDGE;
-            }
+        } else if mode.act.take_inlet_edges(t) && kind == Self::BREAKPOINT_KIND {
+            kind = event::COMMAND_EDGE;
         }
         // A command that acts with no delay is due now.
-        if let Some(open) = mode.ctrl.take_outlet_switches(t) {
+        if let Some(open) = mode.act.take_outlet_switches(t) {
             mode.outlet_open = open;
         }
         self.apply_current(y, mode);

@@ -1,5 +1,6 @@
 //! Assembled hybrid ODE systems on a fixed state size, and the one trait the solver drives.
 
+pub mod actuators;
 pub mod braking;
 pub mod inlet;
 pub mod valve;
