@@ -27,6 +27,74 @@ pub fn initial_measurement(params: &Params) -> Measurements {
     BrakingSystem::with_external_ecu(params, Command::SAFE).initial_measurement()
 }
 
+/// What the plant's sensors read at a sample, as it sends them to an ECU outside (docs/hil.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensors {
+    /// Sample time (s).
+    pub t_s: f64,
+    /// Master-cylinder pressure (Pa).
+    pub pm_pa: f64,
+    /// Front wheel-cylinder pressure (Pa); NaN where no sensor is fitted.
+    pub pw_pa: f64,
+    /// Front wheels' speed (rad/s; left and right alike, one circuit is integrated).
+    pub wheel_speed_front_rad_s: f64,
+    /// Rear wheels' speed (rad/s).
+    pub wheel_speed_rear_rad_s: f64,
+    /// Vehicle speed (m/s).
+    pub vehicle_speed_m_s: f64,
+    /// Motor speed (rad/s).
+    pub motor_speed_rad_s: f64,
+    /// Motor regenerative torque on its shaft, as its controller reports it (N·m).
+    pub motor_torque_nm: f64,
+    /// Battery state of charge (-).
+    pub battery_soc: f64,
+    /// The charging current the battery accepts now (A): `battery.i_charge_max`, 0 once full.
+    pub battery_charge_limit_a: f64,
+}
+
+impl Sensors {
+    /// The plant's sensors reading `m`, with the wheel speeds and the battery's limit of `params`.
+    pub fn of(m: &Measurements, wheel_speeds_rad_s: (f64, f64), params: &Params, pw_sensor: bool) -> Self {
+        let b = &params.battery;
+        Sensors {
+            t_s: m.t_s,
+            pm_pa: m.pm_pa,
+            pw_pa: if pw_sensor { m.pw_pa } else { f64::NAN },
+            wheel_speed_front_rad_s: wheel_speeds_rad_s.0,
+            wheel_speed_rear_rad_s: wheel_speeds_rad_s.1,
+            vehicle_speed_m_s: m.vehicle_speed_m_s,
+            motor_speed_rad_s: m.motor_speed_rad_s,
+            motor_torque_nm: m.motor_torque_nm,
+            battery_soc: m.soc,
+            battery_charge_limit_a: if m.soc < b.soc_max { b.i_charge_max } else { 0.0 },
+        }
+    }
+
+    /// What the ECU's controllers take of them.
+    pub fn measurements(&self) -> Measurements {
+        Measurements {
+            t_s: self.t_s,
+            pm_pa: self.pm_pa,
+            pw_pa: self.pw_pa,
+            motor_torque_nm: self.motor_torque_nm,
+            motor_speed_rad_s: self.motor_speed_rad_s,
+            vehicle_speed_m_s: self.vehicle_speed_m_s,
+            soc: self.battery_soc,
+        }
+    }
+}
+
+/// The sensors at the first sample, before a plant exists ([`initial_measurement`]).
+pub fn initial_sensors(params: &Params, pw_sensor: bool) -> Sensors {
+    let sys = BrakingSystem::with_external_ecu(params, Command::SAFE);
+    let y = sys.initial_state();
+    let w = (
+        y[crate::system::braking::ix::OMEGA_F],
+        y[crate::system::braking::ix::OMEGA_R],
+    );
+    Sensors::of(&sys.initial_measurement(), w, params, pw_sensor)
+}
+
 /// A braking plant paused at an ECU sample, waiting for its command.
 pub struct Plant<'a> {
     sys: &'a BrakingSystem,
@@ -82,6 +150,16 @@ impl<'a> Plant<'a> {
     /// What the ECU measures there.
     pub fn measurement(&self) -> Measurements {
         self.sys.measure(self.run.t(), self.run.y(), self.run.mode())
+    }
+
+    /// What its sensors read there (`pw_sensor`: whether a wheel-pressure sensor is fitted).
+    pub fn sensors(&self, pw_sensor: bool) -> Sensors {
+        let y = self.run.y();
+        let w = (
+            y[crate::system::braking::ix::OMEGA_F],
+            y[crate::system::braking::ix::OMEGA_R],
+        );
+        Sensors::of(&self.measurement(), w, self.sys.params(), pw_sensor)
     }
 
     /// The system's mode at the sample (the command in force, the valves' states).
@@ -143,4 +221,27 @@ impl<'a> Plant<'a> {
             self.compute_s,
         )
     }
+}
+
+/// Re-run the plant of `params` offline on `commands`, one per sample from the first (a message
+/// log's, `pdl hil --replay`): the trace the plant wrote, to the bit. A log that ends before the
+/// run does ends the run there (`stopped` false).
+pub fn replay(params: &Params, pedal_time_s: f64, commands: &[Command]) -> Result<TracedBrakingRun, PdlError> {
+    params.validate()?;
+    let Some(&first) = commands.first() else {
+        return Err(PdlError::Param(crate::ParamError::invalid(
+            "replay",
+            "an empty log",
+            "one command per ECU sample, from sample 0",
+        )));
+    };
+    let sys = BrakingSystem::with_external_ecu(params, first);
+    let mut plant = Plant::new(&sys, pedal_time_s)?;
+    while !plant.done() {
+        let Some(&command) = commands.get(plant.sample() as usize) else {
+            break;
+        };
+        plant.apply(command)?;
+    }
+    Ok(plant.finish())
 }

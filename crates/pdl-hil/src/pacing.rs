@@ -1,0 +1,42 @@
+//! Absolute deadlines on the monotonic clock (docs/hil.md, "Timing"): the plant sleeps until
+//! `start + k T` with `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`, never for a relative
+//! time, so a late wake-up does not push every later period back.
+
+use nix::sys::time::TimeSpec;
+use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
+
+/// Nanoseconds on `CLOCK_MONOTONIC`.
+pub fn now_ns() -> i128 {
+    let t = clock_gettime(ClockId::CLOCK_MONOTONIC).expect("CLOCK_MONOTONIC is always there on Linux");
+    i128::from(t.tv_sec()) * 1_000_000_000 + i128::from(t.tv_nsec())
+}
+
+/// Sleep until `deadline_ns` on `CLOCK_MONOTONIC` (at once if it has passed); a signal that
+/// interrupts the sleep resumes it to the same deadline.
+pub fn sleep_until_ns(deadline_ns: i128) {
+    let secs = deadline_ns.div_euclid(1_000_000_000);
+    let nanos = deadline_ns.rem_euclid(1_000_000_000);
+    let ts = TimeSpec::new(secs as _, nanos as _);
+    loop {
+        match clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts) {
+            Err(nix::errno::Errno::EINTR) => continue,
+            _ => return,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sleep ends at or after its deadline, and a past deadline returns at once.
+    #[test]
+    fn sleeps_to_an_absolute_deadline() {
+        let start = now_ns();
+        sleep_until_ns(start + 2_000_000);
+        let woke = now_ns();
+        assert!(woke >= start + 2_000_000, "woke {} ns early", start + 2_000_000 - woke);
+        sleep_until_ns(start);
+        assert!(now_ns() - woke < 1_000_000_000);
+    }
+}
