@@ -25,6 +25,19 @@ pub fn sleep_until_ns(deadline_ns: i128) {
     }
 }
 
+/// Wait until `socket` has a datagram or `deadline_ns` passes (`ppoll`, nanosecond timeouts on
+/// the high-resolution timer: a socket's own receive time-out counts in scheduler ticks, 4 ms
+/// here, four ECU periods).
+pub fn wait_readable(socket: &std::net::UdpSocket, deadline_ns: i128) {
+    use nix::poll::{PollFd, PollFlags, ppoll};
+    use std::os::fd::AsFd;
+    let left = (deadline_ns - now_ns()).max(0);
+    let ts = TimeSpec::new((left / 1_000_000_000) as _, (left % 1_000_000_000) as _);
+    let mut fds = [PollFd::new(socket.as_fd(), PollFlags::POLLIN)];
+    // An interrupted or failed poll returns early; the caller's loop looks at the clock again.
+    let _ = ppoll(&mut fds, Some(ts), None);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

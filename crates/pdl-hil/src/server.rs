@@ -6,7 +6,6 @@
 use std::io::{self, Write};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 use pdl_core::braking_run::TracedBrakingRun;
 use pdl_core::control::command::Command;
@@ -16,7 +15,7 @@ use pdl_core::plant::{Plant, Sensors, initial_sensors};
 use pdl_core::system::braking::BrakingSystem;
 
 use crate::log::{self, Applied};
-use crate::pacing::{now_ns, sleep_until_ns};
+use crate::pacing::{now_ns, sleep_until_ns, wait_readable};
 use crate::protocol::{MAX_DATAGRAM_BYTES, Message, decode, encode};
 use crate::stats::{Counters, Durations, Timing};
 
@@ -232,30 +231,32 @@ impl Link<'_> {
     ) -> Option<Command> {
         let mut next_resend = retransmit_ns.map(|r| now_ns() + r);
         loop {
-            let now = now_ns();
-            if now >= deadline_ns {
-                return None;
-            }
-            let until = next_resend.map_or(deadline_ns, |r| r.min(deadline_ns));
-            let wait = (until - now).max(1_000);
-            let _ = self.socket.set_read_timeout(Some(Duration::from_nanos(wait as u64)));
+            // Everything already queued first (the socket does not block), then a wait.
             self.rx.resize(MAX_DATAGRAM_BYTES + 1, 0);
             match self.socket.recv_from(&mut self.rx) {
                 Ok((n, src)) => {
                     if let Some(c) = self.take(seq, t_s, n, src, resend, check) {
                         return Some(c);
                     }
+                    continue;
                 }
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
-                    if let (Some(r), Some(at)) = (retransmit_ns, next_resend)
-                        && now_ns() >= at
-                    {
-                        self.send(resend);
-                        next_resend = Some(now_ns() + r);
-                    }
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
+                Err(_) => {
+                    self.counters.socket_errors += 1;
+                    continue;
                 }
-                Err(_) => self.counters.socket_errors += 1,
             }
+            let now = now_ns();
+            if now >= deadline_ns {
+                return None;
+            }
+            if let (Some(r), Some(at)) = (retransmit_ns, next_resend)
+                && now >= at
+            {
+                self.send(resend);
+                next_resend = Some(now + r);
+            }
+            wait_readable(self.socket, next_resend.map_or(deadline_ns, |r| r.min(deadline_ns)));
         }
     }
 
@@ -322,6 +323,7 @@ pub fn serve(
     options.check().map_err(ServeError::Options)?;
     params.validate().map_err(|e| ServeError::Plant(e.into()))?;
     let period_ns = (1e9 / params.control.sample_hz).round() as i128;
+    socket.set_nonblocking(true).map_err(ServeError::Io)?;
     let mut link = Link {
         socket,
         peer: None,
@@ -417,7 +419,7 @@ pub fn serve(
             // without blocking, so a reconnecting one is heard, and runs on in the safe state.
             Pacing::Lockstep if watchdog.tripped() => {
                 link.hello_seen = false;
-                let polled = link.command(k, t, now_ns() + 1_000, None, &msg, &|c| limits(c, t, t_next));
+                let polled = link.command(k, t, now_ns(), None, &msg, &|c| limits(c, t, t_next));
                 if polled.is_none() && link.hello_seen {
                     // A restarted ECU said hello and has these sensors: wait for its answer.
                     link.command(
