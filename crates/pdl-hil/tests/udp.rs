@@ -255,10 +255,7 @@ fn a_hundred_thousand_bad_datagrams_are_counted_and_cost_no_step() {
         let mut memory = pdl_core::control::ControllerState::default();
         let mut sent = Vec::new();
         let mut buf = Vec::new();
-        let replay_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let _ = &replay_socket;
         let barrier = Arc::new(Barrier::new(2));
-        let mut thrower = None;
         loop {
             match link.next(120.0).unwrap() {
                 pdl_hil::client::Event::End => break,
@@ -284,14 +281,14 @@ fn a_hundred_thousand_bad_datagrams_are_counted_and_cost_no_step() {
                         let template = buf.clone();
                         let b = Arc::clone(&barrier);
                         let counts = Arc::clone(&counted_thrown);
-                        thrower = Some(thread::spawn(move || {
+                        let thrower = thread::spawn(move || {
                             b.wait();
                             let [m, s] = throw(addr, THROWN, &template, 18);
                             counts[0].store(m, Ordering::SeqCst);
                             counts[1].store(s, Ordering::SeqCst);
-                        }));
+                        });
                         barrier.wait();
-                        thrower.take().unwrap().join().unwrap();
+                        thrower.join().unwrap();
                         for r in 0..REPLAYED {
                             let old = (r % 2000) as usize;
                             let (s, t, cmd) = if r % 4 == 3 {
