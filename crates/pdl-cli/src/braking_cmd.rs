@@ -40,6 +40,10 @@ pub struct BrakingArgs {
     /// it starts [default: 2 GiB].
     #[arg(long, value_name = "BYTES", default_value_t = pdl_core::limits::MAX_TRACE_BYTES)]
     max_trace_bytes: u64,
+    /// Re-run the plant offline on the commands of a `pdl plant --messages` log (the same
+    /// --scenario and parameters as the plant's): it reproduces the plant's trace.
+    #[arg(long, value_name = "MESSAGES.csv")]
+    replay: Option<PathBuf>,
 }
 
 /// Flags of `pdl compare`.
@@ -168,8 +172,21 @@ pub fn run(args: &BrakingArgs) -> Result<(), CliError> {
         )
         .map_err(|e| CliError::Input(e.to_string()))?;
     }
+    let replay = match &args.replay {
+        None => None,
+        Some(path) => {
+            let flag = format!("--replay {}", path.display());
+            let text = pdl_core::limits::read_input(path, &flag).map_err(|e| CliError::Input(e.to_string()))?;
+            Some(pdl_hil::log::read_commands(&text).map_err(|e| CliError::Input(format!("{flag}: {e}")))?)
+        }
+    };
     let mut out = args.out.as_deref().map(AtomicFile::create).transpose()?;
-    let (result, columns) = if traced {
+    let (result, columns) = if let Some(commands) = &replay {
+        match pdl_core::plant::replay(&p, pedal.pedal_time_s, commands) {
+            Ok(t) => (t.run, t.columns),
+            Err(e) => (Err(e), BrakingColumns::default()),
+        }
+    } else if traced {
         let t = braking_run::simulate_traced(&p, pedal.pedal_time_s, &mut stop_on_flag(crate::signals::stop_flag()));
         (t.run, t.columns)
     } else {

@@ -11,6 +11,7 @@ mod braking_cmd;
 mod csv_out;
 mod fit_cmd;
 mod fit_plot;
+mod hil_cmd;
 mod parquet_out;
 mod plot;
 mod progress;
@@ -42,6 +43,11 @@ enum Command {
     /// `pdl hil` is the same command under the paper's name for its bench.
     #[command(visible_alias = "hil")]
     Braking(braking_cmd::BrakingArgs),
+    /// The braking plant as a UDP server for an ECU in another process (docs/hil.md): lockstep
+    /// or real time, with a watchdog, fault counters and a message log.
+    Plant(hil_cmd::PlantArgs),
+    /// pdl's PDL or PWM controller as an ECU process driving a `pdl plant` over UDP.
+    Ecu(hil_cmd::EcuArgs),
     /// Run every braking scenario with both controllers: Table 3 of the paper beside ours.
     Compare(braking_cmd::CompareArgs),
     /// Sweep parameters over a grid (`pdl sweep --param ks`): a table of the KPIs.
@@ -174,6 +180,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Valve(args) => valve_cmd::run(&args),
         Command::Braking(args) => braking_cmd::run(&args),
         Command::Compare(args) => braking_cmd::compare(&args),
+        Command::Plant(args) => hil_cmd::plant(&args),
+        Command::Ecu(args) => hil_cmd::ecu(&args),
         Command::TunePwm(args) => tune_cmd::run(&args),
         Command::Fit(args) => fit_cmd::run(&args),
         Command::Sweep(args) => study_cmd::sweep(&args),

@@ -25,6 +25,12 @@ pub fn sleep_until_ns(deadline_ns: i128) {
     }
 }
 
+/// Ask the kernel to wake this thread on time: its timer slack (how late a timed wait may be
+/// ended, to batch wake-ups; 50 µs by default) to 1 ns. `false` if refused.
+pub fn tighten_timer_slack() -> bool {
+    nix::sys::prctl::set_timerslack(1).is_ok()
+}
+
 /// Wait until `socket` has a datagram or `deadline_ns` passes (`ppoll`, nanosecond timeouts on
 /// the high-resolution timer: a socket's own receive time-out counts in scheduler ticks, 4 ms
 /// here, four ECU periods).

@@ -15,7 +15,7 @@ use pdl_core::plant::{Plant, Sensors, initial_sensors};
 use pdl_core::system::braking::BrakingSystem;
 
 use crate::log::{self, Applied};
-use crate::pacing::{now_ns, sleep_until_ns, wait_readable};
+use crate::pacing::{now_ns, sleep_until_ns, tighten_timer_slack, wait_readable};
 use crate::protocol::{MAX_DATAGRAM_BYTES, Message, decode, encode};
 use crate::stats::{Counters, Durations, Timing};
 
@@ -312,13 +312,15 @@ impl Link<'_> {
 }
 
 /// Run the plant of `params` on `socket` until the car stops, the time runs out or `stop` is
-/// raised; `log` receives the message log (header first).
+/// raised; `log` receives the message log (header first), `progress` the simulation time, the
+/// vehicle speed (m/s) and the counters once per simulated second.
 pub fn serve(
     params: &Params,
     socket: &UdpSocket,
     options: &ServeOptions,
     stop: &AtomicBool,
     log: &mut dyn Write,
+    progress: &mut dyn FnMut(f64, f64, &Counters),
 ) -> Result<ServeReport, ServeError> {
     options.check().map_err(ServeError::Options)?;
     params.validate().map_err(|e| ServeError::Plant(e.into()))?;
@@ -395,8 +397,13 @@ pub fn serve(
     let mut compute = Durations::default();
     let mut deadline_misses = 0;
     let budget_ns = (options.command_budget_s.unwrap_or(0.5 * dt) * 1e9) as i128;
+    if options.pacing == Pacing::Realtime {
+        // Best effort: on a kernel that refuses it the plant runs with the default slack.
+        tighten_timer_slack();
+    }
     let start_ns = now_ns();
     let mut interrupted = false;
+    let per_second = (params.control.sample_hz.round() as u64).max(1);
 
     while !plant.done() {
         if stop.load(Ordering::Relaxed) {
@@ -412,6 +419,9 @@ pub fn serve(
             lateness.record_ns(now_ns() - deadline_k);
         }
         let sensors: Sensors = plant.sensors(options.pw_sensor);
+        if k % per_second == 0 {
+            progress(t, sensors.vehicle_speed_m_s, &link.counters);
+        }
         let msg = Message::Sensors { seq: k, sensors };
         link.send(&msg);
         let received = match options.pacing {

@@ -30,7 +30,7 @@ fn serve_with(
     let ecu = thread::spawn(move || ecu(addr));
     let mut log = Vec::new();
     let stop = AtomicBool::new(false);
-    let report = serve(p, &socket, &options, &stop, &mut log).expect("the plant serves");
+    let report = serve(p, &socket, &options, &stop, &mut log, &mut |_, _, _| {}).expect("the plant serves");
     ecu.join().expect("the ECU thread");
     (report, String::from_utf8(log).unwrap())
 }
