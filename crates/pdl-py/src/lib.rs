@@ -24,6 +24,7 @@ use pdl_core::valve_run::{self, ValveRun};
 use pdl_core::{ParamError as CoreParamError, PdlError as CorePdlError};
 
 mod fit;
+mod hil;
 
 create_exception!(pdl, PdlError, PyException, "Base class of every error pdl raises.");
 create_exception!(
@@ -37,6 +38,13 @@ create_exception!(
     SolverError,
     PdlError,
     "A run the solver could not finish (`kind` and `t_s` say why and when)."
+);
+
+create_exception!(
+    pdl,
+    HilError,
+    PdlError,
+    "A HIL link that could not go on: the plant silent past its time-out, or the socket failed."
 );
 
 create_exception!(
@@ -882,6 +890,10 @@ fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit::residuals, m)?)?;
     m.add_function(wrap_pyfunction!(fit::read_trace, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_class::<hil::HilLink>()?;
+    m.add_class::<hil::HilController>()?;
+    m.add_function(wrap_pyfunction!(hil::hil_dbc, m)?)?;
+    m.add("HilError", py.get_type::<HilError>())?;
     m.add("PdlError", py.get_type::<PdlError>())?;
     m.add("ParamError", py.get_type::<ParamError>())?;
     m.add("SolverError", py.get_type::<SolverError>())?;

@@ -18,7 +18,7 @@ from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from . import _pdl
-from ._pdl import InternalError, ParamError, PdlError, SolverError
+from ._pdl import HilError, InternalError, ParamError, PdlError, SolverError
 
 __version__: str = _pdl.__version__
 
@@ -46,6 +46,7 @@ __all__ = [
     "PdlError",
     "ParamError",
     "SolverError",
+    "HilError",
     "InternalError",
 ]
 
