@@ -272,3 +272,78 @@ fn the_c_example_ecu_brakes_the_car() {
     // It regenerates: its torque request reaches the motor.
     assert!(summary["regen_share"].as_f64().unwrap() > 0.2);
 }
+
+#[test]
+fn sigterm_ends_the_plant_between_periods_and_writes_the_run_so_far() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut plant = plant(
+        dir.path(),
+        &[
+            "--out",
+            "plant.csv",
+            "--messages",
+            "messages.csv",
+            "--stats",
+            "stats.json",
+        ],
+    );
+    let ecu = Command::new(PDL)
+        .args(["ecu", "--udp", &plant.addr])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    while plant.stderr.read_line(&mut line).unwrap() > 0 && !line.contains("t = 2.000 s") {
+        line.clear();
+    }
+    let pid = plant.child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let (status, _, err) = plant.finish();
+    assert_eq!(status.code(), Some(143), "{err}");
+    assert!(err.contains("SIGTERM"), "{err}");
+    let ecu = ecu.wait_with_output().unwrap();
+    assert!(ecu.status.success(), "the ECU sees the plant's end");
+    let stats = json(&std::fs::read_to_string(dir.path().join("stats.json")).unwrap());
+    assert_eq!(stats["interrupted"], true);
+    let rows = std::fs::read_to_string(dir.path().join("plant.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    let logged = std::fs::read_to_string(dir.path().join("messages.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    let steps = stats["counters"]["steps"].as_u64().unwrap() as usize;
+    println!("SIGTERM after 2 s: {steps} steps, {rows} trace lines, {logged} log lines");
+    assert!(steps >= 2000 && steps < 10_000, "{steps}");
+    // The header and one line per period, in both.
+    assert_eq!(logged, steps + 1);
+    assert!(rows >= steps, "{rows} vs {steps}");
+}
+
+#[test]
+fn a_plant_without_an_ecu_gives_up_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(PDL)
+        .current_dir(dir.path())
+        .args([
+            "plant",
+            "--udp",
+            "127.0.0.1:0",
+            "--connect-timeout-s",
+            "0.2",
+            "--out",
+            "t.csv",
+            "--stats",
+            "s.json",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no ECU said hello within --connect-timeout-s = 0.2 s"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no file");
+}

@@ -38,6 +38,62 @@ const MC: &str = "mc --tol ks=norm:5% --progress off";
 
 /// The cases a plain run can show.
 const CASES: &[Case] = &[
+    // The HIL plant and ECU (issue 18): each refused by name before a socket is bound, exit 2,
+    // no file.
+    Case {
+        id: "plant-bad-address",
+        files: &[],
+        args: "plant --udp localhost --out t.csv",
+        needle: "--udp localhost: must be IP:PORT",
+    },
+    Case {
+        id: "plant-bad-pacing",
+        files: &[],
+        args: "plant --udp 127.0.0.1:0 --pacing fast --out t.csv",
+        needle: "must be lockstep or realtime",
+    },
+    Case {
+        id: "plant-zero-watchdog",
+        files: &[],
+        args: "plant --udp 127.0.0.1:0 --watchdog-periods 0 --out t.csv",
+        needle: "--watchdog-periods = 0: must be from 1 to 1000000",
+    },
+    Case {
+        id: "plant-nan-timeout",
+        files: &[],
+        args: "plant --udp 127.0.0.1:0 --command-timeout-s nan --out t.csv",
+        needle: "--command-timeout-s = NaN: must be in (0, 3600] s",
+    },
+    Case {
+        id: "plant-cannot-bind",
+        files: &[],
+        args: "plant --udp 10.255.255.1:9000 --out t.csv",
+        needle: "--udp 10.255.255.1:9000: cannot bind it",
+    },
+    Case {
+        id: "ecu-bad-port",
+        files: &[],
+        args: "ecu --udp 127.0.0.1:99999",
+        needle: "--udp 127.0.0.1:99999: must be IP:PORT",
+    },
+    Case {
+        id: "ecu-zero-timeout",
+        files: &[],
+        args: "ecu --udp 127.0.0.1:9 --timeout-s 0",
+        needle: "--timeout-s = 0: must be in (0, 86400] s",
+    },
+    Case {
+        id: "replay-missing-file",
+        files: &[],
+        args: "hil --replay missing.csv --out t.csv",
+        needle: "--replay missing.csv: No such file",
+    },
+    Case {
+        id: "replay-not-a-log",
+        files: &[("m.csv", "seq,t_s\n0,0\n")],
+        args: "hil --replay m.csv --out t.csv",
+        needle: "line 1: not a pdl message log",
+    },
     // The coil's driver (issue 17): an unknown driver, and a regulator time constant of 0 in
     // `tune-pwm`'s list, refused before any run.
     Case {
@@ -901,6 +957,11 @@ fn docs_table_lists_every_case_and_only_those() {
         "resume-crlf",
         "parquet-disk-full-at-finalisation",
         "invariant-broken",
+        // Issue 18, tried by crates/pdl-cli/tests/hil.rs and crates/pdl-hil/tests/udp.rs.
+        "hil-no-ecu",
+        "hil-ecu-killed",
+        "hil-sigterm",
+        "hil-datagram-flood",
     ];
     let tested: BTreeSet<&str> = CASES.iter().map(|c| c.id).chain(special).collect();
     let missing: Vec<_> = tested.difference(&in_doc).collect();
