@@ -315,7 +315,7 @@ fn sigterm_ends_the_plant_between_periods_and_writes_the_run_so_far() {
         .count();
     let steps = stats["counters"]["steps"].as_u64().unwrap() as usize;
     println!("SIGTERM after 2 s: {steps} steps, {rows} trace lines, {logged} log lines");
-    assert!(steps >= 2000 && steps < 10_000, "{steps}");
+    assert!((2000..10_000).contains(&steps), "{steps}");
     // The header and one line per period, in both.
     assert_eq!(logged, steps + 1);
     assert!(rows >= steps, "{rows} vs {steps}");
