@@ -12,6 +12,9 @@ use pdl_core::plant::Sensors;
 
 use crate::protocol::{MAX_DATAGRAM_BYTES, Message, decode, encode};
 
+/// How long the ECU polls for the plant's next datagram before it blocks (µs).
+const SPIN_US: u64 = 200;
+
 /// How long an ECU says hello again while no sensors come (s).
 pub const HELLO_EVERY_S: f64 = 0.1;
 
@@ -106,8 +109,21 @@ impl PlantLink {
                 self.send_message(&Message::Hello)?;
                 wait = wait.min(Duration::from_secs_f64(HELLO_EVERY_S));
             }
-            self.socket.set_read_timeout(Some(wait.max(Duration::from_micros(1))))?;
-            match self.socket.recv_from(&mut self.rx) {
+            // Poll first (an answer usually comes within tens of microseconds, and waking from
+            // a blocking wait costs as much again on a virtual machine), then block.
+            let spin_until = Instant::now() + Duration::from_micros(SPIN_US).min(wait);
+            self.socket.set_nonblocking(true)?;
+            let mut got = self.socket.recv_from(&mut self.rx);
+            while matches!(&got, Err(e) if e.kind() == io::ErrorKind::WouldBlock) && Instant::now() < spin_until {
+                std::hint::spin_loop();
+                got = self.socket.recv_from(&mut self.rx);
+            }
+            self.socket.set_nonblocking(false)?;
+            if matches!(&got, Err(e) if e.kind() == io::ErrorKind::WouldBlock) {
+                self.socket.set_read_timeout(Some(wait.max(Duration::from_micros(1))))?;
+                got = self.socket.recv_from(&mut self.rx);
+            }
+            match got {
                 Ok((n, src)) if src == self.plant => match decode(&self.rx[..n]) {
                     Ok(Message::Sensors { seq, sensors }) => {
                         self.connected = true;

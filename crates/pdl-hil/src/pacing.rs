@@ -25,6 +25,19 @@ pub fn sleep_until_ns(deadline_ns: i128) {
     }
 }
 
+/// How long before a deadline the plant stops sleeping and polls the clock (ns): 150 µs, past
+/// the median wake-up lateness of `clock_nanosleep` on a virtual machine (50 µs measured here).
+pub const SPIN_BEFORE_DEADLINE_NS: i128 = 150_000;
+
+/// Sleep (absolute) until [`SPIN_BEFORE_DEADLINE_NS`] before `deadline_ns`, then poll the
+/// monotonic clock to it: the deadline met to a microsecond unless the sleep itself overshoots.
+pub fn wait_until_ns(deadline_ns: i128) {
+    sleep_until_ns(deadline_ns - SPIN_BEFORE_DEADLINE_NS);
+    while now_ns() < deadline_ns {
+        std::hint::spin_loop();
+    }
+}
+
 /// Ask the kernel to wake this thread on time: its timer slack (how late a timed wait may be
 /// ended, to batch wake-ups; 50 µs by default) to 1 ns. `false` if refused.
 pub fn tighten_timer_slack() -> bool {

@@ -15,7 +15,7 @@ use pdl_core::plant::{Plant, Sensors, initial_sensors};
 use pdl_core::system::braking::BrakingSystem;
 
 use crate::log::{self, Applied};
-use crate::pacing::{now_ns, sleep_until_ns, tighten_timer_slack, wait_readable};
+use crate::pacing::{now_ns, tighten_timer_slack, wait_readable, wait_until_ns};
 use crate::protocol::{MAX_DATAGRAM_BYTES, Message, decode, encode};
 use crate::stats::{Counters, Durations, Timing};
 
@@ -26,6 +26,11 @@ pub const MAX_COMMAND_CURRENT_A: f64 = 10.0;
 /// The largest torque request, over the motor's peak torque (-): the motor delivers no more
 /// than its envelope, so a request beyond ten times it is a corrupted one.
 pub const MAX_TORQUE_OVER_PEAK: f64 = 10.0;
+
+/// How long a wait for a command polls the socket before it blocks (ns): 200 µs, a fifth of an
+/// ECU period. A blocked thread woken by a datagram costs 30-50 µs on a virtual machine; a
+/// polling one sees it at once.
+const SPIN_NS: i128 = 200_000;
 
 /// How the plant keeps time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -230,6 +235,7 @@ impl Link<'_> {
         check: &dyn Fn(&Command) -> Result<(), String>,
     ) -> Option<Command> {
         let mut next_resend = retransmit_ns.map(|r| now_ns() + r);
+        let spin_from = now_ns();
         loop {
             // Everything already queued first (the socket does not block), then a wait.
             self.rx.resize(MAX_DATAGRAM_BYTES + 1, 0);
@@ -255,6 +261,12 @@ impl Link<'_> {
             {
                 self.send(resend);
                 next_resend = Some(now + r);
+            }
+            // An answer usually comes within tens of microseconds: spin for it first, since
+            // waking from a blocking wait costs as much again on a virtual machine.
+            if now - spin_from < SPIN_NS {
+                std::hint::spin_loop();
+                continue;
             }
             wait_readable(self.socket, next_resend.map_or(deadline_ns, |r| r.min(deadline_ns)));
         }
@@ -415,7 +427,7 @@ pub fn serve(
         let t_next = sample_time(k + 1);
         let deadline_k = start_ns + i128::from(k as i64) * period_ns;
         if options.pacing == Pacing::Realtime {
-            sleep_until_ns(deadline_k);
+            wait_until_ns(deadline_k);
             lateness.record_ns(now_ns() - deadline_k);
         }
         let sensors: Sensors = plant.sensors(options.pw_sensor);
@@ -452,7 +464,12 @@ pub fn serve(
                 &msg,
                 &|c| limits(c, t, t_next),
             ),
-            Pacing::Realtime => link.command(k, t, deadline_k + budget_ns, None, &msg, &|c| limits(c, t, t_next)),
+            // The budget runs from when the sensors went out: a plant catching up after a stall
+            // of its own still gives the ECU its time to answer.
+            Pacing::Realtime => {
+                let sent = now_ns().max(deadline_k);
+                link.command(k, t, sent + budget_ns, None, &msg, &|c| limits(c, t, t_next))
+            }
         };
         if received.is_none() {
             link.counters.missing += 1;
