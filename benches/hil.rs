@@ -54,7 +54,15 @@ fn over_udp(p: &Params) -> u64 {
         run_ecu(&mut link, &Ecu::new(&q), 30.0, &|| false).unwrap();
     });
     let stop = AtomicBool::new(false);
-    let report = serve(p, &socket, &ServeOptions::default(), &stop, &mut std::io::sink(), &mut |_, _, _| {}).unwrap();
+    let report = serve(
+        p,
+        &socket,
+        &ServeOptions::default(),
+        &stop,
+        &mut std::io::sink(),
+        &mut |_, _, _| {},
+    )
+    .unwrap();
     ecu.join().unwrap();
     report.counters.steps
 }
@@ -86,7 +94,9 @@ fn bench_hil(c: &mut Criterion) {
     }
     let mut g = c.benchmark_group("hil_mild_pdl");
     g.sample_size(10).measurement_time(Duration::from_secs(8));
-    g.bench_function("at_once", |b| b.iter(|| black_box(simulate(&p, PEDAL_TIME_S, &mut ()).unwrap())));
+    g.bench_function("at_once", |b| {
+        b.iter(|| black_box(simulate(&p, PEDAL_TIME_S, &mut ()).unwrap()))
+    });
     g.bench_function("plant_by_commands", |b| b.iter(|| black_box(stepped(&p))));
     g.bench_function("lockstep_udp", |b| b.iter(|| black_box(over_udp(&p))));
     g.finish();

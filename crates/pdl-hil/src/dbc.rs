@@ -66,6 +66,24 @@ pub fn dbc() -> String {
 
 #[cfg(test)]
 mod tests {
+    use crate::protocol::{COMMAND_FRAMES, SENSOR_FRAMES};
+
+    /// docs/hil.md names every frame and every signal of the protocol.
+    #[test]
+    fn the_protocol_document_names_every_frame_and_signal() {
+        let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/hil.md")).unwrap();
+        for f in COMMAND_FRAMES.iter().chain(&SENSOR_FRAMES) {
+            assert!(
+                doc.contains(&format!("`{}` | {:#x} | {}", f.name, f.id, f.len)),
+                "{}",
+                f.name
+            );
+            for s in f.signals {
+                assert!(doc.contains(&format!("`{}`", s.name)), "{} of {}", s.name, f.name);
+            }
+        }
+    }
+
     /// `docs/pdl-hil.dbc` is the generated text (`PDL_BLESS=1` rewrites it).
     #[test]
     fn the_dbc_in_the_repository_is_the_protocol() {
