@@ -52,7 +52,54 @@ pub struct Sensors {
     pub battery_charge_limit_a: f64,
 }
 
+/// The sensors' names, in the order of [`Sensors::values`]: the fields of [`Sensors`], the names
+/// every surface gives them (the message log's columns, Python's `pdl.hil.Sensors`).
+pub const SENSOR_NAMES: [&str; 10] = [
+    "t_s",
+    "pm_pa",
+    "pw_pa",
+    "wheel_speed_front_rad_s",
+    "wheel_speed_rear_rad_s",
+    "vehicle_speed_m_s",
+    "motor_speed_rad_s",
+    "motor_torque_nm",
+    "battery_soc",
+    "battery_charge_limit_a",
+];
+
 impl Sensors {
+    /// The readings in the order of [`SENSOR_NAMES`].
+    pub fn values(&self) -> [f64; 10] {
+        [
+            self.t_s,
+            self.pm_pa,
+            self.pw_pa,
+            self.wheel_speed_front_rad_s,
+            self.wheel_speed_rear_rad_s,
+            self.vehicle_speed_m_s,
+            self.motor_speed_rad_s,
+            self.motor_torque_nm,
+            self.battery_soc,
+            self.battery_charge_limit_a,
+        ]
+    }
+
+    /// The sensors of readings in the order of [`SENSOR_NAMES`].
+    pub fn from_values(v: [f64; 10]) -> Self {
+        Sensors {
+            t_s: v[0],
+            pm_pa: v[1],
+            pw_pa: v[2],
+            wheel_speed_front_rad_s: v[3],
+            wheel_speed_rear_rad_s: v[4],
+            vehicle_speed_m_s: v[5],
+            motor_speed_rad_s: v[6],
+            motor_torque_nm: v[7],
+            battery_soc: v[8],
+            battery_charge_limit_a: v[9],
+        }
+    }
+
     /// The plant's sensors reading `m`, with the wheel speeds and the battery's limit of `params`.
     pub fn of(m: &Measurements, wheel_speeds_rad_s: (f64, f64), params: &Params, pw_sensor: bool) -> Self {
         let b = &params.battery;

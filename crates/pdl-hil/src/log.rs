@@ -6,7 +6,7 @@
 use std::io::{self, Write};
 
 use pdl_core::control::command::{Command, MAX_EDGES, Timed};
-use pdl_core::plant::Sensors;
+use pdl_core::plant::{SENSOR_NAMES, Sensors};
 
 /// Where a period's command came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,20 +30,8 @@ impl Applied {
     }
 }
 
-/// The log's columns, in order.
-pub const COLUMNS: [&str; 28] = [
-    "seq",
-    "t_s",
-    "applied",
-    "pm_pa",
-    "pw_pa",
-    "wheel_speed_front_rad_s",
-    "wheel_speed_rear_rad_s",
-    "vehicle_speed_m_s",
-    "motor_speed_rad_s",
-    "motor_torque_nm",
-    "battery_soc",
-    "battery_charge_limit_a",
+/// The command's columns, in order: the DBC's signal names.
+pub const COMMAND_COLUMNS: [&str; 16] = [
     "inlet_current_a",
     "inlet_edge_count",
     "inlet_edge1_t_s",
@@ -62,12 +50,21 @@ pub const COLUMNS: [&str; 28] = [
     "releasing",
 ];
 
+/// The log's columns, in order: `seq`, `applied`, the sensors ([`SENSOR_NAMES`]), the command.
+pub fn columns() -> Vec<&'static str> {
+    ["seq", "applied"]
+        .into_iter()
+        .chain(SENSOR_NAMES)
+        .chain(COMMAND_COLUMNS)
+        .collect()
+}
+
 /// Index of the first command column.
-const COMMAND_AT: usize = 12;
+const COMMAND_AT: usize = 2 + SENSOR_NAMES.len();
 
 /// Write the header line.
 pub fn write_header(out: &mut dyn Write) -> io::Result<()> {
-    writeln!(out, "{}", COLUMNS.join(","))
+    writeln!(out, "{}", columns().join(","))
 }
 
 fn edges<T: Copy + PartialEq>(t: &Timed<T>, zero: T) -> [(f64, T); MAX_EDGES] {
@@ -81,20 +78,13 @@ pub fn write_row(out: &mut dyn Write, seq: u64, s: &Sensors, c: &Command, applie
     let b = |v: bool| u8::from(v);
     let ie = edges(&c.inlet_current_a, 0.0);
     let oe = edges(&c.outlet_open, false);
+    write!(out, "{seq},{}", applied.name())?;
+    for v in s.values() {
+        write!(out, ",{v}")?;
+    }
     writeln!(
         out,
-        "{seq},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-        s.t_s,
-        applied.name(),
-        s.pm_pa,
-        s.pw_pa,
-        s.wheel_speed_front_rad_s,
-        s.wheel_speed_rear_rad_s,
-        s.vehicle_speed_m_s,
-        s.motor_speed_rad_s,
-        s.motor_torque_nm,
-        s.battery_soc,
-        s.battery_charge_limit_a,
+        ",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
         c.inlet_current_a.level,
         c.inlet_current_a.count,
         ie[0].0,
@@ -120,10 +110,11 @@ pub fn read_commands(text: &str) -> Result<Vec<Command>, String> {
     let mut lines = text.lines().enumerate();
     let (_, header) = lines.next().ok_or("the message log is empty")?;
     let names: Vec<&str> = header.trim().split(',').collect();
-    if names != COLUMNS {
+    let expected = columns();
+    if names != expected {
         return Err(format!(
             "line 1: not a pdl message log (its header must be `{}`)",
-            pdl_core::error::echo(&COLUMNS.join(","))
+            pdl_core::error::echo(&expected.join(","))
         ));
     }
     let mut commands = Vec::new();
@@ -133,18 +124,18 @@ pub fn read_commands(text: &str) -> Result<Vec<Command>, String> {
             continue;
         }
         let cells: Vec<&str> = line.trim().split(',').collect();
-        if cells.len() != COLUMNS.len() {
+        if cells.len() != expected.len() {
             return Err(format!(
                 "line {n}: {} fields, the log has {}",
                 cells.len(),
-                COLUMNS.len()
+                expected.len()
             ));
         }
         let num = |j: usize| -> Result<f64, String> {
             cells[j].parse::<f64>().map_err(|_| {
                 format!(
                     "line {n}, column {}: `{}` is not a number",
-                    COLUMNS[j],
+                    expected[j],
                     pdl_core::error::echo(cells[j])
                 )
             })
@@ -154,7 +145,7 @@ pub fn read_commands(text: &str) -> Result<Vec<Command>, String> {
                 Ok(v) if v <= max => Ok(v),
                 _ => Err(format!(
                     "line {n}, column {}: `{}` must be an integer from 0 to {max}",
-                    COLUMNS[j],
+                    expected[j],
                     pdl_core::error::echo(cells[j])
                 )),
             }

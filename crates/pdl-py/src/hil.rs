@@ -8,24 +8,10 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use pdl_core::control::ControllerState;
 use pdl_core::control::command::{Command, Timed};
 use pdl_core::control::ecu::Ecu;
-use pdl_core::plant::Sensors;
+use pdl_core::plant::{SENSOR_NAMES, Sensors};
 use pdl_hil::client::{ClientError, Event, PlantLink};
 
 use crate::{HilError, ParamError, PyParams, number, shown};
-
-/// The sensor keys, in the order of the frames.
-const SENSOR_KEYS: [&str; 10] = [
-    "t_s",
-    "pm_pa",
-    "pw_pa",
-    "wheel_speed_front_rad_s",
-    "wheel_speed_rear_rad_s",
-    "vehicle_speed_m_s",
-    "motor_speed_rad_s",
-    "motor_torque_nm",
-    "battery_soc",
-    "battery_charge_limit_a",
-];
 
 /// The command keys a dict may hold.
 const COMMAND_KEYS: [&str; 8] = [
@@ -41,45 +27,25 @@ const COMMAND_KEYS: [&str; 8] = [
 
 fn sensors_dict<'py>(py: Python<'py>, s: &Sensors) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let values = [
-        s.t_s,
-        s.pm_pa,
-        s.pw_pa,
-        s.wheel_speed_front_rad_s,
-        s.wheel_speed_rear_rad_s,
-        s.vehicle_speed_m_s,
-        s.motor_speed_rad_s,
-        s.motor_torque_nm,
-        s.battery_soc,
-        s.battery_charge_limit_a,
-    ];
-    for (k, v) in SENSOR_KEYS.iter().zip(values) {
+    for (k, v) in SENSOR_NAMES.iter().zip(s.values()) {
         d.set_item(*k, v)?;
     }
     Ok(d)
 }
 
 fn sensors_of(d: &Bound<'_, PyDict>) -> PyResult<Sensors> {
-    let get = |k: &str| -> PyResult<f64> {
-        match d.get_item(k)? {
-            Some(v) => number(&format!("sensors[{k:?}]"), &v),
-            None => Err(ParamError::new_err(format!(
-                "sensors: no {k:?}; a sensors dict holds {SENSOR_KEYS:?}"
-            ))),
-        }
-    };
-    Ok(Sensors {
-        t_s: get("t_s")?,
-        pm_pa: get("pm_pa")?,
-        pw_pa: get("pw_pa")?,
-        wheel_speed_front_rad_s: get("wheel_speed_front_rad_s")?,
-        wheel_speed_rear_rad_s: get("wheel_speed_rear_rad_s")?,
-        vehicle_speed_m_s: get("vehicle_speed_m_s")?,
-        motor_speed_rad_s: get("motor_speed_rad_s")?,
-        motor_torque_nm: get("motor_torque_nm")?,
-        battery_soc: get("battery_soc")?,
-        battery_charge_limit_a: get("battery_charge_limit_a")?,
-    })
+    let mut v = [0.0; 10];
+    for (slot, k) in v.iter_mut().zip(SENSOR_NAMES) {
+        *slot = match d.get_item(k)? {
+            Some(x) => number(&format!("sensors[{k:?}]"), &x)?,
+            None => {
+                return Err(ParamError::new_err(format!(
+                    "sensors: no {k:?}; a sensors dict holds {SENSOR_NAMES:?}"
+                )));
+            }
+        };
+    }
+    Ok(Sensors::from_values(v))
 }
 
 fn command_dict<'py>(py: Python<'py>, c: &Command) -> PyResult<Bound<'py, PyDict>> {
