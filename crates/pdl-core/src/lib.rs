@@ -18,6 +18,7 @@
 pub mod batch;
 pub mod braking_run;
 pub mod control;
+pub mod cosim;
 pub mod csv_in;
 pub mod error;
 pub mod fit;

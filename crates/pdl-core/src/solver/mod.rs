@@ -276,6 +276,51 @@ where
     }
 }
 
+/// Integrate `sys` from `(t0, y0)` in `mode` (a run's state where an earlier integration left
+/// it, not a start to classify) to `t_end`: a co-simulation step, whose inputs changed at `t0`.
+/// The guards the new inputs violate fire first.
+pub fn resume<S, R, const N: usize>(
+    sys: &S,
+    t0: f64,
+    y0: Vector<N>,
+    mode: S::Mode,
+    t_end: f64,
+    opts: &SolverParams,
+    recorder: &mut R,
+) -> Result<Solution<N, S::Mode>, Box<Failure<N, S::Mode>>>
+where
+    S: HybridSystem<N>,
+    R: Recorder<N, S::Mode>,
+{
+    fn go<S, R, M, const N: usize>(
+        sys: &S,
+        t0: f64,
+        y0: Vector<N>,
+        mode: S::Mode,
+        t_end: f64,
+        opts: &SolverParams,
+        recorder: &mut R,
+    ) -> Result<Solution<N, S::Mode>, Box<Failure<N, S::Mode>>>
+    where
+        S: HybridSystem<N>,
+        R: Recorder<N, S::Mode>,
+        M: Stepper<N>,
+    {
+        let mut driver = Driver::<S, M, N>::start_in(sys, t0, y0, Some(mode), t_end, opts, recorder)?;
+        driver.run(recorder, &mut |_, _| false)?;
+        Ok(driver.solution())
+    }
+    match opts.method {
+        Method::Rodas4 => go::<S, R, Rodas4<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
+        Method::Rosenbrock23 => go::<S, R, Rosenbrock23<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
+        Method::Dp5 => go::<S, R, Dp5<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
+        Method::Tsit5 => go::<S, R, Tsit5<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
+        Method::Bs3 => go::<S, R, Bs3<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
+        Method::Dop853 => go::<S, R, Dop853<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
+        Method::Auto => go::<S, R, Auto<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
+    }
+}
+
 /// Where a resumable integration stopped ([`Integration::advance`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Progress {
@@ -535,7 +580,20 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
     fn start<R: Recorder<N, S::Mode>>(
         sys: &'a S,
         t0: f64,
+        y0: Vector<N>,
+        t_end: f64,
+        opts: &'a SolverParams,
+        recorder: &mut R,
+    ) -> Result<Self, Box<Failure<N, S::Mode>>> {
+        Self::start_in(sys, t0, y0, None, t_end, opts, recorder)
+    }
+
+    /// [`Driver::start`] in `mode` if given, else in the mode the system classifies `y0` into.
+    fn start_in<R: Recorder<N, S::Mode>>(
+        sys: &'a S,
+        t0: f64,
         mut y0: Vector<N>,
+        mode: Option<S::Mode>,
         t_end: f64,
         opts: &'a SolverParams,
         recorder: &mut R,
@@ -549,7 +607,10 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
                 stats: Stats::default(),
             }));
         }
-        let mode = sys.initial_mode(t0, &mut y0);
+        let mode = match mode {
+            Some(m) => m,
+            None => sys.initial_mode(t0, &mut y0),
+        };
         let mut lp = Loop {
             sys,
             opts,

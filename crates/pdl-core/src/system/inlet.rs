@@ -24,6 +24,17 @@ pub enum Core {
 }
 
 impl Core {
+    /// Its number where an output is an integer (an FMU's `mode`): 0 seated, 1 free,
+    /// 2 full_open, 3 stuck.
+    pub fn code(self) -> i32 {
+        match self {
+            Core::Seated => 0,
+            Core::Free => 1,
+            Core::FullOpen => 2,
+            Core::Stuck => 3,
+        }
+    }
+
     /// The name every output uses (`seated`, `free`, `full_open`).
     pub fn name(self) -> &'static str {
         match self {

@@ -48,6 +48,11 @@ impl ValveMode {
     pub fn core_name(&self) -> &'static str {
         self.core.name()
     }
+
+    /// The core mode's number ([`Core::code`]).
+    pub fn core_code(&self) -> i32 {
+        self.core.code()
+    }
 }
 
 /// The hydraulic state of one instant ([`ValveSystem::instant`]).
@@ -86,6 +91,12 @@ pub struct ValveSystem {
 impl ValveSystem {
     /// Build the system of a validated parameter set.
     pub fn new(p: &Params) -> Self {
+        Self::with_inputs(p, Signal::new(&p.inputs.pm_pa), Signal::new(&p.inputs.current_a))
+    }
+
+    /// The system of `p` driven by the inlet pressure `pm` (Pa) and the coil current `current`
+    /// (A) instead of `p.inputs` (a co-simulation step's inputs).
+    pub fn with_inputs(p: &Params, pm: Signal, current: Signal) -> Self {
         let v = &p.valve;
         let clearance_volume = p.caliper.aw * p.caliper.xwm;
         ValveSystem {
@@ -93,8 +104,8 @@ impl ValveSystem {
             inlet: InletValve::new(v, &p.fluid),
             check: CheckValve::new(&p.check_valve, v, &p.fluid),
             caliper: PvCurve::new(&p.caliper),
-            pm: Signal::new(&p.inputs.pm_pa),
-            current: Signal::new(&p.inputs.current_a),
+            pm,
+            current,
             scales: Vector::<4>::new(v.xm, v.xm * 1e3, clearance_volume, clearance_volume),
         }
     }
