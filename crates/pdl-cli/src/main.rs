@@ -11,6 +11,7 @@ mod braking_cmd;
 mod csv_out;
 mod fit_cmd;
 mod fit_plot;
+mod fmu_cmd;
 mod hil_cmd;
 mod parquet_out;
 mod plot;
@@ -48,6 +49,8 @@ enum Command {
     Plant(hil_cmd::PlantArgs),
     /// pdl's PDL or PWM controller as an ECU process driving a `pdl plant` over UDP.
     Ecu(hil_cmd::EcuArgs),
+    /// Write the valve as an FMI 2.0 Co-Simulation FMU (`--out valve.fmu`).
+    Fmu(fmu_cmd::FmuArgs),
     /// Run every braking scenario with both controllers: Table 3 of the paper beside ours.
     Compare(braking_cmd::CompareArgs),
     /// Sweep parameters over a grid (`pdl sweep --param ks`): a table of the KPIs.
@@ -181,6 +184,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Braking(args) => braking_cmd::run(&args),
         Command::Compare(args) => braking_cmd::compare(&args),
         Command::Plant(args) => hil_cmd::plant(&args),
+        Command::Fmu(args) => fmu_cmd::run(&args),
         Command::Ecu(args) => hil_cmd::ecu(&args),
         Command::TunePwm(args) => tune_cmd::run(&args),
         Command::Fit(args) => fit_cmd::run(&args),

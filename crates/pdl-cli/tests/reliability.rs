@@ -38,6 +38,31 @@ const MC: &str = "mc --tol ks=norm:5% --progress off";
 
 /// The cases a plain run can show.
 const CASES: &[Case] = &[
+    // The FMU (issue 19): refused before a byte is written.
+    Case {
+        id: "fmu-unknown-model",
+        files: &[],
+        args: "fmu --model braking --out v.fmu",
+        needle: "--model braking: must be valve",
+    },
+    Case {
+        id: "fmu-wrong-extension",
+        files: &[],
+        args: "fmu --out v.zip",
+        needle: "--out v.zip: must end in .fmu",
+    },
+    Case {
+        id: "fmu-missing-library",
+        files: &[],
+        args: "fmu --out v.fmu --library missing.so",
+        needle: "--library missing.so: No such file",
+    },
+    Case {
+        id: "fmu-bad-parameter",
+        files: &[],
+        args: "fmu --out v.fmu --set valve.ks=-1",
+        needle: "valve.ks = -1: must be > 0 N/m",
+    },
     // The HIL plant and ECU (issue 18): each refused by name before a socket is bound, exit 2,
     // no file.
     Case {
@@ -962,6 +987,8 @@ fn docs_table_lists_every_case_and_only_those() {
         "hil-ecu-killed",
         "hil-sigterm",
         "hil-datagram-flood",
+        // Issue 19, tried through FMPy by crates/pdl-py/tests/test_issue_19_fmu.py.
+        "fmu-api-bad-calls",
     ];
     let tested: BTreeSet<&str> = CASES.iter().map(|c| c.id).chain(special).collect();
     let missing: Vec<_> = tested.difference(&in_doc).collect();

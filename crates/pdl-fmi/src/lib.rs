@@ -1,0 +1,831 @@
+//! `pdl-fmi`: pdl's valve as an FMI 2.0 Co-Simulation FMU (issue 19, docs/model.md §12).
+//!
+//! The C API of the standard's `fmi2Functions.h`, written by hand against it (no bindgen, so
+//! the build needs no libclang): every function the standard lists for Co-Simulation. Each
+//! checks its instance, its phase and its arguments, logs the reason of every `fmi2Error`
+//! through the host's logger, and returns success only for what it did. No panic crosses the
+//! boundary: each body runs under `catch_unwind`, a panic is `fmi2Fatal` with its message logged.
+//!
+//! `unsafe` is allowed in this crate alone: a C ABI hands over raw pointers, and each use says
+//! what the standard guarantees about it.
+
+#![allow(unsafe_code)]
+
+pub mod model;
+
+use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use pdl_core::cosim::{ValveCosim, ValveInputs};
+use pdl_core::params::{Params, paths};
+
+use model::{PARAMETER_VR, VR_CURRENT, VR_DP, VR_MODE, VR_PM, VR_PW, VR_Q, VR_V, VR_X};
+
+/// `fmi2Status`.
+pub type Status = c_int;
+/// `fmi2OK`.
+pub const OK: Status = 0;
+/// `fmi2Warning`.
+pub const WARNING: Status = 1;
+/// `fmi2Discard`.
+pub const DISCARD: Status = 2;
+/// `fmi2Error`.
+pub const ERROR: Status = 3;
+/// `fmi2Fatal`.
+pub const FATAL: Status = 4;
+
+/// `fmi2CallbackLogger`: `(environment, instance name, status, category, message, ...)`.
+pub type Logger = unsafe extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, ...);
+
+/// `fmi2CallbackFunctions`.
+#[repr(C)]
+pub struct CallbackFunctions {
+    /// The logger.
+    pub logger: Option<Logger>,
+    /// `allocateMemory` (unused: the FMU allocates with Rust's allocator).
+    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    /// `freeMemory` (unused).
+    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    /// `stepFinished` (unused: steps are not asynchronous).
+    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, Status)>,
+    /// The host's environment, passed back to the logger.
+    pub component_environment: *mut c_void,
+}
+
+/// The instance's phase in the standard's state machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Instantiated,
+    Initialization,
+    StepMode,
+    Terminated,
+}
+
+/// What a saved FMU state holds.
+#[derive(Debug, Clone)]
+struct Saved {
+    phase: Phase,
+    params: Params,
+    inputs: ValveInputs,
+    slave: Option<ValveCosim>,
+    t_start: f64,
+}
+
+/// One FMU instance.
+struct Instance {
+    name: CString,
+    logger: Option<Logger>,
+    environment: *mut c_void,
+    logging_on: bool,
+    phase: Phase,
+    params: Params,
+    inputs: ValveInputs,
+    slave: Option<ValveCosim>,
+    t_start: f64,
+}
+
+impl Instance {
+    /// Log `message` under `category` with `status` (every error, and the rest when logging is on).
+    fn log(&self, status: Status, category: &str, message: &str) {
+        if status < ERROR && !self.logging_on {
+            return;
+        }
+        if let Some(logger) = self.logger {
+            // The message goes through "%s", so a '%' in it is text, not a format.
+            let (cat, msg) = (cstring(category), cstring(message));
+            // SAFETY: the host gave this logger for this instance (fmi2Instantiate); every
+            // pointer passed is a NUL-terminated string alive for the call.
+            unsafe {
+                logger(
+                    self.environment,
+                    self.name.as_ptr(),
+                    status,
+                    cat.as_ptr(),
+                    c"%s".as_ptr(),
+                    msg.as_ptr(),
+                );
+            }
+        }
+    }
+
+    fn error(&self, message: &str) -> Status {
+        self.log(ERROR, "logStatusError", message);
+        ERROR
+    }
+
+    fn saved(&self) -> Saved {
+        Saved {
+            phase: self.phase,
+            params: self.params.clone(),
+            inputs: self.inputs,
+            slave: self.slave.clone(),
+            t_start: self.t_start,
+        }
+    }
+
+    fn restore(&mut self, s: &Saved) {
+        self.phase = s.phase;
+        self.params = s.params.clone();
+        self.inputs = s.inputs;
+        self.slave = s.slave.clone();
+        self.t_start = s.t_start;
+    }
+
+    /// The slave as it stands, or one built now from the start values (the outputs of the
+    /// initialisation mode, before the slave exists).
+    fn slave_or_provisional(&self) -> Result<ValveCosim, String> {
+        match &self.slave {
+            Some(s) => Ok(s.clone()),
+            None => ValveCosim::new(&self.params, self.t_start, self.inputs).map_err(|e| e.to_string()),
+        }
+    }
+
+    fn get_real(&self, vr: u32) -> Result<f64, String> {
+        match vr {
+            VR_PM => Ok(self.inputs.pm_pa),
+            VR_CURRENT => Ok(self.inputs.current_a),
+            VR_PW | VR_DP | VR_X | VR_V | VR_Q => {
+                if self.phase == Phase::Instantiated {
+                    return Err(format!(
+                        "output {vr} read before fmi2EnterInitializationMode: it is calculated"
+                    ));
+                }
+                let o = self.slave_or_provisional()?.outputs();
+                Ok(match vr {
+                    VR_PW => o.pw_pa,
+                    VR_DP => o.dp_pa,
+                    VR_X => o.x_m,
+                    VR_V => o.v_m_s,
+                    _ => o.q_m3_s,
+                })
+            }
+            _ => {
+                let p = parameter(vr)?;
+                p.get(&self.params).map_err(|e| e.to_string())
+            }
+        }
+    }
+
+    fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String> {
+        match vr {
+            VR_PM | VR_CURRENT => {
+                let mut inputs = self.inputs;
+                if vr == VR_PM {
+                    inputs.pm_pa = value;
+                } else {
+                    inputs.current_a = value;
+                }
+                inputs.check().map_err(|e| e.to_string())?;
+                self.inputs = inputs;
+                if let Some(s) = self.slave.as_mut() {
+                    s.set_inputs(inputs).map_err(|e| e.to_string())?;
+                }
+                Ok(())
+            }
+            VR_PW | VR_DP | VR_X | VR_V | VR_Q => Err(format!("value reference {vr} is an output: it cannot be set")),
+            _ => {
+                let p = parameter(vr)?;
+                if !matches!(self.phase, Phase::Instantiated | Phase::Initialization) {
+                    return Err(format!(
+                        "{} = {value}: a parameter is set before fmi2ExitInitializationMode, not after",
+                        p.path
+                    ));
+                }
+                let mut next = self.params.clone();
+                p.set(&mut next, value).map_err(|e| e.to_string())?;
+                next.validate().map_err(|e| e.to_string())?;
+                self.params = next;
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The registry path of parameter value reference `vr`.
+fn parameter(vr: u32) -> Result<&'static paths::ParamPath, String> {
+    let k = vr.checked_sub(PARAMETER_VR).ok_or_else(|| unknown(vr))? as usize;
+    model::parameters().get(k).copied().ok_or_else(|| unknown(vr))
+}
+
+fn unknown(vr: u32) -> String {
+    format!("unknown value reference {vr} (see modelDescription.xml)")
+}
+
+fn cstring(s: &str) -> CString {
+    CString::new(s.replace('\0', " ")).unwrap_or_default()
+}
+
+/// Run `f` on the instance behind `c`, a panic turned into `fmi2Fatal`.
+fn with(c: *mut c_void, f: impl FnOnce(&mut Instance) -> Status) -> Status {
+    if c.is_null() {
+        return ERROR;
+    }
+    // SAFETY: a non-null component is one fmi2Instantiate returned and fmi2FreeInstance has not
+    // freed (the standard forbids the host any other); the host calls one function at a time.
+    let inst = unsafe { &mut *(c as *mut Instance) };
+    match catch_unwind(AssertUnwindSafe(|| f(inst))) {
+        Ok(s) => s,
+        Err(panic) => {
+            let why = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            inst.log(
+                FATAL,
+                "logStatusFatal",
+                &format!("internal error (a bug in pdl, please report it): {why}"),
+            );
+            FATAL
+        }
+    }
+}
+
+/// The `n` values at `p` as a slice (empty for `n` = 0, whatever `p`).
+///
+/// # Safety
+/// `p` points to `n` values, as the standard requires of every array argument.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        return Some(&[]);
+    }
+    if p.is_null() {
+        return None;
+    }
+    // SAFETY: the caller's contract.
+    Some(unsafe { std::slice::from_raw_parts(p, n) })
+}
+
+/// The `n` values at `p` to write (empty for `n` = 0).
+///
+/// # Safety
+/// `p` points to `n` writable values.
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        return Some(&mut []);
+    }
+    if p.is_null() {
+        return None;
+    }
+    // SAFETY: the caller's contract.
+    Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+}
+
+/// `fmi2GetTypesPlatform`.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+/// `fmi2GetVersion`.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// `fmi2Instantiate`: a Co-Simulation instance with the default parameters; `NULL` (and a
+/// logged reason) for a Model Exchange request, a wrong GUID or a missing callback.
+///
+/// # Safety
+/// The strings are NUL-terminated or null; `functions` is null or valid for the instance's life.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instance_name: *const c_char,
+    fmu_type: c_int,
+    fmu_guid: *const c_char,
+    _fmu_resource_location: *const c_char,
+    functions: *const CallbackFunctions,
+    _visible: c_int,
+    logging_on: c_int,
+) -> *mut c_void {
+    let result = catch_unwind(|| {
+        // SAFETY: the contract above.
+        let f = unsafe { functions.as_ref() };
+        let name = if instance_name.is_null() {
+            CString::from(c"pdl")
+        } else {
+            // SAFETY: a NUL-terminated string, by the contract.
+            unsafe { CStr::from_ptr(instance_name) }.to_owned()
+        };
+        let inst = Instance {
+            name,
+            logger: f.and_then(|f| f.logger),
+            environment: f.map_or(std::ptr::null_mut(), |f| f.component_environment),
+            logging_on: logging_on != 0,
+            phase: Phase::Instantiated,
+            params: Params::default(),
+            inputs: ValveInputs::held(0.0, 0.0),
+            slave: None,
+            t_start: 0.0,
+        };
+        if fmu_type != 1 {
+            inst.error("this FMU is Co-Simulation only (fmuType must be fmi2CoSimulation)");
+            return None;
+        }
+        if !fmu_guid.is_null() {
+            // SAFETY: a NUL-terminated string, by the contract.
+            let given = unsafe { CStr::from_ptr(fmu_guid) }.to_string_lossy().into_owned();
+            let own = model::guid(&Params::default());
+            if given != own {
+                inst.error(&format!("GUID {given} is not this FMU's ({own})"));
+                return None;
+            }
+        }
+        Some(Box::into_raw(Box::new(inst)) as *mut c_void)
+    });
+    result.ok().flatten().unwrap_or(std::ptr::null_mut())
+}
+
+/// `fmi2FreeInstance`.
+///
+/// # Safety
+/// `c` is null or a live instance, not used again.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2FreeInstance(c: *mut c_void) {
+    if !c.is_null() {
+        // SAFETY: `c` came from Box::into_raw in fmi2Instantiate and is freed once.
+        drop(unsafe { Box::from_raw(c as *mut Instance) });
+    }
+}
+
+/// `fmi2SetDebugLogging`: on or off for every category (the categories are not told apart).
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetDebugLogging(
+    c: *mut c_void,
+    logging_on: c_int,
+    _n_categories: usize,
+    _categories: *const *const c_char,
+) -> Status {
+    with(c, |i| {
+        i.logging_on = logging_on != 0;
+        OK
+    })
+}
+
+/// `fmi2SetupExperiment`: the tolerance, if given, is the solver's relative tolerance; the start
+/// time is the slave's.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetupExperiment(
+    c: *mut c_void,
+    tolerance_defined: c_int,
+    tolerance: f64,
+    start_time: f64,
+    _stop_time_defined: c_int,
+    _stop_time: f64,
+) -> Status {
+    with(c, |i| {
+        if i.phase != Phase::Instantiated {
+            return i.error("fmi2SetupExperiment is called once, before fmi2EnterInitializationMode");
+        }
+        if !start_time.is_finite() {
+            return i.error(&format!("startTime = {start_time}: must be finite"));
+        }
+        if tolerance_defined != 0 {
+            let mut next = i.params.clone();
+            next.solver.rtol = tolerance;
+            if let Err(e) = next.validate() {
+                return i.error(&format!("tolerance: {e}"));
+            }
+            i.params = next;
+        }
+        i.t_start = start_time;
+        OK
+    })
+}
+
+/// `fmi2EnterInitializationMode`.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2EnterInitializationMode(c: *mut c_void) -> Status {
+    with(c, |i| {
+        if i.phase != Phase::Instantiated {
+            return i.error("fmi2EnterInitializationMode after it already was");
+        }
+        i.phase = Phase::Initialization;
+        OK
+    })
+}
+
+/// `fmi2ExitInitializationMode`: the slave at rest at the start time with the inputs set.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> Status {
+    with(c, |i| {
+        if i.phase != Phase::Initialization {
+            return i.error("fmi2ExitInitializationMode outside the initialisation mode");
+        }
+        match ValveCosim::new(&i.params, i.t_start, i.inputs) {
+            Ok(s) => {
+                i.slave = Some(s);
+                i.phase = Phase::StepMode;
+                OK
+            }
+            Err(e) => i.error(&e.to_string()),
+        }
+    })
+}
+
+/// `fmi2Terminate`.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2Terminate(c: *mut c_void) -> Status {
+    with(c, |i| {
+        i.phase = Phase::Terminated;
+        OK
+    })
+}
+
+/// `fmi2Reset`: back to the instantiated state with the default parameters.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
+    with(c, |i| {
+        i.phase = Phase::Instantiated;
+        i.params = Params::default();
+        i.inputs = ValveInputs::held(0.0, 0.0);
+        i.slave = None;
+        i.t_start = 0.0;
+        OK
+    })
+}
+
+/// `fmi2GetReal`: inputs, outputs (from the initialisation mode on) and parameters.
+///
+/// # Safety
+/// `vr` and `value` point to `nvr` values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut f64) -> Status {
+    with(c, |i| {
+        // SAFETY: the contract above.
+        let (Some(vrs), Some(out)) = (unsafe { slice(vr, nvr) }, unsafe { slice_mut(value, nvr) }) else {
+            return i.error("fmi2GetReal: a null array with nvr > 0");
+        };
+        for (v, o) in vrs.iter().zip(out.iter_mut()) {
+            match i.get_real(*v) {
+                Ok(x) => *o = x,
+                Err(why) => return i.error(&format!("fmi2GetReal: {why}")),
+            }
+        }
+        OK
+    })
+}
+
+/// `fmi2SetReal`: the inputs (any time) and the parameters (before the end of initialisation).
+///
+/// # Safety
+/// `vr` and `value` point to `nvr` values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const f64) -> Status {
+    with(c, |i| {
+        // SAFETY: the contract above.
+        let (Some(vrs), Some(vals)) = (unsafe { slice(vr, nvr) }, unsafe { slice(value, nvr) }) else {
+            return i.error("fmi2SetReal: a null array with nvr > 0");
+        };
+        if i.phase == Phase::Terminated {
+            return i.error("fmi2SetReal after fmi2Terminate");
+        }
+        for (v, x) in vrs.iter().zip(vals) {
+            if let Err(why) = i.set_real(*v, *x) {
+                return i.error(&format!("fmi2SetReal: {why}"));
+            }
+        }
+        OK
+    })
+}
+
+/// `fmi2GetInteger`: the core's mode.
+///
+/// # Safety
+/// `vr` and `value` point to `nvr` values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut c_int) -> Status {
+    with(c, |i| {
+        // SAFETY: the contract above.
+        let (Some(vrs), Some(out)) = (unsafe { slice(vr, nvr) }, unsafe { slice_mut(value, nvr) }) else {
+            return i.error("fmi2GetInteger: a null array with nvr > 0");
+        };
+        for (v, o) in vrs.iter().zip(out.iter_mut()) {
+            if *v != VR_MODE {
+                return i.error(&format!("fmi2GetInteger: {}", unknown(*v)));
+            }
+            match i.slave_or_provisional() {
+                Ok(s) if i.phase != Phase::Instantiated => *o = s.outputs().mode,
+                Ok(_) => return i.error("fmi2GetInteger: mode read before fmi2EnterInitializationMode"),
+                Err(why) => return i.error(&why),
+            }
+        }
+        OK
+    })
+}
+
+/// `fmi2SetInteger`: the FMU has no integer input or parameter.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *const c_int) -> Status {
+    no_variables(c, "fmi2SetInteger", vr, nvr)
+}
+
+/// `fmi2GetBoolean`: the FMU has no boolean variable.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *mut c_int) -> Status {
+    no_variables(c, "fmi2GetBoolean", vr, nvr)
+}
+
+/// `fmi2SetBoolean`: the FMU has no boolean variable.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *const c_int) -> Status {
+    no_variables(c, "fmi2SetBoolean", vr, nvr)
+}
+
+/// `fmi2GetString`: the FMU has no string variable.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetString(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *mut *const c_char) -> Status {
+    no_variables(c, "fmi2GetString", vr, nvr)
+}
+
+/// `fmi2SetString`: the FMU has no string variable.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetString(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *const *const c_char) -> Status {
+    no_variables(c, "fmi2SetString", vr, nvr)
+}
+
+/// A getter or setter of a type the FMU has no variable of: `nvr` = 0 is a no-op, anything
+/// else an unknown reference.
+fn no_variables(c: *mut c_void, function: &str, vr: *const c_uint, nvr: usize) -> Status {
+    with(c, |i| {
+        if nvr == 0 {
+            return OK;
+        }
+        // SAFETY: `vr` points to `nvr` values, as the standard requires.
+        let first = unsafe { slice(vr, nvr) }.and_then(|v| v.first().copied());
+        i.error(&format!(
+            "{function}: {} (this FMU has no variable of that type)",
+            first.map_or("a null array".to_string(), unknown)
+        ))
+    })
+}
+
+/// `fmi2GetFMUstate`: a copy of the whole instance (phase, parameters, inputs, slave).
+///
+/// # Safety
+/// `state` points to a writable pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: *mut c_void, state: *mut *mut c_void) -> Status {
+    with(c, |i| {
+        if state.is_null() {
+            return i.error("fmi2GetFMUstate: a null state pointer");
+        }
+        let saved = Box::new(i.saved());
+        // SAFETY: `state` is writable; a non-null old state is one this FMU gave, overwritten
+        // in place as the standard allows.
+        unsafe {
+            let old = *state;
+            if old.is_null() {
+                *state = Box::into_raw(saved) as *mut c_void;
+            } else {
+                *(old as *mut Saved) = *saved;
+            }
+        }
+        OK
+    })
+}
+
+/// `fmi2SetFMUstate`: back to a saved state.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetFMUstate(c: *mut c_void, state: *mut c_void) -> Status {
+    with(c, |i| {
+        if state.is_null() {
+            return i.error("fmi2SetFMUstate: a null state");
+        }
+        // SAFETY: a non-null state is one fmi2GetFMUstate made and fmi2FreeFMUstate has not freed.
+        let saved = unsafe { &*(state as *const Saved) };
+        i.restore(saved);
+        OK
+    })
+}
+
+/// `fmi2FreeFMUstate`.
+///
+/// # Safety
+/// `state` is null or points to a state this FMU made (or null).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: *mut c_void, state: *mut *mut c_void) -> Status {
+    with(c, |_| {
+        if !state.is_null() {
+            // SAFETY: `*state` is null or from Box::into_raw in fmi2GetFMUstate, freed once.
+            unsafe {
+                if !(*state).is_null() {
+                    drop(Box::from_raw(*state as *mut Saved));
+                }
+                *state = std::ptr::null_mut();
+            }
+        }
+        OK
+    })
+}
+
+/// `fmi2SerializedFMUstateSize`: not supported (`canSerializeFMUstate="false"`).
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SerializedFMUstateSize(c: *mut c_void, _state: *mut c_void, _size: *mut usize) -> Status {
+    unsupported(c, "fmi2SerializedFMUstateSize (canSerializeFMUstate is false)")
+}
+
+/// `fmi2SerializeFMUstate`: not supported.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SerializeFMUstate(
+    c: *mut c_void,
+    _state: *mut c_void,
+    _bytes: *mut c_char,
+    _size: usize,
+) -> Status {
+    unsupported(c, "fmi2SerializeFMUstate (canSerializeFMUstate is false)")
+}
+
+/// `fmi2DeSerializeFMUstate`: not supported.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2DeSerializeFMUstate(
+    c: *mut c_void,
+    _bytes: *const c_char,
+    _size: usize,
+    _state: *mut *mut c_void,
+) -> Status {
+    unsupported(c, "fmi2DeSerializeFMUstate (canSerializeFMUstate is false)")
+}
+
+/// `fmi2GetDirectionalDerivative`: not supported (`providesDirectionalDerivative="false"`).
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetDirectionalDerivative(
+    c: *mut c_void,
+    _unknown: *const c_uint,
+    _n_unknown: usize,
+    _known: *const c_uint,
+    _n_known: usize,
+    _dv_known: *const f64,
+    _dv_unknown: *mut f64,
+) -> Status {
+    unsupported(
+        c,
+        "fmi2GetDirectionalDerivative (providesDirectionalDerivative is false)",
+    )
+}
+
+/// `fmi2GetRealOutputDerivatives`: not supported (`maxOutputDerivativeOrder="0"`).
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetRealOutputDerivatives(
+    c: *mut c_void,
+    _vr: *const c_uint,
+    _nvr: usize,
+    _order: *const c_int,
+    _value: *mut f64,
+) -> Status {
+    unsupported(c, "fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder is 0)")
+}
+
+fn unsupported(c: *mut c_void, what: &str) -> Status {
+    with(c, |i| i.error(&format!("not supported: {what}")))
+}
+
+/// `fmi2SetRealInputDerivatives`: first derivatives of the inputs, for the next step
+/// (`canInterpolateInputs`); higher orders are refused.
+///
+/// # Safety
+/// `vr`, `order` and `value` point to `nvr` values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: *mut c_void,
+    vr: *const c_uint,
+    nvr: usize,
+    order: *const c_int,
+    value: *const f64,
+) -> Status {
+    with(c, |i| {
+        // SAFETY: the contract above.
+        let (Some(vrs), Some(ord), Some(vals)) = (unsafe { slice(vr, nvr) }, unsafe { slice(order, nvr) }, unsafe {
+            slice(value, nvr)
+        }) else {
+            return i.error("fmi2SetRealInputDerivatives: a null array with nvr > 0");
+        };
+        let mut inputs = i.inputs;
+        for ((v, o), x) in vrs.iter().zip(ord).zip(vals) {
+            if *o != 1 {
+                return i.error(&format!(
+                    "fmi2SetRealInputDerivatives: order {o}; this FMU takes first derivatives"
+                ));
+            }
+            if !x.is_finite() {
+                return i.error(&format!(
+                    "fmi2SetRealInputDerivatives: derivative {x} of {v} must be finite"
+                ));
+            }
+            match *v {
+                VR_PM => inputs.pm_rate_pa_s = *x,
+                VR_CURRENT => inputs.current_rate_a_s = *x,
+                other => return i.error(&format!("fmi2SetRealInputDerivatives: {} is not an input", other)),
+            }
+        }
+        i.inputs = inputs;
+        if let Some(s) = i.slave.as_mut()
+            && let Err(e) = s.set_inputs(inputs)
+        {
+            return i.error(&e.to_string());
+        }
+        OK
+    })
+}
+
+/// `fmi2DoStep`: from `current_communication_point` (the slave's time) by `step` (> 0), the
+/// inputs linear over it. A refused step leaves the slave where it was.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2DoStep(c: *mut c_void, current_communication_point: f64, step: f64, _no_prior: c_int) -> Status {
+    with(c, |i| {
+        if i.phase != Phase::StepMode {
+            return i
+                .error("fmi2DoStep outside the step mode (after fmi2ExitInitializationMode, before fmi2Terminate)");
+        }
+        if !(step.is_finite() && step > 0.0) {
+            return i.error(&format!(
+                "fmi2DoStep: communicationStepSize = {step}: must be a finite number > 0 s"
+            ));
+        }
+        let inputs = i.inputs;
+        let Some(slave) = i.slave.as_mut() else {
+            return i.error("fmi2DoStep: no slave (initialisation did not finish)");
+        };
+        let t = slave.t_s();
+        if (current_communication_point - t).abs() > 1e-9 * t.abs().max(1.0) {
+            let msg =
+                format!("fmi2DoStep: currentCommunicationPoint = {current_communication_point} s, the FMU is at {t} s");
+            return i.error(&msg);
+        }
+        if let Err(e) = slave.set_inputs(inputs) {
+            let msg = e.to_string();
+            return i.error(&msg);
+        }
+        match slave.do_step(step) {
+            Ok(()) => {
+                // The slopes were for this step: the next one holds the inputs at the values the
+                // host set unless it sets slopes again.
+                i.inputs.pm_rate_pa_s = 0.0;
+                i.inputs.current_rate_a_s = 0.0;
+                OK
+            }
+            Err(e) => {
+                let msg = format!("fmi2DoStep from {t} s by {step} s: {e}");
+                i.log(DISCARD, "logStatusDiscard", &msg);
+                DISCARD
+            }
+        }
+    })
+}
+
+/// `fmi2CancelStep`: steps are not asynchronous, so there is none to cancel.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2CancelStep(c: *mut c_void) -> Status {
+    unsupported(c, "fmi2CancelStep (steps are not asynchronous)")
+}
+
+/// `fmi2GetStatus`: steps are not asynchronous.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetStatus(c: *mut c_void, _kind: c_int, _value: *mut Status) -> Status {
+    unsupported(c, "fmi2GetStatus (steps are not asynchronous)")
+}
+
+/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` (2) is the slave's time.
+///
+/// # Safety
+/// `value` is writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: *mut c_void, kind: c_int, value: *mut f64) -> Status {
+    with(c, |i| {
+        if kind != 2 || value.is_null() {
+            return i.error("fmi2GetRealStatus: only fmi2LastSuccessfulTime, into a non-null value");
+        }
+        let t = i.slave.as_ref().map_or(i.t_start, |s| s.t_s());
+        // SAFETY: `value` is writable, by the contract.
+        unsafe { *value = t };
+        OK
+    })
+}
+
+/// `fmi2GetIntegerStatus`: none.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetIntegerStatus(c: *mut c_void, _kind: c_int, _value: *mut c_int) -> Status {
+    unsupported(c, "fmi2GetIntegerStatus")
+}
+
+/// `fmi2GetBooleanStatus`: `fmi2Terminated` (3): the slave never asks to end the simulation.
+///
+/// # Safety
+/// `value` is writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(c: *mut c_void, kind: c_int, value: *mut c_int) -> Status {
+    with(c, |i| {
+        if kind != 3 || value.is_null() {
+            return i.error("fmi2GetBooleanStatus: only fmi2Terminated, into a non-null value");
+        }
+        // SAFETY: `value` is writable, by the contract.
+        unsafe { *value = 0 };
+        OK
+    })
+}
+
+/// `fmi2GetStringStatus`: none.
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetStringStatus(c: *mut c_void, _kind: c_int, _value: *mut *const c_char) -> Status {
+    unsupported(c, "fmi2GetStringStatus")
+}

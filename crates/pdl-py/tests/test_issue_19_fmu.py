@@ -1,0 +1,206 @@
+"""Issue 19: the valve FMU `pdl fmu` writes (FMI 2.0 Co-Simulation), checked by FMPy: its
+validator, its slave driven at 1 ms against `pdl valve`, start values, FMU state, bad calls."""
+
+import csv
+import math
+import pathlib
+import shutil
+from typing import Any, Dict, List, Tuple
+
+import pytest
+
+import pdl_cli
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+TIGHT = {"solver.rtol": 1e-10, "solver.atol": 1e-12}
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    path = tmp_path_factory.mktemp("fmu") / "valve.fmu"
+    out = pdl_cli.run("fmu", "--model", "valve", "--out", str(path))
+    assert out.returncode == 0, out.stderr
+    return path
+
+
+class Slave:
+    """FMPy's FMU2Slave on the valve FMU, with its variables by name."""
+
+    def __init__(self, fmu: pathlib.Path, parameters: Dict[str, float]) -> None:
+        self.md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.dir = extract(str(fmu))
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="valve")
+        self.s.instantiate()
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+        for k, v in parameters.items():
+            self.s.setReal([self.vr[k]], [v])
+
+    def close(self) -> None:
+        self.s.terminate()
+        self.s.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def ramp(t: float, t0: float, t1: float, top: float) -> Tuple[float, float]:
+    """A ramp's value and right slope at t."""
+    if t < t0 - 1e-12:
+        return 0.0, 0.0
+    if t < t1 - 1e-12:
+        return top * (t - t0) / (t1 - t0), top / (t1 - t0)
+    return top, 0.0
+
+
+def drive(fmu: pathlib.Path, top_pa: float, current_a: float, parameters: Dict[str, float],
+          h: float = 1e-3, t_end: float = 1.5) -> List[Tuple[float, float]]:
+    """`(t, pw_pa)` at every communication point, the paper's ramp 0.1-0.6 s set with its slope."""
+    sl = Slave(fmu, parameters)
+    sl.s.setReal([sl.vr["current_a"]], [current_a])
+    sl.s.exitInitializationMode()
+    out = []
+    n = round(t_end / h)
+    for k in range(n + 1):
+        t = k * h
+        out.append((t, sl.s.getReal([sl.vr["pw_pa"]])[0]))
+        if k == n:
+            break
+        v, d = ramp(t, 0.1, 0.6, top_pa)
+        sl.s.setReal([sl.vr["pm_pa"]], [v])
+        sl.s.setRealInputDerivatives([sl.vr["pm_pa"]], [1], [d])
+        sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    sl.close()
+    return out
+
+
+def reference(tmp: pathlib.Path, *sets: str) -> Dict[int, float]:
+    """`pdl valve`'s p_w (Pa) at its 1 ms grid rows, by step index."""
+    path = tmp / "ref.csv"
+    out = pdl_cli.run("valve", "--out", str(path), "--dt-out-s", "1e-3", *sets)
+    assert out.returncode == 0, out.stderr
+    ref: Dict[int, float] = {}
+    with open(path) as f:
+        for row in csv.DictReader(f):
+            t = float(row["t_s"])
+            k = round(t / 1e-3)
+            if abs(k * 1e-3 - t) < 1e-12 and k not in ref:
+                ref[k] = float(row["pw_mpa"]) * 1e6
+    return ref
+
+
+def worst_mpa(run: List[Tuple[float, float]], ref: Dict[int, float]) -> float:
+    return max(abs(pw - ref[round(t / 1e-3)]) for t, pw in run) * 1e-6
+
+
+def sets_of(parameters: Dict[str, float]) -> List[str]:
+    return [a for k, v in parameters.items() for a in ("--set", f"{k}={v}")]
+
+
+def test_the_fmu_passes_fmpys_validator(fmu: pathlib.Path) -> None:
+    problems = validate_fmu(str(fmu))
+    print("validate_fmu:", problems)
+    assert problems == []
+    md = read_model_description(str(fmu))
+    names = {v.name for v in md.modelVariables}
+    assert {"pm_pa", "current_a", "pw_pa", "dp_pa", "x_m", "v_m_s", "q_m3_s", "mode"} <= names
+    assert {"valve.ks", "valve.ki", "fluid.rho", "caliper.aw"} <= names
+    assert md.coSimulation.canInterpolateInputs and md.coSimulation.canGetAndSetFMUstate
+
+
+@pytest.mark.parametrize("case,top,current", [("fig7", 3.5e6, 0.14), ("fig9", 3.0e6, 0.19)])
+def test_fmpy_at_1_ms_follows_pdl_valve(fmu: pathlib.Path, tmp_path: pathlib.Path, case: str,
+                                        top: float, current: float) -> None:
+    base = ["--pm-mpa", str(top * 1e-6), "--current-ma", str(current * 1e3)]
+    tight = worst_mpa(drive(fmu, top, current, TIGHT), reference(tmp_path, *base, *sets_of(TIGHT)))
+    default = worst_mpa(drive(fmu, top, current, {}), reference(tmp_path, *base))
+    print(f"{case}: FMPy vs pdl valve, worst |Δp_w| {tight:.3e} MPa at rtol 1e-10, atol 1e-12; "
+          f"{default:.3e} MPa at the defaults")
+    assert tight < 1e-6
+    assert default < 1e-4
+
+
+def test_start_values_change_the_result_as_params_do(fmu: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    stiff = {**TIGHT, "valve.ks": 320.0}
+    run = drive(fmu, 3.5e6, 0.14, stiff)
+    assert worst_mpa(run, reference(tmp_path, *sets_of(stiff))) < 1e-6
+    moved = worst_mpa(run, reference(tmp_path, *sets_of(TIGHT)))
+    print(f"valve.ks = 320 through a start value: moves p_w by up to {moved:.3f} MPa, as --set does")
+    assert moved > 1e-3
+
+
+def test_a_saved_state_steps_again_to_the_same_result(fmu: pathlib.Path) -> None:
+    sl = Slave(fmu, {})
+    sl.s.setReal([sl.vr["current_a"], sl.vr["pm_pa"]], [0.14, 2e6])
+    sl.s.exitInitializationMode()
+    t = 0.0
+    for _ in range(300):
+        sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=1e-3)
+        t += 1e-3
+    state = sl.s.getFMUstate()
+    sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=1e-3)
+    first = sl.s.getReal([sl.vr["pw_pa"], sl.vr["x_m"], sl.vr["v_m_s"]])
+    sl.s.setFMUstate(state)
+    sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=1e-3)
+    second = sl.s.getReal([sl.vr["pw_pa"], sl.vr["x_m"], sl.vr["v_m_s"]])
+    sl.s.freeFMUstate(state)
+    sl.close()
+    assert first == second
+
+
+def test_bad_calls_are_errors_with_a_logged_reason_and_the_instance_stays_usable(fmu: pathlib.Path) -> None:
+    logged: List[str] = []
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unz = extract(str(fmu))
+
+    def logger(component: Any, instance: Any, status: int, category: Any, message: bytes) -> None:
+        logged.append(message.decode() if isinstance(message, bytes) else str(message))
+
+    from ctypes import byref
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    # FMPy's C proxy formats the FMU's printf-style message before the Python logger sees it.
+    addLoggerProxy(byref(callbacks))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="bad")
+    s.instantiate(loggingOn=False, callbacks=callbacks)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr["current_a"]], [0.14])
+    s.exitInitializationMode()
+    cases = [
+        ("NaN input", lambda: s.setReal([vr["pm_pa"]], [math.nan]), "pm_pa"),
+        ("negative pressure", lambda: s.setReal([vr["pm_pa"]], [-1e5]), "pm_pa"),
+        ("unknown value reference", lambda: s.getReal([99999]), "unknown value reference 99999"),
+        ("zero step", lambda: s.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.0),
+         "communicationStepSize"),
+        ("negative step", lambda: s.doStep(currentCommunicationPoint=0.0, communicationStepSize=-1e-3),
+         "communicationStepSize"),
+        ("parameter after initialisation", lambda: s.setReal([vr["valve.ks"]], [320.0]),
+         "before fmi2ExitInitializationMode"),
+    ]
+    for name, call, needle in cases:
+        before = len(logged)
+        with pytest.raises(Exception, match="status 3|fmi2Error|Error"):
+            call()
+        assert any(needle in m for m in logged[before:]), (name, logged[before:])
+        print(f"{name}: fmi2Error, logged: {logged[-1]}")
+    # Still usable: a good step after the bad calls.
+    s.setReal([vr["pm_pa"]], [1e6])
+    s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    assert s.getReal([vr["pw_pa"]])[0] > 0.0
+    s.terminate()
+    s.freeInstance()
+    shutil.rmtree(unz, ignore_errors=True)
