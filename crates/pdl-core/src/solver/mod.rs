@@ -252,6 +252,22 @@ fn inverse_fifth_root(x: f64) -> f64 {
     y
 }
 
+/// `$f::<G.., M, N>(args)` with `M` the stepper of `$method`: the one dispatch from a run's
+/// `solver.method` to the monomorphised loop, for every entry point.
+macro_rules! for_method {
+    ($method:expr, $f:ident::<$($g:ty),*>[$n:ident]($($arg:expr),* $(,)?)) => {
+        match $method {
+            Method::Rodas4 => $f::<$($g,)* Rodas4<$n>, $n>($($arg),*),
+            Method::Rosenbrock23 => $f::<$($g,)* Rosenbrock23<$n>, $n>($($arg),*),
+            Method::Dp5 => $f::<$($g,)* Dp5<$n>, $n>($($arg),*),
+            Method::Tsit5 => $f::<$($g,)* Tsit5<$n>, $n>($($arg),*),
+            Method::Bs3 => $f::<$($g,)* Bs3<$n>, $n>($($arg),*),
+            Method::Dop853 => $f::<$($g,)* Dop853<$n>, $n>($($arg),*),
+            Method::Auto => $f::<$($g,)* Auto<$n>, $n>($($arg),*),
+        }
+    };
+}
+
 /// Integrate `sys` from `(t0, y0)` to `t_end` with the method and tolerances of `opts`.
 pub fn integrate<S, R, const N: usize>(
     sys: &S,
@@ -265,15 +281,7 @@ where
     S: HybridSystem<N>,
     R: Recorder<N, S::Mode>,
 {
-    match opts.method {
-        Method::Rodas4 => drive::<S, R, Rodas4<N>, N>(sys, t0, y0, t_end, opts, recorder),
-        Method::Rosenbrock23 => drive::<S, R, Rosenbrock23<N>, N>(sys, t0, y0, t_end, opts, recorder),
-        Method::Dp5 => drive::<S, R, Dp5<N>, N>(sys, t0, y0, t_end, opts, recorder),
-        Method::Tsit5 => drive::<S, R, Tsit5<N>, N>(sys, t0, y0, t_end, opts, recorder),
-        Method::Bs3 => drive::<S, R, Bs3<N>, N>(sys, t0, y0, t_end, opts, recorder),
-        Method::Dop853 => drive::<S, R, Dop853<N>, N>(sys, t0, y0, t_end, opts, recorder),
-        Method::Auto => drive::<S, R, Auto<N>, N>(sys, t0, y0, t_end, opts, recorder),
-    }
+    for_method!(opts.method, drive::<S, R>[N](sys, t0, y0, None, t_end, opts, recorder))
 }
 
 /// Integrate `sys` from `(t0, y0)` in `mode` (a run's state where an earlier integration left
@@ -292,33 +300,10 @@ where
     S: HybridSystem<N>,
     R: Recorder<N, S::Mode>,
 {
-    fn go<S, R, M, const N: usize>(
-        sys: &S,
-        t0: f64,
-        y0: Vector<N>,
-        mode: S::Mode,
-        t_end: f64,
-        opts: &SolverParams,
-        recorder: &mut R,
-    ) -> Result<Solution<N, S::Mode>, Box<Failure<N, S::Mode>>>
-    where
-        S: HybridSystem<N>,
-        R: Recorder<N, S::Mode>,
-        M: Stepper<N>,
-    {
-        let mut driver = Driver::<S, M, N>::start_in(sys, t0, y0, Some(mode), t_end, opts, recorder)?;
-        driver.run(recorder, &mut |_, _| false)?;
-        Ok(driver.solution())
-    }
-    match opts.method {
-        Method::Rodas4 => go::<S, R, Rodas4<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
-        Method::Rosenbrock23 => go::<S, R, Rosenbrock23<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
-        Method::Dp5 => go::<S, R, Dp5<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
-        Method::Tsit5 => go::<S, R, Tsit5<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
-        Method::Bs3 => go::<S, R, Bs3<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
-        Method::Dop853 => go::<S, R, Dop853<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
-        Method::Auto => go::<S, R, Auto<N>, N>(sys, t0, y0, mode, t_end, opts, recorder),
-    }
+    for_method!(
+        opts.method,
+        drive::<S, R>[N](sys, t0, y0, Some(mode), t_end, opts, recorder)
+    )
 }
 
 /// Where a resumable integration stopped ([`Integration::advance`]).
@@ -369,25 +354,22 @@ where
     S: HybridSystem<N>,
     R: Recorder<N, S::Mode> + 'a,
 {
-    fn boxed<'a, S, R, M, const N: usize>(d: Driver<'a, S, M, N>) -> Box<dyn Integration<S, R, N> + 'a>
+    fn boxed<'a, S, R, M, const N: usize>(
+        sys: &'a S,
+        t0: f64,
+        y0: Vector<N>,
+        t_end: f64,
+        opts: &'a SolverParams,
+        recorder: &mut R,
+    ) -> Result<Box<dyn Integration<S, R, N> + 'a>, Box<Failure<N, S::Mode>>>
     where
         S: HybridSystem<N>,
         R: Recorder<N, S::Mode> + 'a,
         M: Stepper<N> + 'a,
     {
-        Box::new(d)
+        Ok(Box::new(Driver::<S, M, N>::start(sys, t0, y0, t_end, opts, recorder)?))
     }
-    Ok(match opts.method {
-        Method::Rodas4 => boxed::<S, R, _, N>(Driver::<S, Rodas4<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
-        Method::Rosenbrock23 => boxed::<S, R, _, N>(Driver::<S, Rosenbrock23<N>, N>::start(
-            sys, t0, y0, t_end, opts, recorder,
-        )?),
-        Method::Dp5 => boxed::<S, R, _, N>(Driver::<S, Dp5<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
-        Method::Tsit5 => boxed::<S, R, _, N>(Driver::<S, Tsit5<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
-        Method::Bs3 => boxed::<S, R, _, N>(Driver::<S, Bs3<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
-        Method::Dop853 => boxed::<S, R, _, N>(Driver::<S, Dop853<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
-        Method::Auto => boxed::<S, R, _, N>(Driver::<S, Auto<N>, N>::start(sys, t0, y0, t_end, opts, recorder)?),
-    })
+    for_method!(opts.method, boxed::<S, R>[N](sys, t0, y0, t_end, opts, recorder))
 }
 
 /// Step-size controller constants (Hairer & Wanner's usual values).
@@ -537,10 +519,14 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
     }
 }
 
+/// The loop from `(t0, y0)` to `t_end`, in `mode` if given (a resumed run), else in the mode the
+/// system classifies `y0` into.
+#[allow(clippy::too_many_arguments)]
 fn drive<S, R, M, const N: usize>(
     sys: &S,
     t0: f64,
     y0: Vector<N>,
+    mode: Option<S::Mode>,
     t_end: f64,
     opts: &SolverParams,
     recorder: &mut R,
@@ -550,7 +536,7 @@ where
     R: Recorder<N, S::Mode>,
     M: Stepper<N>,
 {
-    let mut driver = Driver::<S, M, N>::start(sys, t0, y0, t_end, opts, recorder)?;
+    let mut driver = Driver::<S, M, N>::start_in(sys, t0, y0, mode, t_end, opts, recorder)?;
     driver.run(recorder, &mut |_, _| false)?;
     Ok(driver.solution())
 }
