@@ -150,7 +150,10 @@ impl Instance {
                         "output {vr} read before fmi2EnterInitializationMode: it is calculated"
                     ));
                 }
-                let o = self.slave_or_provisional()?.outputs();
+                let o = match &self.slave {
+                    Some(s) => s.outputs(),
+                    None => self.slave_or_provisional()?.outputs(),
+                };
                 Ok(match vr {
                     VR_PW => o.pw_pa,
                     VR_DP => o.dp_pa,
