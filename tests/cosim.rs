@@ -128,3 +128,140 @@ fn a_saved_slave_steps_again_to_the_same_state_and_bad_input_is_refused() {
         assert!(s.do_step(h).unwrap_err().to_string().contains("communicationStepSize"));
     }
 }
+
+mod braking {
+    //! The braking plant as a slave (`cosim::BrakingCosim`, docs/model.md §12.4), stepped at the
+    //! ECU rate by pdl's own ECU: the run `pdl hil` integrates at once, to the bit.
+
+    use pdl_core::braking_run::simulate;
+    use pdl_core::control::ControllerState;
+    use pdl_core::control::command::Command;
+    use pdl_core::control::ecu::Ecu;
+    use pdl_core::cosim::{BrakingCosim, StepEnd};
+    use pdl_core::params::{ControllerKind, Params};
+    use pdl_core::scenario::{BrakingScenario, PEDAL_TIME_S};
+
+    fn params(s: BrakingScenario, c: ControllerKind) -> Params {
+        let mut p = s.params(&Params::default());
+        p.control.controller = c;
+        p
+    }
+
+    /// The slave stepped by `periods` ECU periods a step by the ECU of `p`, sampled at each
+    /// communication point; the commands it was given.
+    fn stepped(p: &Params, periods: u64) -> (BrakingCosim, usize) {
+        let ecu = Ecu::new(p);
+        let mut memory = ControllerState::default();
+        let mut s = BrakingCosim::new(p).unwrap();
+        let h = periods as f64 * s.sample_time_s();
+        let mut steps = 0;
+        loop {
+            let k = s.periods() as u64;
+            let command = ecu.sample(&s.sensors().measurements(), &mut memory, k);
+            steps += 1;
+            match s.do_step(h, &command).unwrap() {
+                StepEnd::Reached => {}
+                StepEnd::Ended { t_s } => {
+                    assert_eq!(t_s, s.t_s());
+                    break;
+                }
+            }
+        }
+        (s, steps)
+    }
+
+    #[test]
+    fn stepped_at_the_ecu_rate_it_is_pdl_hil_to_the_bit() {
+        for c in [ControllerKind::Pdl, ControllerKind::Pwm] {
+            let p = params(BrakingScenario::Mild, c);
+            let at_once = simulate(&p, PEDAL_TIME_S, &mut ()).unwrap();
+            let (s, steps) = stepped(&p, 1);
+            let run = s.run_so_far().unwrap();
+            println!(
+                "{c:?}: {steps} steps of 1 ms, RMSE {:.6e} MPa, stop {:.3} m at {:.3} s",
+                run.kpis.rmse_mpa, run.kpis.stop_distance_m, run.kpis.stop_time_s
+            );
+            assert!(run.stopped);
+            assert_eq!(format!("{:?}", run.kpis), format!("{:?}", at_once.kpis), "{c:?}");
+            assert_eq!(run.stats, at_once.stats);
+            assert_eq!(run.y_end, at_once.y_end);
+            // A second step after the end does nothing and says so.
+            let t_end = s.t_s();
+            let mut s = s;
+            assert_eq!(s.do_step(1e-3, &Command::SAFE).unwrap(), StepEnd::Ended { t_s: t_end });
+        }
+    }
+
+    #[test]
+    fn a_step_of_five_periods_is_its_command_then_four_periods_of_its_final_levels() {
+        let p = params(BrakingScenario::Dynamic, ControllerKind::Pwm);
+        let ecu = Ecu::new(&p);
+        let (mut five, mut one) = (BrakingCosim::new(&p).unwrap(), BrakingCosim::new(&p).unwrap());
+        let mut memory = ControllerState::default();
+        let mut with_edges = 0;
+        while !five.ended() {
+            let c = ecu.sample(&five.sensors().measurements(), &mut memory, five.periods() as u64);
+            with_edges += usize::from(c.inlet_current_a.count + c.outlet_open.count > 0);
+            five.do_step(5e-3, &c).unwrap();
+            one.do_step(1e-3, &c).unwrap();
+            for _ in 1..5 {
+                one.do_step(1e-3, &c.held()).unwrap();
+            }
+        }
+        let (a, b) = (five.run_so_far().unwrap(), one.run_so_far().unwrap());
+        println!(
+            "PWM dynamic, its ECU every 5 ms: {} periods, {with_edges} commands with edges, RMSE {:.4e} MPa",
+            five.periods(),
+            a.kpis.rmse_mpa
+        );
+        assert!(with_edges > 100, "PWM's edges fall inside the first period of a step");
+        assert_eq!(five.periods(), one.periods());
+        assert_eq!(format!("{:?}", a.kpis), format!("{:?}", b.kpis));
+        assert_eq!(a.y_end, b.y_end);
+    }
+
+    #[test]
+    fn a_restored_snapshot_steps_to_the_same_bits_and_bad_steps_change_nothing() {
+        let p = params(BrakingScenario::Mild, ControllerKind::Pdl);
+        let ecu = Ecu::new(&p);
+        let mut memory = ControllerState::default();
+        let mut s = BrakingCosim::new(&p).unwrap();
+        for _ in 0..1800 {
+            let c = ecu.sample(&s.sensors().measurements(), &mut memory, s.periods() as u64);
+            s.do_step(1e-3, &c).unwrap();
+        }
+        let saved = s.snapshot();
+        let memory_saved = memory;
+        let run = |s: &mut BrakingCosim, memory: &mut ControllerState| {
+            for _ in 0..700 {
+                let c = ecu.sample(&s.sensors().measurements(), memory, s.periods() as u64);
+                s.do_step(1e-3, &c).unwrap();
+            }
+            s.sensors()
+        };
+        let first = run(&mut s, &mut memory);
+        let mut again = BrakingCosim::restore(&saved).unwrap();
+        assert_eq!(again.t_s(), 1.8);
+        let second = run(&mut again, &mut { memory_saved });
+        assert_eq!(format!("{first:?}"), format!("{second:?}"));
+        assert!(first.pm_pa > 1e6, "mid-stop: the pedal is pressed");
+
+        // Refused: not a whole number of periods, zero, negative, NaN; a command out of range
+        // or with an edge outside its period. None moves the slave.
+        let t = again.t_s();
+        for h in [1.5e-3, 0.0, -1e-3, f64::NAN, 1e-4] {
+            let e = again.do_step(h, &Command::SAFE).unwrap_err().to_string();
+            assert!(e.contains("communicationStepSize"), "{e}");
+        }
+        let mut bad = Command::SAFE;
+        bad.inlet_current_a.level = f64::NAN;
+        let e = again.do_step(1e-3, &bad).unwrap_err().to_string();
+        assert!(e.contains("inlet_current_a") && e.contains("command"), "{e}");
+        let mut late = Command::SAFE;
+        late.inlet_current_a.push(t + 2e-3, 0.1);
+        let e = again.do_step(1e-3, &late).unwrap_err().to_string();
+        assert!(e.contains("edge"), "{e}");
+        assert_eq!(again.t_s(), t);
+        assert_eq!(format!("{:?}", again.sensors()), format!("{second:?}"));
+    }
+}

@@ -1,11 +1,14 @@
-//! `pdl fmu`: the valve as an FMI 2.0 Co-Simulation FMU (docs/model.md §12): the zip of its
-//! `modelDescription.xml` (from the parameter registry, with the start values of the parameters
-//! given) and the `pdl-fmi` shared library built beside `pdl`.
+//! `pdl fmu`: the valve or the braking plant as an FMI 2.0 Co-Simulation FMU (docs/model.md
+//! §12): the zip of its `modelDescription.xml` (from the parameter registry and the HIL bus's
+//! signals, with the start values of the parameters given), those parameters in full as
+//! `resources/params.toml` (the library reads them, so model and description agree) and the
+//! `pdl-fmi` shared library built beside `pdl`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+use pdl_fmi::model::{self, Kind};
 
 use crate::CliError;
 use crate::atomic_file::AtomicFile;
@@ -13,9 +16,14 @@ use crate::atomic_file::AtomicFile;
 /// Flags of `pdl fmu`.
 #[derive(Debug, Args)]
 pub struct FmuArgs {
-    /// The model: `valve` (the inlet valve and wheel cylinder).
+    /// The model: `valve` (the inlet valve and wheel cylinder) or `braking` (the braking plant
+    /// with its ECU outside, the HIL plant of `pdl plant`).
     #[arg(long, default_value = "valve")]
     model: String,
+    /// The braking plant's pedal: `mild`, `medium`, `dynamic`, or a pedal CSV file
+    /// (`t_s,pm_mpa`) [default: mild]; the valve's inputs are the host's.
+    #[arg(long)]
+    scenario: Option<String>,
     /// The FMU to write.
     #[arg(long, value_name = "FILE.fmu")]
     out: PathBuf,
@@ -52,12 +60,12 @@ fn default_library(ext: &str) -> Option<PathBuf> {
 
 /// Run `pdl fmu`.
 pub fn run(args: &FmuArgs) -> Result<(), CliError> {
-    if args.model != "valve" {
+    let Some(kind) = Kind::from_name(&args.model) else {
         return Err(CliError::Input(format!(
-            "--model {}: must be valve (the braking plant's FMU is not written yet)",
+            "--model {}: must be valve or braking",
             pdl_core::limits::echo(&args.model)
         )));
-    }
+    };
     let ext_ok = args.out.extension().is_some_and(|e| e == "fmu");
     if !ext_ok {
         return Err(CliError::Input(format!(
@@ -65,7 +73,20 @@ pub fn run(args: &FmuArgs) -> Result<(), CliError> {
             args.out.display()
         )));
     }
-    let params = args.params.load()?;
+    let mut params = args.params.load()?;
+    match (kind, &args.scenario) {
+        (Kind::Valve, Some(_)) => {
+            return Err(CliError::Input(
+                "--scenario: the valve FMU takes its pressure and current from the host; a scenario is for --model braking".into(),
+            ));
+        }
+        (Kind::Valve, None) => {}
+        (Kind::Braking, scenario) => {
+            let pedal = pdl_core::scenario::pedal(scenario.as_deref().unwrap_or("mild"))
+                .map_err(|e| crate::flag_error(e, "--scenario"))?;
+            params = pdl_core::scenario::with_pedal(&params, pedal.profile);
+        }
+    }
     params.validate().map_err(|e| CliError::Input(e.to_string()))?;
     let (folder, ext) = platform()?;
     let library = match &args.library {
@@ -74,14 +95,27 @@ pub fn run(args: &FmuArgs) -> Result<(), CliError> {
     };
     let binary = read_library(&library)?;
     let mut out = AtomicFile::create(&args.out)?;
-    let description = pdl_fmi::model::model_description(&params);
-    write_zip(out.writer(), &description, folder, ext, &binary)
-        .map_err(|e| crate::atomic_file::write_failed(&args.out, e))?;
+    let description = model::model_description(kind, &params);
+    let files = [
+        ("modelDescription.xml".to_string(), description.into_bytes(), 0o644),
+        (
+            format!("resources/{}", model::PARAMS_FILE),
+            params.to_toml_string().into_bytes(),
+            0o644,
+        ),
+        (
+            format!("binaries/{folder}/{}.{ext}", model::MODEL_IDENTIFIER),
+            binary,
+            0o755,
+        ),
+    ];
+    write_zip(out.writer(), &files).map_err(|e| crate::atomic_file::write_failed(&args.out, e))?;
     out.commit()?;
     errln!(
-        "pdl fmu: wrote {} (FMI 2.0 Co-Simulation, {} variables, binaries/{folder})",
+        "pdl fmu: wrote {} ({}, FMI 2.0 Co-Simulation, {} variables, binaries/{folder})",
         args.out.display(),
-        pdl_fmi::model::variables().len()
+        kind.model_name(),
+        model::variables(kind).len()
     );
     Ok(())
 }
@@ -95,18 +129,17 @@ fn read_library(path: &Path) -> Result<Vec<u8>, CliError> {
     })
 }
 
-fn write_zip(out: &mut dyn Write, description: &str, folder: &str, ext: &str, binary: &[u8]) -> std::io::Result<()> {
+/// Write the zip of `(name, bytes, mode)` files.
+fn write_zip(out: &mut dyn Write, files: &[(String, Vec<u8>, u32)]) -> std::io::Result<()> {
     let mut buf = std::io::Cursor::new(Vec::new());
     {
         let mut z = zip::ZipWriter::new(&mut buf);
         let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
-        z.start_file("modelDescription.xml", opts)
-            .map_err(std::io::Error::other)?;
-        z.write_all(description.as_bytes())?;
-        let lib = format!("binaries/{folder}/{}.{ext}", pdl_fmi::model::MODEL_IDENTIFIER);
-        z.start_file(lib, opts.unix_permissions(0o755))
-            .map_err(std::io::Error::other)?;
-        z.write_all(binary)?;
+        for (name, bytes, mode) in files {
+            z.start_file(name.as_str(), opts.unix_permissions(*mode))
+                .map_err(std::io::Error::other)?;
+            z.write_all(bytes)?;
+        }
         z.finish().map_err(std::io::Error::other)?;
     }
     out.write_all(&buf.into_inner())

@@ -42,8 +42,20 @@ const CASES: &[Case] = &[
     Case {
         id: "fmu-unknown-model",
         files: &[],
-        args: "fmu --model braking --out v.fmu",
-        needle: "--model braking: must be valve",
+        args: "fmu --model brake --out v.fmu",
+        needle: "--model brake: must be valve or braking",
+    },
+    Case {
+        id: "fmu-scenario-for-the-valve",
+        files: &[],
+        args: "fmu --model valve --scenario mild --out v.fmu",
+        needle: "--scenario: the valve FMU takes its pressure and current from the host",
+    },
+    Case {
+        id: "fmu-unknown-scenario",
+        files: &[],
+        args: "fmu --model braking --scenario gentle --out b.fmu",
+        needle: "gentle",
     },
     Case {
         id: "fmu-wrong-extension",
@@ -989,6 +1001,7 @@ fn docs_table_lists_every_case_and_only_those() {
         "hil-datagram-flood",
         // Issue 19, tried through FMPy by crates/pdl-py/tests/test_issue_19_fmu.py.
         "fmu-api-bad-calls",
+        "fmu-braking-api-bad-calls",
     ];
     let tested: BTreeSet<&str> = CASES.iter().map(|c| c.id).chain(special).collect();
     let missing: Vec<_> = tested.difference(&in_doc).collect();

@@ -142,6 +142,27 @@ pub fn initial_sensors(params: &Params, pw_sensor: bool) -> Sensors {
     Sensors::of(&sys.initial_measurement(), w, params, pw_sensor)
 }
 
+/// The largest coil current a command may ask for (A): ten times the 0.5 A that shuts the
+/// inlet; more is not a valve command but a corrupted one.
+pub const MAX_COMMAND_CURRENT_A: f64 = 10.0;
+
+/// The largest torque request, over the motor's peak torque (-): the motor delivers no more
+/// than its envelope, so a request beyond ten times it is a corrupted one.
+pub const MAX_TORQUE_OVER_PEAK: f64 = 10.0;
+
+/// Check a command an ECU outside sent for the period `[t_s, t_next_s)` against what the plant
+/// of `params` accepts: finite values, a current within [`MAX_COMMAND_CURRENT_A`], a torque
+/// within [`MAX_TORQUE_OVER_PEAK`] times the motor's peak, edges inside the period
+/// ([`Command::check`]). Every surface that takes commands from outside checks them here.
+pub fn check_command(params: &Params, command: &Command, t_s: f64, t_next_s: f64) -> Result<(), String> {
+    command.check(
+        t_s,
+        t_next_s,
+        MAX_COMMAND_CURRENT_A,
+        MAX_TORQUE_OVER_PEAK * params.motor.t_peak_nm.max(1.0),
+    )
+}
+
 /// A braking plant paused at an ECU sample, waiting for its command.
 pub struct Plant<'a> {
     sys: &'a BrakingSystem,

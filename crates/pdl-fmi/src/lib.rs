@@ -1,4 +1,5 @@
-//! `pdl-fmi`: pdl's valve as an FMI 2.0 Co-Simulation FMU (issue 19, docs/model.md §12).
+//! `pdl-fmi`: pdl's valve and braking plant as FMI 2.0 Co-Simulation FMUs (issue 19,
+//! docs/model.md §12), one library for both: the GUID the host passes tells which.
 //!
 //! The C API of the standard's `fmi2Functions.h`, written by hand against it (no bindgen, so
 //! the build needs no libclang): every function the standard lists for Co-Simulation. Each
@@ -12,14 +13,15 @@
 #![allow(unsafe_code)]
 
 pub mod model;
+pub mod slave;
 
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-use pdl_core::cosim::{ValveCosim, ValveInputs};
 use pdl_core::params::{Params, paths};
 
-use model::{PARAMETER_VR, VR_CURRENT, VR_DP, VR_MODE, VR_PM, VR_PW, VR_Q, VR_V, VR_X};
+use model::{Causality, Kind, PARAMETER_VR, Type, Variable};
+use slave::{SavedSlave, Slave, Stepped};
 
 /// `fmi2Status`.
 pub type Status = c_int;
@@ -66,8 +68,7 @@ enum Phase {
 struct Saved {
     phase: Phase,
     params: Params,
-    inputs: ValveInputs,
-    slave: Option<ValveCosim>,
+    slave: SavedSlave,
     t_start: f64,
 }
 
@@ -78,9 +79,14 @@ struct Instance {
     environment: *mut c_void,
     logging_on: bool,
     phase: Phase,
+    kind: Kind,
+    vars: Vec<Variable>,
+    /// Signals first in `vars`; parameter `k` is `vars[signals + k]`.
+    signals: usize,
+    /// The parameters the FMU was written with (its `resources/`), for `fmi2Reset`.
+    written: Params,
     params: Params,
-    inputs: ValveInputs,
-    slave: Option<ValveCosim>,
+    slave: Slave,
     t_start: f64,
 }
 
@@ -90,22 +96,7 @@ impl Instance {
         if status < ERROR && !self.logging_on {
             return;
         }
-        if let Some(logger) = self.logger {
-            // The message goes through "%s", so a '%' in it is text, not a format.
-            let (cat, msg) = (cstring(category), cstring(message));
-            // SAFETY: the host gave this logger for this instance (fmi2Instantiate); every
-            // pointer passed is a NUL-terminated string alive for the call.
-            unsafe {
-                logger(
-                    self.environment,
-                    self.name.as_ptr(),
-                    status,
-                    cat.as_ptr(),
-                    c"%s".as_ptr(),
-                    msg.as_ptr(),
-                );
-            }
-        }
+        log_to(self.logger, self.environment, &self.name, status, category, message);
     }
 
     fn error(&self, message: &str) -> Status {
@@ -117,77 +108,64 @@ impl Instance {
         Saved {
             phase: self.phase,
             params: self.params.clone(),
-            inputs: self.inputs,
-            slave: self.slave.clone(),
+            slave: self.slave.save(),
             t_start: self.t_start,
         }
     }
 
-    fn restore(&mut self, s: &Saved) {
+    fn restore(&mut self, s: &Saved) -> Result<(), String> {
+        self.slave = Slave::restore(&s.slave)?;
         self.phase = s.phase;
         self.params = s.params.clone();
-        self.inputs = s.inputs;
-        self.slave = s.slave.clone();
         self.t_start = s.t_start;
+        Ok(())
     }
 
-    /// The slave as it stands, or one built now from the start values (the outputs of the
-    /// initialisation mode, before the slave exists).
-    fn slave_or_provisional(&self) -> Result<ValveCosim, String> {
-        match &self.slave {
-            Some(s) => Ok(s.clone()),
-            None => ValveCosim::new(&self.params, self.t_start, self.inputs).map_err(|e| e.to_string()),
+    /// The variable of value reference `vr`, of type `ty`.
+    fn variable(&self, vr: u32, ty: Type) -> Result<Variable, String> {
+        let found = if vr >= PARAMETER_VR {
+            self.vars
+                .get(self.signals + (vr - PARAMETER_VR) as usize)
+                .filter(|v| v.vr == vr)
+        } else {
+            self.vars[..self.signals].iter().find(|v| v.vr == vr)
+        };
+        let v = *found.ok_or_else(|| unknown(vr))?;
+        if v.ty != ty {
+            return Err(format!(
+                "value reference {vr} ({}) is a{} {}, not a{} {}",
+                v.name,
+                article(v.ty),
+                v.ty.name(),
+                article(ty),
+                ty.name()
+            ));
+        }
+        Ok(v)
+    }
+
+    fn get(&self, vr: u32, ty: Type) -> Result<f64, String> {
+        let v = self.variable(vr, ty)?;
+        match v.causality {
+            Causality::Parameter => parameter(self.kind, vr)?.get(&self.params).map_err(|e| e.to_string()),
+            Causality::Output if self.phase == Phase::Instantiated => Err(format!(
+                "output {} read before fmi2EnterInitializationMode: it is calculated",
+                v.name
+            )),
+            _ => self.slave.get(&v, &self.params, self.t_start),
         }
     }
 
-    fn get_real(&self, vr: u32) -> Result<f64, String> {
-        match vr {
-            VR_PM => Ok(self.inputs.pm_pa),
-            VR_CURRENT => Ok(self.inputs.current_a),
-            VR_PW | VR_DP | VR_X | VR_V | VR_Q => {
-                if self.phase == Phase::Instantiated {
-                    return Err(format!(
-                        "output {vr} read before fmi2EnterInitializationMode: it is calculated"
-                    ));
-                }
-                let o = match &self.slave {
-                    Some(s) => s.outputs(),
-                    None => self.slave_or_provisional()?.outputs(),
-                };
-                Ok(match vr {
-                    VR_PW => o.pw_pa,
-                    VR_DP => o.dp_pa,
-                    VR_X => o.x_m,
-                    VR_V => o.v_m_s,
-                    _ => o.q_m3_s,
-                })
-            }
-            _ => {
-                let p = parameter(vr)?;
-                p.get(&self.params).map_err(|e| e.to_string())
-            }
-        }
-    }
-
-    fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String> {
-        match vr {
-            VR_PM | VR_CURRENT => {
-                let mut inputs = self.inputs;
-                if vr == VR_PM {
-                    inputs.pm_pa = value;
-                } else {
-                    inputs.current_a = value;
-                }
-                inputs.check().map_err(|e| e.to_string())?;
-                self.inputs = inputs;
-                if let Some(s) = self.slave.as_mut() {
-                    s.set_inputs(inputs).map_err(|e| e.to_string())?;
-                }
-                Ok(())
-            }
-            VR_PW | VR_DP | VR_X | VR_V | VR_Q => Err(format!("value reference {vr} is an output: it cannot be set")),
-            _ => {
-                let p = parameter(vr)?;
+    fn set(&mut self, vr: u32, ty: Type, value: f64) -> Result<(), String> {
+        let v = self.variable(vr, ty)?;
+        match v.causality {
+            Causality::Output => Err(format!(
+                "{} (value reference {vr}) is an output: it cannot be set",
+                v.name
+            )),
+            Causality::Input => self.slave.set(&v, value),
+            Causality::Parameter => {
+                let p = parameter(self.kind, vr)?;
                 if !matches!(self.phase, Phase::Instantiated | Phase::Initialization) {
                     return Err(format!(
                         "{} = {value}: a parameter is set before fmi2ExitInitializationMode, not after",
@@ -204,10 +182,44 @@ impl Instance {
     }
 }
 
-/// The registry path of parameter value reference `vr`.
-fn parameter(vr: u32) -> Result<&'static paths::ParamPath, String> {
+fn article(t: Type) -> &'static str {
+    match t {
+        Type::Integer => "n",
+        _ => "",
+    }
+}
+
+/// Log through the host's `logger`, the message passed as a `"%s"` argument so a '%' in it is
+/// text, not a format.
+fn log_to(
+    logger: Option<Logger>,
+    environment: *mut c_void,
+    name: &CStr,
+    status: Status,
+    category: &str,
+    message: &str,
+) {
+    if let Some(logger) = logger {
+        let (cat, msg) = (cstring(category), cstring(message));
+        // SAFETY: the host gave this logger for this instance (fmi2Instantiate); every pointer
+        // passed is a NUL-terminated string alive for the call.
+        unsafe {
+            logger(
+                environment,
+                name.as_ptr(),
+                status,
+                cat.as_ptr(),
+                c"%s".as_ptr(),
+                msg.as_ptr(),
+            );
+        }
+    }
+}
+
+/// The registry path of parameter value reference `vr` of `kind`.
+fn parameter(kind: Kind, vr: u32) -> Result<&'static paths::ParamPath, String> {
     let k = vr.checked_sub(PARAMETER_VR).ok_or_else(|| unknown(vr))? as usize;
-    model::parameters().get(k).copied().ok_or_else(|| unknown(vr))
+    model::parameters(kind).get(k).copied().ok_or_else(|| unknown(vr))
 }
 
 fn unknown(vr: u32) -> String {
@@ -274,6 +286,56 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
     Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
+/// The file a `fmuResourceLocation` URI names (`file:///dir`, `file:/dir`,
+/// `file://localhost/dir`, percent-encoded), or `None` for another scheme. By hand: the FMI
+/// standard fixes this one form, and a URL crate would bring its IDNA tables into every FMU.
+pub fn resource_dir(uri: &str) -> Option<std::path::PathBuf> {
+    let rest = uri.strip_prefix("file:")?;
+    let path = if let Some(r) = rest.strip_prefix("//") {
+        let slash = r.find('/')?;
+        match &r[..slash] {
+            "" | "localhost" => &r[slash..],
+            _ => return None,
+        }
+    } else {
+        rest
+    };
+    let bytes = path.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' && i + 2 < bytes.len() {
+            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok()?;
+            out.push(u8::from_str_radix(hex, 16).ok()?);
+            i += 3;
+        } else {
+            out.push(bytes[i]);
+            i += 1;
+        }
+    }
+    let mut s = String::from_utf8(out).ok()?;
+    // A Windows drive (`file:///C:/dir`) is `C:/dir`.
+    if s.len() > 2 && s.as_bytes()[0] == b'/' && s.as_bytes()[2] == b':' {
+        s.remove(0);
+    }
+    Some(std::path::PathBuf::from(s))
+}
+
+/// The parameters an FMU was written with: its `resources/params.toml`, or the defaults when
+/// the host gives no resource location.
+fn written_params(location: Option<&str>) -> Result<Params, String> {
+    let Some(uri) = location else {
+        return Ok(Params::default());
+    };
+    let dir = resource_dir(uri).ok_or_else(|| format!("fmuResourceLocation {uri}: not a file: URI"))?;
+    let file = dir.join(model::PARAMS_FILE);
+    match std::fs::read_to_string(&file) {
+        Ok(text) => Params::from_toml_str(&text, &file.display().to_string()).map_err(|e| e.to_string()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Params::default()),
+        Err(e) => Err(format!("{}: {e}", file.display())),
+    }
+}
+
 /// `fmi2GetTypesPlatform`.
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
@@ -286,8 +348,9 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
-/// `fmi2Instantiate`: a Co-Simulation instance with the default parameters; `NULL` (and a
-/// logged reason) for a Model Exchange request, a wrong GUID or a missing callback.
+/// `fmi2Instantiate`: a Co-Simulation instance of the model whose GUID `fmu_guid` is, with
+/// the parameters the FMU was written with (`resources/params.toml`); `NULL` (and a logged
+/// reason) for a Model Exchange request, an unknown GUID or unreadable resources.
 ///
 /// # Safety
 /// The strings are NUL-terminated or null; `functions` is null or valid for the instance's life.
@@ -296,7 +359,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
     instance_name: *const c_char,
     fmu_type: c_int,
     fmu_guid: *const c_char,
-    _fmu_resource_location: *const c_char,
+    fmu_resource_location: *const c_char,
     functions: *const CallbackFunctions,
     _visible: c_int,
     logging_on: c_int,
@@ -310,30 +373,56 @@ pub unsafe extern "C" fn fmi2Instantiate(
             // SAFETY: a NUL-terminated string, by the contract.
             unsafe { CStr::from_ptr(instance_name) }.to_owned()
         };
-        let inst = Instance {
-            name,
-            logger: f.and_then(|f| f.logger),
-            environment: f.map_or(std::ptr::null_mut(), |f| f.component_environment),
-            logging_on: logging_on != 0,
-            phase: Phase::Instantiated,
-            params: Params::default(),
-            inputs: ValveInputs::held(0.0, 0.0),
-            slave: None,
-            t_start: 0.0,
+        let logger = f.and_then(|f| f.logger);
+        let environment = f.map_or(std::ptr::null_mut(), |f| f.component_environment);
+        let fail = |why: &str| {
+            log_to(logger, environment, &name, ERROR, "logStatusError", why);
+            None
         };
         if fmu_type != 1 {
-            inst.error("this FMU is Co-Simulation only (fmuType must be fmi2CoSimulation)");
-            return None;
+            return fail("this FMU is Co-Simulation only (fmuType must be fmi2CoSimulation)");
         }
-        if !fmu_guid.is_null() {
+        let location = (!fmu_resource_location.is_null()).then(|| {
             // SAFETY: a NUL-terminated string, by the contract.
-            let given = unsafe { CStr::from_ptr(fmu_guid) }.to_string_lossy().into_owned();
-            let own = model::guid(&Params::default());
-            if given != own {
-                inst.error(&format!("GUID {given} is not this FMU's ({own})"));
-                return None;
-            }
+            unsafe { CStr::from_ptr(fmu_resource_location) }
+                .to_string_lossy()
+                .into_owned()
+        });
+        let params = match written_params(location.as_deref()) {
+            Ok(p) => p,
+            Err(why) => return fail(&format!("the FMU's parameters: {why}")),
+        };
+        if fmu_guid.is_null() {
+            return fail("fmi2Instantiate: a null GUID");
         }
+        // SAFETY: a NUL-terminated string, by the contract.
+        let given = unsafe { CStr::from_ptr(fmu_guid) }.to_string_lossy().into_owned();
+        let Some(kind) = Kind::ALL.into_iter().find(|k| model::guid(*k, &params) == given) else {
+            let own: Vec<String> = Kind::ALL
+                .iter()
+                .map(|k| format!("{} {}", k.name(), model::guid(*k, &params)))
+                .collect();
+            return fail(&format!(
+                "GUID {given} is not this FMU's ({}, with the parameters of its resources)",
+                own.join(", ")
+            ));
+        };
+        let vars = model::variables(kind);
+        let signals = vars.iter().take_while(|v| v.causality != Causality::Parameter).count();
+        let inst = Instance {
+            name,
+            logger,
+            environment,
+            logging_on: logging_on != 0,
+            phase: Phase::Instantiated,
+            kind,
+            vars,
+            signals,
+            written: params.clone(),
+            params,
+            slave: Slave::new(kind),
+            t_start: 0.0,
+        };
         Some(Box::into_raw(Box::new(inst)) as *mut c_void)
     });
     result.ok().flatten().unwrap_or(std::ptr::null_mut())
@@ -415,13 +504,13 @@ pub extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> Status {
         if i.phase != Phase::Initialization {
             return i.error("fmi2ExitInitializationMode outside the initialisation mode");
         }
-        match ValveCosim::new(&i.params, i.t_start, i.inputs) {
-            Ok(s) => {
-                i.slave = Some(s);
+        let params = i.params.clone();
+        match i.slave.start(&params, i.t_start) {
+            Ok(()) => {
                 i.phase = Phase::StepMode;
                 OK
             }
-            Err(e) => i.error(&e.to_string()),
+            Err(e) => i.error(&e),
         }
     })
 }
@@ -435,15 +524,78 @@ pub extern "C" fn fmi2Terminate(c: *mut c_void) -> Status {
     })
 }
 
-/// `fmi2Reset`: back to the instantiated state with the default parameters.
+/// `fmi2Reset`: back to the instantiated state with the parameters the FMU was written with.
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
     with(c, |i| {
         i.phase = Phase::Instantiated;
-        i.params = Params::default();
-        i.inputs = ValveInputs::held(0.0, 0.0);
-        i.slave = None;
+        i.params = i.written.clone();
+        i.slave = Slave::new(i.kind);
         i.t_start = 0.0;
+        OK
+    })
+}
+
+/// Get `nvr` values of type `ty` through `put` (which converts each to the C type).
+///
+/// # Safety
+/// `vr` points to `nvr` values.
+unsafe fn get_values(
+    c: *mut c_void,
+    function: &str,
+    ty: Type,
+    vr: *const c_uint,
+    nvr: usize,
+    mut put: impl FnMut(usize, f64) -> bool,
+) -> Status {
+    with(c, |i| {
+        // SAFETY: the contract above.
+        let Some(vrs) = (unsafe { slice(vr, nvr) }) else {
+            return i.error(&format!("{function}: a null array with nvr > 0"));
+        };
+        for (k, v) in vrs.iter().enumerate() {
+            match i.get(*v, ty) {
+                Ok(x) => {
+                    if !put(k, x) {
+                        return i.error(&format!("{function}: a null value array with nvr > 0"));
+                    }
+                }
+                Err(why) => return i.error(&format!("{function}: {why}")),
+            }
+        }
+        OK
+    })
+}
+
+/// Set `nvr` values of type `ty`, each read by `value(k)`. A refused value stops there: those
+/// before it are set, as the standard allows (the status is `fmi2Error`).
+///
+/// # Safety
+/// `vr` points to `nvr` values.
+unsafe fn set_values(
+    c: *mut c_void,
+    function: &str,
+    ty: Type,
+    vr: *const c_uint,
+    nvr: usize,
+    value: impl Fn(usize) -> Option<f64>,
+) -> Status {
+    with(c, |i| {
+        // SAFETY: the contract above.
+        let Some(vrs) = (unsafe { slice(vr, nvr) }) else {
+            return i.error(&format!("{function}: a null array with nvr > 0"));
+        };
+        if i.phase == Phase::Terminated {
+            return i.error(&format!("{function} after fmi2Terminate"));
+        }
+        for (k, v) in vrs.iter().enumerate() {
+            let Some(x) = value(k) else {
+                return i.error(&format!("{function}: a null value array with nvr > 0"));
+            };
+            if let Err(why) = i.set(*v, ty, x) {
+                return i.error(&format!("{function}: {why}"));
+            }
+        }
         OK
     })
 }
@@ -454,19 +606,19 @@ pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
 /// `vr` and `value` point to `nvr` values.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut f64) -> Status {
-    with(c, |i| {
-        // SAFETY: the contract above.
-        let (Some(vrs), Some(out)) = (unsafe { slice(vr, nvr) }, unsafe { slice_mut(value, nvr) }) else {
-            return i.error("fmi2GetReal: a null array with nvr > 0");
-        };
-        for (v, o) in vrs.iter().zip(out.iter_mut()) {
-            match i.get_real(*v) {
-                Ok(x) => *o = x,
-                Err(why) => return i.error(&format!("fmi2GetReal: {why}")),
+    // SAFETY: the contract above.
+    let out = unsafe { slice_mut(value, nvr) };
+    let mut out = out;
+    // SAFETY: the contract above.
+    unsafe {
+        get_values(c, "fmi2GetReal", Type::Real, vr, nvr, |k, x| match out.as_deref_mut() {
+            Some(o) => {
+                o[k] = x;
+                true
             }
-        }
-        OK
-    })
+            None => false,
+        })
+    }
 }
 
 /// `fmi2SetReal`: the inputs (any time) and the parameters (before the end of initialisation).
@@ -475,64 +627,86 @@ pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const c_uint, nvr: usi
 /// `vr` and `value` point to `nvr` values.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const f64) -> Status {
-    with(c, |i| {
-        // SAFETY: the contract above.
-        let (Some(vrs), Some(vals)) = (unsafe { slice(vr, nvr) }, unsafe { slice(value, nvr) }) else {
-            return i.error("fmi2SetReal: a null array with nvr > 0");
-        };
-        if i.phase == Phase::Terminated {
-            return i.error("fmi2SetReal after fmi2Terminate");
-        }
-        for (v, x) in vrs.iter().zip(vals) {
-            if let Err(why) = i.set_real(*v, *x) {
-                return i.error(&format!("fmi2SetReal: {why}"));
-            }
-        }
-        OK
-    })
+    // SAFETY: the contract above.
+    let vals = unsafe { slice(value, nvr) };
+    // SAFETY: the contract above.
+    unsafe { set_values(c, "fmi2SetReal", Type::Real, vr, nvr, |k| vals.map(|v| v[k])) }
 }
 
-/// `fmi2GetInteger`: the core's mode.
+/// `fmi2GetInteger`: the valve's core mode, the plant's edge counts.
 ///
 /// # Safety
 /// `vr` and `value` point to `nvr` values.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut c_int) -> Status {
-    with(c, |i| {
-        // SAFETY: the contract above.
-        let (Some(vrs), Some(out)) = (unsafe { slice(vr, nvr) }, unsafe { slice_mut(value, nvr) }) else {
-            return i.error("fmi2GetInteger: a null array with nvr > 0");
-        };
-        for (v, o) in vrs.iter().zip(out.iter_mut()) {
-            if *v != VR_MODE {
-                return i.error(&format!("fmi2GetInteger: {}", unknown(*v)));
+    // SAFETY: the contract above.
+    let mut out = unsafe { slice_mut(value, nvr) };
+    // SAFETY: the contract above.
+    unsafe {
+        get_values(c, "fmi2GetInteger", Type::Integer, vr, nvr, |k, x| {
+            match out.as_deref_mut() {
+                Some(o) => {
+                    o[k] = x as c_int;
+                    true
+                }
+                None => false,
             }
-            match i.slave_or_provisional() {
-                Ok(s) if i.phase != Phase::Instantiated => *o = s.outputs().mode,
-                Ok(_) => return i.error("fmi2GetInteger: mode read before fmi2EnterInitializationMode"),
-                Err(why) => return i.error(&why),
+        })
+    }
+}
+
+/// `fmi2SetInteger`: the plant's edge counts (the valve has no integer input).
+///
+/// # Safety
+/// `vr` and `value` point to `nvr` values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const c_int) -> Status {
+    // SAFETY: the contract above.
+    let vals = unsafe { slice(value, nvr) };
+    // SAFETY: the contract above.
+    unsafe {
+        set_values(c, "fmi2SetInteger", Type::Integer, vr, nvr, |k| {
+            vals.map(|v| f64::from(v[k]))
+        })
+    }
+}
+
+/// `fmi2GetBoolean`: the plant's flags (the valve has none).
+///
+/// # Safety
+/// `vr` and `value` point to `nvr` values.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut c_int) -> Status {
+    // SAFETY: the contract above.
+    let mut out = unsafe { slice_mut(value, nvr) };
+    // SAFETY: the contract above.
+    unsafe {
+        get_values(c, "fmi2GetBoolean", Type::Boolean, vr, nvr, |k, x| {
+            match out.as_deref_mut() {
+                Some(o) => {
+                    o[k] = c_int::from(x != 0.0);
+                    true
+                }
+                None => false,
             }
-        }
-        OK
-    })
+        })
+    }
 }
 
-/// `fmi2SetInteger`: the FMU has no integer input or parameter.
+/// `fmi2SetBoolean`: the plant's flags; `fmi2True` is any non-zero value.
+///
+/// # Safety
+/// `vr` and `value` point to `nvr` values.
 #[unsafe(no_mangle)]
-pub extern "C" fn fmi2SetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *const c_int) -> Status {
-    no_variables(c, "fmi2SetInteger", vr, nvr)
-}
-
-/// `fmi2GetBoolean`: the FMU has no boolean variable.
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2GetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *mut c_int) -> Status {
-    no_variables(c, "fmi2GetBoolean", vr, nvr)
-}
-
-/// `fmi2SetBoolean`: the FMU has no boolean variable.
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2SetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, _value: *const c_int) -> Status {
-    no_variables(c, "fmi2SetBoolean", vr, nvr)
+pub unsafe extern "C" fn fmi2SetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const c_int) -> Status {
+    // SAFETY: the contract above.
+    let vals = unsafe { slice(value, nvr) };
+    // SAFETY: the contract above.
+    unsafe {
+        set_values(c, "fmi2SetBoolean", Type::Boolean, vr, nvr, |k| {
+            vals.map(|v| f64::from(u8::from(v[k] != 0)))
+        })
+    }
 }
 
 /// `fmi2GetString`: the FMU has no string variable.
@@ -597,8 +771,10 @@ pub extern "C" fn fmi2SetFMUstate(c: *mut c_void, state: *mut c_void) -> Status 
         }
         // SAFETY: a non-null state is one fmi2GetFMUstate made and fmi2FreeFMUstate has not freed.
         let saved = unsafe { &*(state as *const Saved) };
-        i.restore(saved);
-        OK
+        match i.restore(saved) {
+            Ok(()) => OK,
+            Err(why) => i.error(&format!("fmi2SetFMUstate: {why}")),
+        }
     })
 }
 
@@ -683,8 +859,8 @@ fn unsupported(c: *mut c_void, what: &str) -> Status {
     with(c, |i| i.error(&format!("not supported: {what}")))
 }
 
-/// `fmi2SetRealInputDerivatives`: first derivatives of the inputs, for the next step
-/// (`canInterpolateInputs`); higher orders are refused.
+/// `fmi2SetRealInputDerivatives`: first derivatives of the valve's inputs, for the next step
+/// (`canInterpolateInputs`); higher orders, and the braking plant's held commands, are refused.
 ///
 /// # Safety
 /// `vr`, `order` and `value` point to `nvr` values.
@@ -703,7 +879,6 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
         }) else {
             return i.error("fmi2SetRealInputDerivatives: a null array with nvr > 0");
         };
-        let mut inputs = i.inputs;
         for ((v, o), x) in vrs.iter().zip(ord).zip(vals) {
             if *o != 1 {
                 return i.error(&format!(
@@ -715,24 +890,19 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
                     "fmi2SetRealInputDerivatives: derivative {x} of {v} must be finite"
                 ));
             }
-            match *v {
-                VR_PM => inputs.pm_rate_pa_s = *x,
-                VR_CURRENT => inputs.current_rate_a_s = *x,
-                other => return i.error(&format!("fmi2SetRealInputDerivatives: {} is not an input", other)),
+            if let Err(why) = i.slave.set_derivative(*v, *x) {
+                return i.error(&format!("fmi2SetRealInputDerivatives: {why}"));
             }
-        }
-        i.inputs = inputs;
-        if let Some(s) = i.slave.as_mut()
-            && let Err(e) = s.set_inputs(inputs)
-        {
-            return i.error(&e.to_string());
         }
         OK
     })
 }
 
-/// `fmi2DoStep`: from `current_communication_point` (the slave's time) by `step` (> 0), the
-/// inputs linear over it. A refused step leaves the slave where it was.
+/// `fmi2DoStep`: from `current_communication_point` (the slave's time) by `step` (> 0): the
+/// valve's inputs linear over it, the plant's command for its first ECU period. A refused step
+/// leaves the slave where it was (`fmi2Error`); one the slave could not finish is
+/// `fmi2Discard` (the plant's run ended inside it; a solver failure, the slave back at the
+/// step's start).
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi2DoStep(c: *mut c_void, current_communication_point: f64, step: f64, _no_prior: c_int) -> Status {
     with(c, |i| {
@@ -745,33 +915,25 @@ pub extern "C" fn fmi2DoStep(c: *mut c_void, current_communication_point: f64, s
                 "fmi2DoStep: communicationStepSize = {step}: must be a finite number > 0 s"
             ));
         }
-        let inputs = i.inputs;
-        let Some(slave) = i.slave.as_mut() else {
+        let Some(t) = i.slave.t_s() else {
             return i.error("fmi2DoStep: no slave (initialisation did not finish)");
         };
-        let t = slave.t_s();
         if (current_communication_point - t).abs() > 1e-9 * t.abs().max(1.0) {
             let msg =
                 format!("fmi2DoStep: currentCommunicationPoint = {current_communication_point} s, the FMU is at {t} s");
             return i.error(&msg);
         }
-        if let Err(e) = slave.set_inputs(inputs) {
-            let msg = e.to_string();
-            return i.error(&msg);
-        }
-        match slave.do_step(step) {
-            Ok(()) => {
-                // The slopes were for this step: the next one holds the inputs at the values the
-                // host set unless it sets slopes again.
-                i.inputs.pm_rate_pa_s = 0.0;
-                i.inputs.current_rate_a_s = 0.0;
+        match i.slave.do_step(step) {
+            Stepped::Reached => OK,
+            Stepped::EndedAtPoint => {
+                i.log(OK, "logEvents", &format!("the run ended at {} s", t + step));
                 OK
             }
-            Err(e) => {
-                let msg = format!("fmi2DoStep from {t} s by {step} s: {e}");
-                i.log(DISCARD, "logStatusDiscard", &msg);
+            Stepped::Discard(why) => {
+                i.log(DISCARD, "logStatusDiscard", &format!("fmi2DoStep: {why}"));
                 DISCARD
             }
+            Stepped::Error(why) => i.error(&format!("fmi2DoStep: {why}")),
         }
     })
 }
@@ -798,7 +960,7 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: *mut c_void, kind: c_int, value: *
         if kind != 2 || value.is_null() {
             return i.error("fmi2GetRealStatus: only fmi2LastSuccessfulTime, into a non-null value");
         }
-        let t = i.slave.as_ref().map_or(i.t_start, |s| s.t_s());
+        let t = i.slave.t_s().unwrap_or(i.t_start);
         // SAFETY: `value` is writable, by the contract.
         unsafe { *value = t };
         OK
@@ -811,7 +973,8 @@ pub extern "C" fn fmi2GetIntegerStatus(c: *mut c_void, _kind: c_int, _value: *mu
     unsupported(c, "fmi2GetIntegerStatus")
 }
 
-/// `fmi2GetBooleanStatus`: `fmi2Terminated` (3): the slave never asks to end the simulation.
+/// `fmi2GetBooleanStatus`: `fmi2Terminated` (3): the braking plant's run has ended (the valve
+/// never asks to end the simulation).
 ///
 /// # Safety
 /// `value` is writable.
@@ -822,7 +985,7 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: *mut c_void, kind: c_int, value
             return i.error("fmi2GetBooleanStatus: only fmi2Terminated, into a non-null value");
         }
         // SAFETY: `value` is writable, by the contract.
-        unsafe { *value = 0 };
+        unsafe { *value = c_int::from(i.slave.ended()) };
         OK
     })
 }

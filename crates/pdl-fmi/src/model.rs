@@ -1,16 +1,80 @@
-//! The valve FMU's variables and its `modelDescription.xml` (FMI 2.0), both from pdl's own
-//! tables: the inputs and outputs of `cosim::ValveCosim`, and every `valve.*`, `fluid.*`,
-//! `caliper.*` parameter (and the solver's two tolerances) from the registry `pdl params` uses,
-//! with its unit, its start value and its description. No second list is kept by hand.
+//! The FMUs' variables and their `modelDescription.xml` (FMI 2.0), both from pdl's own tables,
+//! no second list kept by hand (docs/model.md §12):
+//!
+//! - the valve: the inputs and outputs of `cosim::ValveCosim`, and every `valve.*`, `fluid.*`,
+//!   `caliper.*` parameter and the solver's two tolerances from the registry `pdl params` uses;
+//! - the braking plant: the HIL bus's signals (`pdl_hil::protocol`, docs/hil.md), the ECU's
+//!   frames as inputs and the plant's as outputs, the run's KPIs as outputs, and every plant
+//!   parameter of the registry (not the ECU's: `control.*` but its rate, `ecu.*`).
+//!
+//! Each parameter keeps its pdl path as its name, with its unit, its start value (the
+//! parameters the FMU is written with) and its description.
 
 use std::fmt::Write;
 
+use pdl_core::control::command::Command;
 use pdl_core::params::{Params, docs, paths};
+use pdl_hil::protocol::{self, COMMAND_FRAMES, Encoding, Message, SENSOR_FRAMES};
 
-/// The model's name and the FMU's `modelIdentifier` (the shared library's name).
+/// The FMU's `modelIdentifier` (the shared library's name), one library for both models.
 pub const MODEL_IDENTIFIER: &str = "pdl_fmi";
-/// The model's name in the description.
-pub const MODEL_NAME: &str = "pdl.valve";
+
+/// The parameters an FMU is written with, in its `resources/` (as `pdl params` writes them):
+/// the library reads them at instantiation, so the start values and the model agree.
+pub const PARAMS_FILE: &str = "params.toml";
+
+/// Which model an FMU is: its GUID tells the library at instantiation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// The inlet valve and wheel cylinder (`cosim::ValveCosim`).
+    Valve,
+    /// The braking plant with its ECU outside (`cosim::BrakingCosim`).
+    Braking,
+}
+
+impl Kind {
+    /// Both models.
+    pub const ALL: [Kind; 2] = [Kind::Valve, Kind::Braking];
+
+    /// Its name on `pdl fmu --model`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Valve => "valve",
+            Kind::Braking => "braking",
+        }
+    }
+
+    /// Look a model up by its name.
+    pub fn from_name(name: &str) -> Option<Kind> {
+        Kind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// Its `modelName`.
+    pub fn model_name(self) -> &'static str {
+        match self {
+            Kind::Valve => "pdl.valve",
+            Kind::Braking => "pdl.braking",
+        }
+    }
+
+    fn description(self) -> &'static str {
+        match self {
+            Kind::Valve => "The PDL inlet valve and wheel cylinder of Lv et al. (2014), docs/model.md",
+            Kind::Braking => {
+                "The braking plant of Lv et al. (2014) with its ECU outside: inputs the ECU's command per ECU period, outputs the sensors (docs/hil.md)"
+            }
+        }
+    }
+
+    /// The communication step of the default experiment (s): the valve's 1 ms, the plant's
+    /// ECU period.
+    pub fn step_size_s(self, params: &Params) -> f64 {
+        match self {
+            Kind::Valve => 1e-3,
+            Kind::Braking => 1.0 / params.control.sample_hz,
+        }
+    }
+}
 
 /// What a variable is to the host.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,99 +87,154 @@ pub enum Causality {
     Parameter,
 }
 
-/// A real or integer variable of the FMU.
+/// A variable's FMI type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Type {
+    /// `fmi2Real`.
+    Real,
+    /// `fmi2Integer`.
+    Integer,
+    /// `fmi2Boolean`.
+    Boolean,
+}
+
+impl Type {
+    /// Its element name in the description.
+    pub fn name(self) -> &'static str {
+        match self {
+            Type::Real => "Real",
+            Type::Integer => "Integer",
+            Type::Boolean => "Boolean",
+        }
+    }
+}
+
+/// A variable of an FMU.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Variable {
-    /// Its name (a parameter's pdl path).
+    /// Its name (a parameter's pdl path, a bus signal's name).
     pub name: &'static str,
     /// Its value reference.
     pub vr: u32,
     /// Input, output or parameter.
     pub causality: Causality,
-    /// Its SI unit (`-` none).
+    /// Its type.
+    pub ty: Type,
+    /// Its SI unit (`-` or empty: none).
     pub unit: &'static str,
-    /// An integer (the core's mode), else a real.
-    pub integer: bool,
     /// What it is.
     pub description: &'static str,
 }
 
-/// Value reference of the inlet pressure input (Pa).
-pub const VR_PM: u32 = 0;
-/// Value reference of the coil current input (A).
-pub const VR_CURRENT: u32 = 1;
-/// Value reference of the wheel pressure output (Pa).
-pub const VR_PW: u32 = 2;
-/// Value reference of `Δp` (Pa).
-pub const VR_DP: u32 = 3;
-/// Value reference of the core position (m).
-pub const VR_X: u32 = 4;
-/// Value reference of the core velocity (m/s).
-pub const VR_V: u32 = 5;
-/// Value reference of the flow (m³/s).
-pub const VR_Q: u32 = 6;
-/// Value reference of the core's mode (integer).
-pub const VR_MODE: u32 = 7;
+/// The valve's value references.
+pub mod valve {
+    /// Inlet pressure input (Pa).
+    pub const PM: u32 = 0;
+    /// Coil current input (A).
+    pub const CURRENT: u32 = 1;
+    /// Wheel pressure output (Pa).
+    pub const PW: u32 = 2;
+    /// `Δp` (Pa).
+    pub const DP: u32 = 3;
+    /// Core position (m).
+    pub const X: u32 = 4;
+    /// Core velocity (m/s).
+    pub const V: u32 = 5;
+    /// Flow (m³/s).
+    pub const Q: u32 = 6;
+    /// The core's mode (integer).
+    pub const MODE: u32 = 7;
+}
+
+/// The braking plant's value references: the ECU's signals from [`braking::INPUTS`], the
+/// sensors' from [`braking::SENSORS`], the KPIs from [`braking::KPIS`].
+pub mod braking {
+    /// First input: the signals of the ECU's frames in order.
+    pub const INPUTS: u32 = 0;
+    /// First output: the signals of the plant's frames in order.
+    pub const SENSORS: u32 = 20;
+    /// First KPI output, in the order of [`KPI_NAMES`].
+    pub const KPIS: u32 = 40;
+    /// The KPIs of the run so far, as `pdl hil` reports them (NaN before the first step).
+    pub const KPI_NAMES: [(&str, &str, &str); 6] = [
+        (
+            "rmse_mpa",
+            "MPa",
+            "RMSE of the front wheel pressure against its target over the stop",
+        ),
+        ("stop_distance_m", "m", "distance from the pedal to standstill (so far)"),
+        ("stop_time_s", "s", "time from the pedal to standstill (so far)"),
+        ("mean_decel_mps2", "m/s²", "mean deceleration from the pedal (so far)"),
+        (
+            "regen_share",
+            "-",
+            "share of the braking energy the motor recovered (so far)",
+        ),
+        ("energy_recovered_wh", "Wh", "energy into the battery (so far)"),
+    ];
+    /// The Boolean output: the run has ended (the car stopped, or `inputs.t_end_s`).
+    pub const RUN_ENDED: u32 = KPIS + KPI_NAMES.len() as u32;
+}
+
 /// The first parameter's value reference; parameter `k` of [`parameters`] is `PARAMETER_VR + k`.
 pub const PARAMETER_VR: u32 = 100;
 
-/// The inputs and outputs.
-pub const SIGNALS: [Variable; 8] = [
+const VALVE_SIGNALS: [Variable; 8] = [
     signal(
         "pm_pa",
-        VR_PM,
+        valve::PM,
         Causality::Input,
+        Type::Real,
         "Pa",
-        false,
         "inlet (master-cylinder) pressure",
     ),
     signal(
         "current_a",
-        VR_CURRENT,
+        valve::CURRENT,
         Causality::Input,
+        Type::Real,
         "A",
-        false,
         "inlet coil current",
     ),
     signal(
         "pw_pa",
-        VR_PW,
+        valve::PW,
         Causality::Output,
+        Type::Real,
         "Pa",
-        false,
         "wheel-cylinder pressure",
     ),
     signal(
         "dp_pa",
-        VR_DP,
+        valve::DP,
         Causality::Output,
+        Type::Real,
         "Pa",
-        false,
         "pressure difference across the valve, pm − pw",
     ),
     signal(
         "x_m",
-        VR_X,
+        valve::X,
         Causality::Output,
+        Type::Real,
         "m",
-        false,
         "core position, 0 at the seat",
     ),
-    signal("v_m_s", VR_V, Causality::Output, "m/s", false, "core velocity"),
+    signal("v_m_s", valve::V, Causality::Output, Type::Real, "m/s", "core velocity"),
     signal(
         "q_m3_s",
-        VR_Q,
+        valve::Q,
         Causality::Output,
+        Type::Real,
         "m3/s",
-        false,
         "flow into the wheel cylinder",
     ),
     signal(
         "mode",
-        VR_MODE,
+        valve::MODE,
         Causality::Output,
+        Type::Integer,
         "-",
-        true,
         "core mode: 0 seated, 1 free, 2 at the open stop, 3 stuck",
     ),
 ];
@@ -124,79 +243,206 @@ const fn signal(
     name: &'static str,
     vr: u32,
     causality: Causality,
+    ty: Type,
     unit: &'static str,
-    integer: bool,
     description: &'static str,
 ) -> Variable {
     Variable {
         name,
         vr,
         causality,
+        ty,
         unit,
-        integer,
         description,
     }
 }
 
-/// The parameters the FMU exposes, in value-reference order: every registry path under
-/// `valve.`, `fluid.`, `caliper.`, and `solver.rtol`, `solver.atol`.
-pub fn parameters() -> Vec<&'static paths::ParamPath> {
+/// A bus signal's FMI type: doubles are reals, flags Booleans, edge counts integers.
+fn bus_type(e: Encoding) -> Type {
+    match e {
+        Encoding::Double => Type::Real,
+        Encoding::Flag => Type::Boolean,
+        Encoding::Count => Type::Integer,
+    }
+}
+
+/// The registry groups of the braking plant's physics (the ECU's own are not the plant's).
+const BRAKING_GROUPS: [&str; 13] = [
+    "valve.",
+    "fluid.",
+    "caliper.",
+    "coil.",
+    "outlet.",
+    "check_valve.",
+    "lpa.",
+    "pump.",
+    "brake.",
+    "tyre.",
+    "vehicle.",
+    "motor.",
+    "battery.",
+];
+
+/// The parameters `kind` exposes, in value-reference order.
+pub fn parameters(kind: Kind) -> Vec<&'static paths::ParamPath> {
+    let solver = |p: &paths::ParamPath| p.path == "solver.rtol" || p.path == "solver.atol";
     paths::all()
-        .filter(|p| {
-            ["valve.", "fluid.", "caliper."].iter().any(|s| p.path.starts_with(s))
-                || p.path == "solver.rtol"
-                || p.path == "solver.atol"
+        .filter(|p| match kind {
+            Kind::Valve => ["valve.", "fluid.", "caliper."].iter().any(|s| p.path.starts_with(s)) || solver(p),
+            Kind::Braking => {
+                BRAKING_GROUPS.iter().any(|s| p.path.starts_with(s))
+                    || p.path == "control.sample_hz"
+                    || p.path == "inputs.t_end_s"
+                    || solver(p)
+            }
         })
         .collect()
 }
 
-/// Every variable: the signals, then the parameters.
-pub fn variables() -> Vec<Variable> {
-    let mut v = SIGNALS.to_vec();
-    for (k, p) in parameters().into_iter().enumerate() {
+/// Every variable of `kind`: the signals, then the parameters.
+pub fn variables(kind: Kind) -> Vec<Variable> {
+    let mut v = match kind {
+        Kind::Valve => VALVE_SIGNALS.to_vec(),
+        Kind::Braking => {
+            let mut v = Vec::new();
+            for (k, p) in protocol::placed(&COMMAND_FRAMES).enumerate() {
+                let s = p.signal;
+                v.push(signal(
+                    s.name,
+                    braking::INPUTS + k as u32,
+                    Causality::Input,
+                    bus_type(s.encoding),
+                    s.unit,
+                    s.comment,
+                ));
+            }
+            for (k, p) in protocol::placed(&SENSOR_FRAMES).enumerate() {
+                let s = p.signal;
+                v.push(signal(
+                    s.name,
+                    braking::SENSORS + k as u32,
+                    Causality::Output,
+                    bus_type(s.encoding),
+                    s.unit,
+                    s.comment,
+                ));
+            }
+            for (k, (name, unit, what)) in braking::KPI_NAMES.iter().enumerate() {
+                v.push(signal(
+                    name,
+                    braking::KPIS + k as u32,
+                    Causality::Output,
+                    Type::Real,
+                    unit,
+                    what,
+                ));
+            }
+            v.push(signal(
+                "run_ended",
+                braking::RUN_ENDED,
+                Causality::Output,
+                Type::Boolean,
+                "",
+                "the run has ended (the car stopped, or inputs.t_end_s): later steps are discarded",
+            ));
+            v
+        }
+    };
+    for (k, p) in parameters(kind).into_iter().enumerate() {
         v.push(Variable {
             name: p.path,
             vr: PARAMETER_VR + k as u32,
             causality: Causality::Parameter,
+            ty: Type::Real,
             unit: p.unit,
-            integer: false,
             description: docs::of(p.path).unwrap_or(""),
         });
     }
     v
 }
 
+/// The datagram of a command, whose placed signals are the braking FMU's inputs: the safe
+/// command (`Command::SAFE`) at the start.
+pub fn command_image(command: &Command) -> Vec<u8> {
+    let mut out = Vec::new();
+    protocol::encode(
+        &Message::Command {
+            seq: 0,
+            t_s: 0.0,
+            command: *command,
+        },
+        &mut out,
+    );
+    out
+}
+
+/// An input's start value, as the FMU starts with it.
+fn input_start(kind: Kind, v: &Variable) -> f64 {
+    match kind {
+        Kind::Valve => 0.0,
+        Kind::Braking => {
+            let image = command_image(&Command::SAFE);
+            protocol::placed(&COMMAND_FRAMES)
+                .nth((v.vr - braking::INPUTS) as usize)
+                .map_or(0.0, |p| p.read(&image))
+        }
+    }
+}
+
 /// FMI's name for a pdl unit, with its SI base-unit exponents `(kg, m, s, A, K, rad)`, factor
 /// and offset, or `None` for a dimensionless value.
 fn unit_definition(unit: &str) -> Option<(&'static str, [i32; 6], f64, f64)> {
+    use std::f64::consts::PI;
     Some(match unit {
         "Pa" => ("Pa", [1, -1, -2, 0, 0, 0], 1.0, 0.0),
+        "MPa" => ("MPa", [1, -1, -2, 0, 0, 0], 1e6, 0.0),
         "A" => ("A", [0, 0, 0, 1, 0, 0], 1.0, 0.0),
+        "A·h" => ("A.h", [0, 0, 1, 1, 0, 0], 3600.0, 0.0),
         "m" => ("m", [0, 1, 0, 0, 0, 0], 1.0, 0.0),
+        "s" => ("s", [0, 0, 1, 0, 0, 0], 1.0, 0.0),
+        "Hz" => ("Hz", [0, 0, -1, 0, 0, 0], 1.0, 0.0),
+        "1/s" => ("1/s", [0, 0, -1, 0, 0, 0], 1.0, 0.0),
         "m/s" => ("m/s", [0, 1, -1, 0, 0, 0], 1.0, 0.0),
+        "km/h" => ("km/h", [0, 1, -1, 0, 0, 0], 1.0 / 3.6, 0.0),
+        "m/s²" => ("m/s2", [0, 1, -2, 0, 0, 0], 1.0, 0.0),
         "m3/s" | "m³/s" => ("m3/s", [0, 3, -1, 0, 0, 0], 1.0, 0.0),
+        "m³" => ("m3", [0, 3, 0, 0, 0, 0], 1.0, 0.0),
+        "m²" => ("m2", [0, 2, 0, 0, 0, 0], 1.0, 0.0),
+        "m²/s" => ("m2/s", [0, 2, -1, 0, 0, 0], 1.0, 0.0),
         "N" => ("N", [1, 1, -2, 0, 0, 0], 1.0, 0.0),
+        "N·m" | "N.m" => ("N.m", [1, 2, -2, 0, 0, 0], 1.0, 0.0),
         "N/A" => ("N/A", [1, 1, -2, -1, 0, 0], 1.0, 0.0),
         "N/m" => ("N/m", [1, 0, -2, 0, 0, 0], 1.0, 0.0),
         "N·s/m" => ("N.s/m", [1, 0, -1, 0, 0, 0], 1.0, 0.0),
         "Pa/m" => ("Pa/m", [1, -2, -2, 0, 0, 0], 1.0, 0.0),
-        "deg" => ("deg", [0, 0, 0, 0, 0, 1], std::f64::consts::PI / 180.0, 0.0),
+        "1/MPa" => ("1/MPa", [-1, 1, 2, 0, 0, 0], 1e-6, 0.0),
+        "1/(MPa·s)" => ("1/(MPa.s)", [-1, 1, 1, 0, 0, 0], 1e-6, 0.0),
+        "deg" => ("deg", [0, 0, 0, 0, 0, 1], PI / 180.0, 0.0),
+        "rad/s" => ("rad/s", [0, 0, -1, 0, 0, 1], 1.0, 0.0),
+        "rpm" => ("rpm", [0, 0, -1, 0, 0, 1], 2.0 * PI / 60.0, 0.0),
         "kg" => ("kg", [1, 0, 0, 0, 0, 0], 1.0, 0.0),
         "kg/m³" => ("kg/m3", [1, -3, 0, 0, 0, 0], 1.0, 0.0),
-        "m²" => ("m2", [0, 2, 0, 0, 0, 0], 1.0, 0.0),
-        "m²/s" => ("m2/s", [0, 2, -1, 0, 0, 0], 1.0, 0.0),
+        "kg·m²" => ("kg.m2", [1, 2, 0, 0, 0, 0], 1.0, 0.0),
+        "V" => ("V", [1, 2, -3, -1, 0, 0], 1.0, 0.0),
+        "Ω" => ("Ohm", [1, 2, -3, -2, 0, 0], 1.0, 0.0),
+        "H" => ("H", [1, 2, -2, -2, 0, 0], 1.0, 0.0),
+        "W" => ("W", [1, 2, -3, 0, 0, 0], 1.0, 0.0),
+        "Wh" => ("Wh", [1, 2, -2, 0, 0, 0], 3600.0, 0.0),
+        "J/K" => ("J/K", [1, 2, -2, 0, -1, 0], 1.0, 0.0),
+        "K/W" => ("K/W", [-1, -2, 3, 0, 1, 0], 1.0, 0.0),
+        "1/K" => ("1/K", [0, 0, 0, 0, -1, 0], 1.0, 0.0),
         "°C" => ("degC", [0, 0, 0, 0, 1, 0], 1.0, 273.15),
         _ => return None,
     })
 }
 
-/// An output's direct dependencies on the inputs: `Δp` and the flow read the inlet pressure at
-/// the communication point; the states (and the mode) depend on the inputs only through the
-/// integration.
-fn dependencies(v: &Variable) -> &'static str {
-    match v.vr {
-        VR_DP | VR_Q => r#" dependencies="1" dependenciesKind="dependent""#,
-        _ => r#" dependencies="""#,
+/// An output's direct dependencies on the inputs (their 1-based indices), `None` for "depends
+/// on none directly". The valve's `Δp` and flow read the inlet pressure at the communication
+/// point; every other output depends on the inputs only through the integration.
+fn dependencies(kind: Kind, v: &Variable) -> Option<&'static str> {
+    match (kind, v.vr) {
+        (Kind::Valve, valve::DP | valve::Q) => Some("1"),
+        _ => None,
     }
 }
 
@@ -207,10 +453,12 @@ fn xml_escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// The FMU's GUID: a digest of its description without it, so a changed model is a new GUID.
-pub fn guid(params: &Params) -> String {
-    // FNV-1a over the variables and start values: two 64-bit halves, as a GUID's 32 hex digits.
-    let body = description_body(params, "");
+/// The GUID of `kind`'s FMU with the start values of `params`: a digest of its description
+/// without it, so a changed model or changed start values are a new GUID.
+pub fn guid(kind: Kind, params: &Params) -> String {
+    // FNV-1a over the description: two 64-bit halves, as a GUID's 32 hex digits (a digest, not
+    // a security measure; no crate needed for 10 lines).
+    let body = description_body(kind, params, "");
     let mut h1: u64 = 0xcbf2_9ce4_8422_2325;
     let mut h2: u64 = 0x8422_2325_cbf2_9ce4;
     for b in body.bytes() {
@@ -228,23 +476,31 @@ pub fn guid(params: &Params) -> String {
     )
 }
 
-/// `modelDescription.xml` with the start values of `params`.
-pub fn model_description(params: &Params) -> String {
-    description_body(params, &guid(params))
+/// `kind`'s `modelDescription.xml` with the start values of `params`.
+pub fn model_description(kind: Kind, params: &Params) -> String {
+    description_body(kind, params, &guid(kind, params))
 }
 
-fn description_body(params: &Params, guid: &str) -> String {
-    let vars = variables();
+fn description_body(kind: Kind, params: &Params, guid: &str) -> String {
+    let vars = variables(kind);
     let mut s = String::new();
     let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
         s,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_NAME}" guid="{guid}" description="The PDL inlet valve and wheel cylinder of Lv et al. (2014), docs/model.md" generationTool="pdl {}" variableNamingConvention="flat" numberOfEventIndicators="0">"#,
+        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="pdl {}" variableNamingConvention="flat" numberOfEventIndicators="0">"#,
+        kind.model_name(),
+        xml_escape(kind.description()),
         env!("CARGO_PKG_VERSION")
     );
+    // The valve's inputs may ramp over a step (input derivatives); the plant's are commands,
+    // held, and its steps are whole ECU periods.
+    let (variable_step, interpolate) = match kind {
+        Kind::Valve => ("true", "true"),
+        Kind::Braking => ("true", "false"),
+    };
     let _ = writeln!(
         s,
-        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
+        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="{variable_step}" canInterpolateInputs="{interpolate}" maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
     );
     let mut units: Vec<(&str, [i32; 6], f64, f64)> = vars.iter().filter_map(|v| unit_definition(v.unit)).collect();
     units.sort_by(|a, b| a.0.cmp(b.0));
@@ -258,7 +514,7 @@ fn description_body(params: &Params, guid: &str) -> String {
             }
         }
         if *factor != 1.0 {
-            let _ = write!(base, r#" factor="{factor}""#);
+            let _ = write!(base, r#" factor="{factor:e}""#);
         }
         if *offset != 0.0 {
             let _ = write!(base, r#" offset="{offset}""#);
@@ -266,18 +522,22 @@ fn description_body(params: &Params, guid: &str) -> String {
         let _ = writeln!(s, r#"    <Unit name="{}"><BaseUnit{base}/></Unit>"#, xml_escape(name));
     }
     s.push_str("  </UnitDefinitions>\n");
-    s.push_str(&format!(
-        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" tolerance=\"{}\" stepSize=\"0.001\"/>\n",
-        params.inputs.t_end_s, params.solver.rtol
-    ));
+    let _ = writeln!(
+        s,
+        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" tolerance=\"{}\" stepSize=\"{}\"/>",
+        params.inputs.t_end_s,
+        params.solver.rtol,
+        kind.step_size_s(params)
+    );
     s.push_str("  <ModelVariables>\n");
     let mut outputs = Vec::new();
     for (index, v) in vars.iter().enumerate() {
+        let continuous = v.ty == Type::Real;
         let (causality, variability, initial) = match v.causality {
-            Causality::Input => ("input", if v.integer { "discrete" } else { "continuous" }, ""),
+            Causality::Input => ("input", if continuous { "continuous" } else { "discrete" }, ""),
             Causality::Output => (
                 "output",
-                if v.integer { "discrete" } else { "continuous" },
+                if continuous { "continuous" } else { "discrete" },
                 r#" initial="calculated""#,
             ),
             Causality::Parameter => ("parameter", "fixed", ""),
@@ -286,16 +546,22 @@ fn description_body(params: &Params, guid: &str) -> String {
             outputs.push(index + 1);
         }
         let unit = unit_definition(v.unit)
+            .filter(|_| v.ty == Type::Real)
             .map(|u| format!(r#" unit="{}""#, xml_escape(u.0)))
             .unwrap_or_default();
         let start = match v.causality {
-            Causality::Input => " start=\"0\"".to_string(),
+            Causality::Input => Some(input_start(kind, v)),
             Causality::Parameter => {
                 let p = paths::resolve(v.name).expect("a registry path");
-                format!(" start=\"{}\"", p.get(params).unwrap_or(0.0))
+                Some(p.get(params).unwrap_or(0.0))
             }
-            Causality::Output => String::new(),
+            Causality::Output => None,
         };
+        let start = start.map_or(String::new(), |x| match v.ty {
+            Type::Real => format!(" start=\"{x:e}\""),
+            Type::Integer => format!(" start=\"{}\"", x as i64),
+            Type::Boolean => format!(" start=\"{}\"", x != 0.0),
+        });
         let _ = writeln!(
             s,
             r#"    <ScalarVariable name="{}" valueReference="{}" causality="{causality}" variability="{variability}"{initial} description="{}">"#,
@@ -303,20 +569,23 @@ fn description_body(params: &Params, guid: &str) -> String {
             v.vr,
             xml_escape(v.description.lines().next().unwrap_or(""))
         );
-        if v.integer {
-            let _ = writeln!(s, "      <Integer{start}/>");
-        } else {
-            let _ = writeln!(s, "      <Real{unit}{start}/>");
-        }
+        let _ = writeln!(s, "      <{}{unit}{start}/>", v.ty.name());
         s.push_str("    </ScalarVariable>\n");
     }
+    let unknown = |k: &usize| {
+        let deps = match dependencies(kind, &vars[*k - 1]) {
+            Some(d) => format!(r#" dependencies="{d}" dependenciesKind="dependent""#),
+            None => r#" dependencies="""#.to_string(),
+        };
+        format!("      <Unknown index=\"{k}\"{deps}/>\n")
+    };
     s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
     for k in &outputs {
-        let _ = writeln!(s, "      <Unknown index=\"{k}\"{}/>", dependencies(&vars[*k - 1]));
+        s.push_str(&unknown(k));
     }
     s.push_str("    </Outputs>\n    <InitialUnknowns>\n");
     for k in &outputs {
-        let _ = writeln!(s, "      <Unknown index=\"{k}\"{}/>", dependencies(&vars[*k - 1]));
+        s.push_str(&unknown(k));
     }
     s.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
     s

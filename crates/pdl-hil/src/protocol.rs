@@ -425,6 +425,62 @@ pub const COMMAND_FRAMES: [Frame; 4] = [ECU_INLET, ECU_OUTLET, ECU_MOTOR, ECU_RE
 /// The frames of the sensors, in the order they are sent.
 pub const SENSOR_FRAMES: [Frame; 3] = [PLANT_PRESSURES, PLANT_WHEELS, PLANT_VEHICLE];
 
+/// A signal where it sits in a datagram of its kind's frames: how a host that sees signals,
+/// not datagrams (an FMU's variables), reads and writes them through the one codec.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placed {
+    /// The signal.
+    pub signal: Signal,
+    /// Its first byte from the datagram's start.
+    pub offset: usize,
+}
+
+/// Every signal of `frames` (a kind's, [`COMMAND_FRAMES`] or [`SENSOR_FRAMES`]), in order, placed
+/// in a datagram of them.
+pub fn placed(frames: &'static [Frame]) -> impl Iterator<Item = Placed> {
+    frames.iter().enumerate().flat_map(|(i, f)| {
+        f.signals.iter().map(move |s| Placed {
+            signal: *s,
+            offset: HEADER_BYTES + i * FRAME_BYTES + 8 + s.byte,
+        })
+    })
+}
+
+impl Placed {
+    /// Its value in `datagram` (a flag or a count as 0, 1, 2).
+    pub fn read(&self, datagram: &[u8]) -> f64 {
+        let at = self.offset;
+        match self.signal.encoding {
+            Encoding::Double => f64::from_le_bytes(datagram[at..at + 8].try_into().expect("8 bytes")),
+            Encoding::Flag | Encoding::Count => f64::from(datagram[at]),
+        }
+    }
+
+    /// Write `value` into `datagram`; a flag takes 0 or 1, a count 0 to [`MAX_EDGES`], a double
+    /// anything (the decoder and `plant::check_command` judge the command as a whole).
+    pub fn write(&self, datagram: &mut [u8], value: f64) -> Result<(), String> {
+        let at = self.offset;
+        match self.signal.encoding {
+            Encoding::Double => datagram[at..at + 8].copy_from_slice(&value.to_le_bytes()),
+            Encoding::Flag | Encoding::Count => {
+                let max = if self.signal.encoding == Encoding::Flag {
+                    1
+                } else {
+                    MAX_EDGES
+                };
+                if !(value == value.trunc() && (0.0..=max as f64).contains(&value)) {
+                    return Err(format!(
+                        "{} = {value}: must be an integer in [0, {max}]",
+                        self.signal.name
+                    ));
+                }
+                datagram[at] = value as u8;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One decoded datagram.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Message {
@@ -781,6 +837,48 @@ pub fn decode(bytes: &[u8]) -> Result<Message, Malformed> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn placed_signals_read_what_encode_wrote_and_written_one_by_one_decode_to_the_command() {
+        let c = a_command();
+        let mut sent = Vec::new();
+        encode(
+            &Message::Command {
+                seq: 3,
+                t_s: 1.0,
+                command: c,
+            },
+            &mut sent,
+        );
+        let mut rebuilt = Vec::new();
+        encode(
+            &Message::Command {
+                seq: 3,
+                t_s: 1.0,
+                command: Command::SAFE,
+            },
+            &mut rebuilt,
+        );
+        let names: Vec<_> = placed(&COMMAND_FRAMES).map(|p| p.signal.name).collect();
+        assert_eq!(names.len(), 16);
+        assert_eq!(names[0], "inlet_current_a");
+        for p in placed(&COMMAND_FRAMES) {
+            p.write(&mut rebuilt, p.read(&sent)).unwrap();
+        }
+        assert_eq!(rebuilt, sent);
+        let Ok(Message::Command { command, .. }) = decode(&rebuilt) else {
+            panic!("a command")
+        };
+        assert_eq!(command, c);
+        let count = placed(&COMMAND_FRAMES)
+            .find(|p| p.signal.name == "inlet_edge_count")
+            .unwrap();
+        assert!(count.write(&mut rebuilt, 3.0).unwrap_err().contains("[0, 2]"));
+        assert!(count.write(&mut rebuilt, 0.5).is_err());
+        let flag = placed(&COMMAND_FRAMES).find(|p| p.signal.name == "pump_on").unwrap();
+        assert!(flag.write(&mut rebuilt, 2.0).unwrap_err().contains("pump_on"));
+        assert_eq!(rebuilt, sent, "a refused write changes nothing");
+    }
 
     fn a_command() -> Command {
         let mut c = Command::SAFE;

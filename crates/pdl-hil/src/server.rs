@@ -19,14 +19,6 @@ use crate::pacing::{now_ns, tighten_timer_slack, wait_readable, wait_until_ns};
 use crate::protocol::{MAX_DATAGRAM_BYTES, Message, decode, encode};
 use crate::stats::{Counters, Durations, Timing};
 
-/// The largest coil current a command may ask for (A): ten times the 0.5 A that shuts the
-/// inlet; more is not a valve command but a corrupted one.
-pub const MAX_COMMAND_CURRENT_A: f64 = 10.0;
-
-/// The largest torque request, over the motor's peak torque (-): the motor delivers no more
-/// than its envelope, so a request beyond ten times it is a corrupted one.
-pub const MAX_TORQUE_OVER_PEAK: f64 = 10.0;
-
 /// How long a wait for a command polls the socket before it blocks (ns): 200 µs, a fifth of an
 /// ECU period. A blocked thread woken by a datagram costs 30-50 µs on a virtual machine; a
 /// polling one sees it at once.
@@ -347,14 +339,7 @@ pub fn serve(
         last_seq: None,
         hello_seen: false,
     };
-    let limits = |c: &Command, t: f64, t_next: f64| {
-        c.check(
-            t,
-            t_next,
-            MAX_COMMAND_CURRENT_A,
-            MAX_TORQUE_OVER_PEAK * params.motor.t_peak_nm.max(1.0),
-        )
-    };
+    let limits = |c: &Command, t: f64, t_next: f64| pdl_core::plant::check_command(params, c, t, t_next);
     let dt = 1.0 / params.control.sample_hz;
     let sample_time = |k: u64| k as f64 * dt;
     let _ = log::write_header(log);

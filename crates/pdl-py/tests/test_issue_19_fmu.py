@@ -204,3 +204,215 @@ def test_bad_calls_are_errors_with_a_logged_reason_and_the_instance_stays_usable
     s.terminate()
     s.freeInstance()
     shutil.rmtree(unz, ignore_errors=True)
+
+
+# --- The braking plant's FMU (docs/model.md §12.4): the HIL plant, its ECU in the host. ---
+
+def host_callbacks(logged: List[str]) -> Any:
+    """FMI 2.0 callbacks whose logger appends each message to `logged`."""
+    from ctypes import byref
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+
+    def logger(component: Any, instance: Any, status: int, category: Any, message: bytes) -> None:
+        logged.append(message.decode() if isinstance(message, bytes) else str(message))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    # FMPy's C proxy formats the FMU's printf-style message before the Python logger sees it.
+    addLoggerProxy(byref(callbacks))
+    return callbacks
+
+
+@pytest.fixture(scope="module")
+def braking_fmu(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    path = tmp_path_factory.mktemp("fmu") / "braking.fmu"
+    out = pdl_cli.run("fmu", "--model", "braking", "--scenario", "mild", "--out", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "pdl.braking" in out.stderr
+    return path
+
+
+class BrakingHost:
+    """FMPy's FMU2Slave on the braking FMU, stepped at the ECU period by a `pdl.hil.Ecu`: the
+    sensors read from its outputs, each command written to its inputs by their bus names."""
+
+    def __init__(self, fmu: pathlib.Path, callbacks: Any = None) -> None:
+        self.md = read_model_description(str(fmu))
+        self.var = {v.name: v for v in self.md.modelVariables}
+        self.dir = extract(str(fmu))
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="plant")
+        self.s.instantiate(loggingOn=False, callbacks=callbacks)
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+        self.s.exitInitializationMode()
+        self.dt = float(self.md.defaultExperiment.stepSize)
+        self.t = 0.0
+        self.k = 0
+
+    def vr(self, name: str) -> int:
+        return int(self.var[name].valueReference)
+
+    def real(self, *names: str) -> List[float]:
+        return list(self.s.getReal([self.vr(n) for n in names]))
+
+    def sensors(self) -> "pdl.hil.Sensors":
+        import pdl.hil
+        (pm, pw, fl, rl, v, wm, tm, soc, lim) = self.real(
+            "pm_pa", "pw_pa", "wheel_speed_fl_rad_s", "wheel_speed_rl_rad_s", "vehicle_speed_m_s",
+            "motor_speed_rad_s", "motor_torque_nm", "battery_soc", "battery_charge_limit_a")
+        return pdl.hil.Sensors(seq=self.k, t_s=self.k * self.dt, pm_pa=pm, pw_pa=pw,
+                               wheel_speed_front_rad_s=fl, wheel_speed_rear_rad_s=rl,
+                               vehicle_speed_m_s=v, motor_speed_rad_s=wm, motor_torque_nm=tm,
+                               battery_soc=soc, battery_charge_limit_a=lim)
+
+    def command(self, c: "pdl.hil.Command") -> None:
+        reals: Dict[str, float] = {"inlet_current_a": c.inlet_current_a,
+                                   "motor_torque_request_nm": c.motor_torque_request_nm,
+                                   "pw_estimate_pa": c.pw_estimate_pa}
+        bools: Dict[str, bool] = {"outlet_open": c.outlet_open, "pump_on": c.pump_on,
+                                  "releasing": c.releasing}
+        for n, (t, i) in enumerate(c.inlet_edges, start=1):
+            reals[f"inlet_edge{n}_t_s"], reals[f"inlet_edge{n}_current_a"] = t, i
+        for n, (t, o) in enumerate(c.outlet_edges, start=1):
+            reals[f"outlet_edge{n}_t_s"] = t
+            bools[f"outlet_edge{n}_open"] = o
+        self.s.setReal([self.vr(n) for n in reals], list(reals.values()))
+        self.s.setBoolean([self.vr(n) for n in bools], list(bools.values()))
+        self.s.setInteger([self.vr("inlet_edge_count"), self.vr("outlet_edge_count")],
+                          [len(c.inlet_edges), len(c.outlet_edges)])
+
+    def run(self, ecu: "pdl.hil.Ecu") -> int:
+        """Step to the end of the run; the number of steps."""
+        from fmpy.fmi1 import FMICallException
+        while True:
+            self.command(ecu.step(self.sensors()))
+            try:
+                self.s.doStep(currentCommunicationPoint=self.t, communicationStepSize=self.dt)
+            except FMICallException as e:
+                # fmi2Discard: the car stopped inside the step.
+                assert e.status == 2
+                assert self.s.getBooleanStatus(3)  # fmi2Terminated
+                return self.k + 1
+            self.k += 1
+            self.t = self.k * self.dt
+            if self.s.getBoolean([self.vr("run_ended")])[0]:
+                return self.k
+
+    def close(self) -> None:
+        self.s.terminate()
+        self.s.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def test_the_braking_fmu_passes_fmpys_validator_with_the_bus_names(braking_fmu: pathlib.Path) -> None:
+    import pdl.hil
+    problems = validate_fmu(str(braking_fmu))
+    print("validate_fmu (braking):", problems)
+    assert problems == []
+    md = read_model_description(str(braking_fmu))
+    by = {v.name: v for v in md.modelVariables}
+    # Every signal of the DBC is a variable: the ECU's frames inputs, the plant's outputs.
+    import cantools  # type: ignore[import-untyped]
+    db = cantools.database.load_string(pdl.hil.dbc(), database_format="dbc")
+    for m in db.messages:
+        for s in m.signals:
+            want = "input" if m.name.startswith("ECU_") else "output"
+            assert by[s.name].causality == want, s.name
+    assert by["outlet_open"].type == "Boolean" and by["inlet_edge_count"].type == "Integer"
+    assert {"rmse_mpa", "stop_distance_m", "run_ended", "vehicle.mass", "motor.t_peak_nm"} <= set(by)
+    assert any(n.startswith("tyre.") for n in by) and any(n.startswith("battery.") for n in by)
+    assert "ecu.ks" not in by and "control.release_band_pa" not in by, "the ECU's beliefs are the host's"
+    assert float(md.defaultExperiment.stepSize) == 1e-3
+
+
+@pytest.mark.parametrize("controller", ["pdl", "pwm"])
+def test_fmpy_drives_the_braking_plant_with_pdls_ecu_to_pdl_hils_kpis(
+        braking_fmu: pathlib.Path, controller: str) -> None:
+    import pdl.hil
+    host = BrakingHost(braking_fmu)
+    steps = host.run(pdl.hil.PdlEcu(controller))
+    got = dict(zip(["rmse_mpa", "stop_distance_m", "stop_time_s", "mean_decel_mps2", "regen_share",
+                    "energy_recovered_wh"],
+                   host.real("rmse_mpa", "stop_distance_m", "stop_time_s", "mean_decel_mps2",
+                             "regen_share", "energy_recovered_wh")))
+    v0 = host.real("vehicle_speed_m_s")
+    host.close()
+    ref = pdl_cli.json_out("hil", "--scenario", "mild", "--controller", controller, "--summary", "json")
+    print(f"{controller}: {steps} FMU steps of 1 ms; " + ", ".join(
+        f"{k} {got[k]:.6g} (pdl hil {ref[k]:.6g}, rel {abs(got[k] / ref[k] - 1):.1e})" for k in got))
+    assert ref["v_pedal_kmh"] > 79.0, "a stop from 80 km/h"
+    assert v0[0] < 0.5, "the car stopped"
+    for k, v in got.items():
+        assert abs(v / ref[k] - 1.0) < 0.01, (k, v, ref[k])
+
+
+def test_a_saved_braking_state_steps_again_to_the_same_result(braking_fmu: pathlib.Path) -> None:
+    import pdl.hil
+    host = BrakingHost(braking_fmu)
+    ecu = pdl.hil.PdlEcu("pdl")
+    for _ in range(2000):
+        host.command(ecu.step(host.sensors()))
+        host.s.doStep(currentCommunicationPoint=host.t, communicationStepSize=host.dt)
+        host.k += 1
+        host.t = host.k * host.dt
+    state = host.s.getFMUstate()
+    c = pdl.hil.Command(inlet_current_a=0.12, motor_torque_request_nm=40.0)
+    names = ("pm_pa", "pw_pa", "vehicle_speed_m_s", "motor_torque_nm", "rmse_mpa")
+    outs = []
+    for _ in range(2):
+        for k in range(50):
+            host.command(c)
+            host.s.doStep(currentCommunicationPoint=host.t + k * host.dt, communicationStepSize=host.dt)
+        outs.append(host.real(*names))
+        host.s.setFMUstate(state)
+    host.s.freeFMUstate(state)
+    host.close()
+    print("after 2 s and 50 ms more, twice:", outs[0])
+    assert outs[0] == outs[1]
+    assert outs[0][0] > 1e6
+
+
+def test_bad_calls_to_the_braking_fmu_are_errors_with_a_logged_reason(braking_fmu: pathlib.Path) -> None:
+    logged: List[str] = []
+    host = BrakingHost(braking_fmu, host_callbacks(logged))
+    s, vr = host.s, host.vr
+    cases = [
+        ("NaN input", lambda: s.setReal([vr("inlet_current_a")], [math.nan]), "inlet_current_a"),
+        ("an edge count of 3", lambda: s.setInteger([vr("inlet_edge_count")], [3]), "[0, 2]"),
+        ("a Boolean written as a Real", lambda: s.setReal([vr("pump_on")], [1.0]), "is a Boolean"),
+        ("unknown value reference", lambda: s.getReal([99999]), "unknown value reference 99999"),
+        ("an output set", lambda: s.setReal([vr("pm_pa")], [1e6]), "is an output"),
+        ("zero step", lambda: s.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.0),
+         "communicationStepSize"),
+        ("negative step", lambda: s.doStep(currentCommunicationPoint=0.0, communicationStepSize=-1e-3),
+         "communicationStepSize"),
+        ("a step of 1.5 ECU periods", lambda: s.doStep(currentCommunicationPoint=0.0,
+                                                      communicationStepSize=1.5e-3), "whole number"),
+        ("parameter after initialisation", lambda: s.setReal([vr("vehicle.mass")], [1500.0]),
+         "before fmi2ExitInitializationMode"),
+    ]
+    for name, call, needle in cases:
+        before = len(logged)
+        with pytest.raises(Exception, match="status 3"):
+            call()
+        assert any(needle in m for m in logged[before:]), (name, logged[before:])
+        print(f"braking, {name}: fmi2Error, logged: {logged[-1]}")
+    # An edge outside its period is refused at the step, which leaves the plant where it was.
+    s.setReal([vr("inlet_edge1_t_s"), vr("inlet_edge1_current_a")], [0.5, 0.1])
+    s.setInteger([vr("inlet_edge_count")], [1])
+    with pytest.raises(Exception, match="status 3"):
+        s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    assert "edge" in logged[-1], logged[-1]
+    print(f"braking, an edge outside its period: fmi2Error, logged: {logged[-1]}")
+    assert s.getRealStatus(2) == 0.0  # fmi2LastSuccessfulTime: nothing moved
+    s.setInteger([vr("inlet_edge_count")], [0])
+    # Still usable: the run goes on.
+    s.doStep(currentCommunicationPoint=0.0, communicationStepSize=5e-3)
+    assert s.getRealStatus(2) == pytest.approx(5e-3, abs=1e-15)
+    host.close()

@@ -1,4 +1,4 @@
-//! The valve as a co-simulation slave (issue 19, docs/model.md §12): the inlet valve and wheel
+//! The valve as a co-simulation slave (docs/model.md §12.1): the inlet valve and wheel
 //! cylinder advanced by communication steps whose inputs a host sets at each step's start, as a
 //! value and a slope (FMI's input derivatives), so a piecewise-linear input with its knots on
 //! communication points is followed exactly. The integrator is adaptive inside a step, events
