@@ -133,6 +133,21 @@ def test_start_values_change_the_result_as_params_do(fmu: pathlib.Path, tmp_path
     assert moved > 1e-3
 
 
+def test_an_fmu_written_with_params_runs_them_without_start_values(tmp_path: pathlib.Path) -> None:
+    # The parameters travel in resources/params.toml, so the binary runs what the description says.
+    params = tmp_path / "stiff.toml"
+    params.write_text("[valve]\nks = 320.0\n[solver]\nrtol = 1e-10\natol = 1e-12\n")
+    path = tmp_path / "stiff.fmu"
+    out = pdl_cli.run("fmu", "--model", "valve", "--params", str(params), "--out", str(path))
+    assert out.returncode == 0, out.stderr
+    md = read_model_description(str(path))
+    start = {v.name: v.start for v in md.modelVariables}
+    assert float(start["valve.ks"]) == 320.0
+    err = worst_mpa(drive(path, 3.5e6, 0.14, {}), reference(tmp_path, "--params", str(params)))
+    print(f"--params valve.ks = 320 written into the FMU: FMPy vs pdl valve {err:.3e} MPa")
+    assert err < 1e-6
+
+
 def test_a_saved_state_steps_again_to_the_same_result(fmu: pathlib.Path) -> None:
     sl = Slave(fmu, {})
     sl.s.setReal([sl.vr["current_a"], sl.vr["pm_pa"]], [0.14, 2e6])
