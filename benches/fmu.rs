@@ -2,7 +2,8 @@
 //! step of fig7 (3.5 MPa ramp, 140 mA), the whole 1.5 s run stepped, in the core's slave
 //! (`cosim::ValveCosim`) and through the FMI 2.0 C API (`fmi2SetReal`,
 //! `fmi2SetRealInputDerivatives`, `fmi2DoStep`, `fmi2GetReal` per step, as a host calls them),
-//! beside `pdl valve`'s run integrated at once; and of the braking plant's 1 ms step, the mild
+//! and through the FMI 3.0 C API (the slope as the `pm_rate_pa_s` input), beside `pdl valve`'s
+//! run integrated at once; and of the braking plant's 1 ms step, the mild
 //! PDL stop (10 477 periods) stepped with the commands pdl's ECU gave, in the core's slave
 //! (`cosim::BrakingCosim`) and through the C API (the 16 command signals set, the step, the 9
 //! sensor reals read, per period), beside the run integrated at once.
@@ -53,7 +54,7 @@ fn slave_run(p: &Params) -> f64 {
 
 fn c_api_run() -> f64 {
     use pdl_fmi::*;
-    let guid = std::ffi::CString::new(model::guid(model::Kind::Valve, &Params::default())).unwrap();
+    let guid = std::ffi::CString::new(model::guid(model::Kind::Valve, model::Version::V2, &Params::default())).unwrap();
     // SAFETY: the FMI calling sequence with valid arrays and the instance freed at the end.
     unsafe {
         let c = fmi2Instantiate(
@@ -116,7 +117,7 @@ type Inputs = ([Vec<u32>; 3], Vec<(Vec<f64>, Vec<i32>, Vec<i32>)>);
 
 fn braking_inputs(commands: &[Command]) -> Inputs {
     use pdl_fmi::model::{self, Type};
-    let vars: Vec<_> = model::variables(model::Kind::Braking)
+    let vars: Vec<_> = model::variables(model::Kind::Braking, model::Version::V2)
         .into_iter()
         .filter(|v| v.causality == model::Causality::Input)
         .collect();
@@ -183,7 +184,12 @@ fn bench_braking(c: &mut Criterion) {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join(pdl_fmi::model::PARAMS_FILE), p.to_toml_string()).unwrap();
     let resources = std::ffi::CString::new(format!("file://{}", dir.display())).unwrap();
-    let guid = std::ffi::CString::new(pdl_fmi::model::guid(pdl_fmi::model::Kind::Braking, &p)).unwrap();
+    let guid = std::ffi::CString::new(pdl_fmi::model::guid(
+        pdl_fmi::model::Kind::Braking,
+        pdl_fmi::model::Version::V2,
+        &p,
+    ))
+    .unwrap();
     let inputs = braking_inputs(&commands);
     let at_once = pdl_core::braking_run::simulate(&p, pdl_core::scenario::PEDAL_TIME_S, &mut ()).unwrap();
     assert_eq!(
@@ -212,9 +218,56 @@ fn bench_braking(c: &mut Criterion) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The same run through the FMI 3.0 C API: the ramp's slope as the `pm_rate_pa_s` input.
+fn c_api_fmi3_run() -> f64 {
+    use pdl_fmi::fmi3::*;
+    use pdl_fmi::model::valve::PM_RATE;
+    let guid = std::ffi::CString::new(model_guid(pdl_fmi::model::Version::V3)).unwrap();
+    // SAFETY: the FMI calling sequence with valid arrays and the instance freed at the end.
+    unsafe {
+        let c = fmi3InstantiateCoSimulation(
+            c"b".as_ptr(),
+            guid.as_ptr(),
+            std::ptr::null(),
+            false,
+            false,
+            false,
+            false,
+            std::ptr::null(),
+            0,
+            std::ptr::null_mut(),
+            None,
+            std::ptr::null(),
+        );
+        assert!(!c.is_null());
+        assert_eq!(fmi3EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0), pdl_fmi::OK);
+        assert_eq!(fmi3SetFloat64(c, &VR_CURRENT, 1, &0.14, 1), pdl_fmi::OK);
+        assert_eq!(fmi3ExitInitializationMode(c), pdl_fmi::OK);
+        let (mut pw, mut t_last) = (0.0, 0.0);
+        let (mut event, mut terminate, mut early) = (false, false, false);
+        let vrs = [VR_PM, PM_RATE];
+        for k in 0..STEPS {
+            let t = k as f64 * H;
+            let (v, d) = ramp(t);
+            fmi3SetFloat64(c, vrs.as_ptr(), 2, [v, d].as_ptr(), 2);
+            let s = fmi3DoStep(c, t, H, true, &mut event, &mut terminate, &mut early, &mut t_last);
+            assert_eq!(s, pdl_fmi::OK);
+            fmi3GetFloat64(c, &VR_PW, 1, &mut pw, 1);
+        }
+        fmi3Terminate(c);
+        fmi3FreeInstance(c);
+        pw
+    }
+}
+
+fn model_guid(version: pdl_fmi::model::Version) -> String {
+    pdl_fmi::model::guid(pdl_fmi::model::Kind::Valve, version, &Params::default())
+}
+
 fn bench_fmu(c: &mut Criterion) {
     let p = Params::default();
     assert!((slave_run(&p) - c_api_run()).abs() < 1e-9, "the C API is the slave");
+    assert_eq!(c_api_run(), c_api_fmi3_run(), "FMI 3.0's API is FMI 2.0's");
     let mut g = c.benchmark_group("fmu_valve_fig7_1ms");
     g.sample_size(20).measurement_time(Duration::from_secs(5));
     g.bench_function("pdl_valve_at_once", |b| {
@@ -222,6 +275,7 @@ fn bench_fmu(c: &mut Criterion) {
     });
     g.bench_function("slave_1500_steps", |b| b.iter(|| black_box(slave_run(&p))));
     g.bench_function("c_api_1500_steps", |b| b.iter(|| black_box(c_api_run())));
+    g.bench_function("c_api_fmi3_1500_steps", |b| b.iter(|| black_box(c_api_fmi3_run())));
     g.finish();
 }
 

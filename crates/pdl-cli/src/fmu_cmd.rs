@@ -8,7 +8,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use pdl_fmi::model::{self, Kind};
+use pdl_fmi::model::{self, Kind, Version};
 
 use crate::CliError;
 use crate::atomic_file::AtomicFile;
@@ -24,6 +24,9 @@ pub struct FmuArgs {
     /// (`t_s,pm_mpa`) [default: mild]; the valve's inputs are the host's.
     #[arg(long)]
     scenario: Option<String>,
+    /// The standard: `2` (FMI 2.0 Co-Simulation) or `3` (FMI 3.0 Co-Simulation).
+    #[arg(long, default_value = "2")]
+    fmi_version: String,
     /// The FMU to write.
     #[arg(long, value_name = "FILE.fmu")]
     out: PathBuf,
@@ -35,17 +38,15 @@ pub struct FmuArgs {
     library: Option<PathBuf>,
 }
 
-/// The platform folder of `binaries/` this build's library goes in.
-fn platform() -> Result<(&'static str, &'static str), CliError> {
-    match (std::env::consts::OS, std::env::consts::ARCH) {
-        ("linux", "x86_64") => Ok(("linux64", "so")),
-        ("linux", "x86") => Ok(("linux32", "so")),
-        ("macos", _) => Ok(("darwin64", "dylib")),
-        ("windows", "x86_64") => Ok(("win64", "dll")),
-        (os, arch) => Err(CliError::Input(format!(
-            "pdl fmu: no FMI 2.0 platform folder for {os}/{arch}"
-        ))),
-    }
+/// The platform folder of `binaries/` this build's library goes in, and its extension.
+fn platform(version: Version) -> Result<(&'static str, &'static str), CliError> {
+    let (os, arch) = (std::env::consts::OS, std::env::consts::ARCH);
+    version.platform(os, arch).ok_or_else(|| {
+        CliError::Input(format!(
+            "pdl fmu: no FMI {} platform folder for {os}/{arch}",
+            version.number()
+        ))
+    })
 }
 
 fn default_library(ext: &str) -> Option<PathBuf> {
@@ -64,6 +65,12 @@ pub fn run(args: &FmuArgs) -> Result<(), CliError> {
         return Err(CliError::Input(format!(
             "--model {}: must be valve or braking",
             pdl_core::limits::echo(&args.model)
+        )));
+    };
+    let Some(version) = Version::from_name(&args.fmi_version) else {
+        return Err(CliError::Input(format!(
+            "--fmi-version {}: must be 2 or 3",
+            pdl_core::limits::echo(&args.fmi_version)
         )));
     };
     let ext_ok = args.out.extension().is_some_and(|e| e == "fmu");
@@ -88,14 +95,14 @@ pub fn run(args: &FmuArgs) -> Result<(), CliError> {
         }
     }
     params.validate().map_err(|e| CliError::Input(e.to_string()))?;
-    let (folder, ext) = platform()?;
+    let (folder, ext) = platform(version)?;
     let library = match &args.library {
         Some(p) => p.clone(),
         None => default_library(ext).ok_or_else(|| CliError::Input("pdl fmu: cannot find pdl's own path".into()))?,
     };
     let binary = read_library(&library)?;
     let mut out = AtomicFile::create(&args.out)?;
-    let description = model::model_description(kind, &params);
+    let description = model::model_description(kind, version, &params);
     let files = [
         ("modelDescription.xml".to_string(), description.into_bytes(), 0o644),
         (
@@ -112,10 +119,11 @@ pub fn run(args: &FmuArgs) -> Result<(), CliError> {
     write_zip(out.writer(), &files).map_err(|e| crate::atomic_file::write_failed(&args.out, e))?;
     out.commit()?;
     errln!(
-        "pdl fmu: wrote {} ({}, FMI 2.0 Co-Simulation, {} variables, binaries/{folder})",
+        "pdl fmu: wrote {} ({}, FMI {} Co-Simulation, {} variables, binaries/{folder})",
         args.out.display(),
         kind.model_name(),
-        model::variables(kind).len()
+        version.number(),
+        model::variables(kind, version).len()
     );
     Ok(())
 }

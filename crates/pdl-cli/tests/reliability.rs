@@ -52,6 +52,12 @@ const CASES: &[Case] = &[
         needle: "--scenario: the valve FMU takes its pressure and current from the host",
     },
     Case {
+        id: "fmu-unknown-version",
+        files: &[],
+        args: "fmu --fmi-version 4 --out v.fmu",
+        needle: "--fmi-version 4: must be 2 or 3",
+    },
+    Case {
         id: "fmu-unknown-scenario",
         files: &[],
         args: "fmu --model braking --scenario gentle --out b.fmu",
@@ -1002,6 +1008,7 @@ fn docs_table_lists_every_case_and_only_those() {
         // Issue 19, tried through FMPy by crates/pdl-py/tests/test_issue_19_fmu.py.
         "fmu-api-bad-calls",
         "fmu-braking-api-bad-calls",
+        "fmu3-api-bad-calls",
     ];
     let tested: BTreeSet<&str> = CASES.iter().map(|c| c.id).chain(special).collect();
     let missing: Vec<_> = tested.difference(&in_doc).collect();

@@ -76,9 +76,80 @@ impl Kind {
     }
 }
 
+/// The version of the standard an FMU is written for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Version {
+    /// FMI 2.0 Co-Simulation.
+    V2,
+    /// FMI 3.0 Co-Simulation.
+    V3,
+}
+
+impl Version {
+    /// Both.
+    pub const ALL: [Version; 2] = [Version::V2, Version::V3];
+
+    /// `fmiVersion`.
+    pub fn number(self) -> &'static str {
+        match self {
+            Version::V2 => "2.0",
+            Version::V3 => "3.0",
+        }
+    }
+
+    /// Its name on `pdl fmu --fmi-version`.
+    pub fn from_name(name: &str) -> Option<Version> {
+        match name {
+            "2" | "2.0" => Some(Version::V2),
+            "3" | "3.0" => Some(Version::V3),
+            _ => None,
+        }
+    }
+
+    /// The prefix of its functions.
+    pub fn prefix(self) -> &'static str {
+        match self {
+            Version::V2 => "fmi2",
+            Version::V3 => "fmi3",
+        }
+    }
+
+    /// What it calls the model's identity.
+    pub fn token_name(self) -> &'static str {
+        match self {
+            Version::V2 => "GUID",
+            Version::V3 => "instantiationToken",
+        }
+    }
+
+    /// The folder under `binaries/` for this machine's library, with the library's extension.
+    pub fn platform(self, os: &str, arch: &str) -> Option<(&'static str, &'static str)> {
+        let ext = match os {
+            "linux" => "so",
+            "macos" => "dylib",
+            "windows" => "dll",
+            _ => return None,
+        };
+        Some(match (self, os, arch) {
+            (Version::V2, "linux", "x86_64") => ("linux64", ext),
+            (Version::V2, "linux", "x86") => ("linux32", ext),
+            (Version::V2, "macos", _) => ("darwin64", ext),
+            (Version::V2, "windows", "x86_64") => ("win64", ext),
+            (Version::V3, "linux", "x86_64") => ("x86_64-linux", ext),
+            (Version::V3, "linux", "aarch64") => ("aarch64-linux", ext),
+            (Version::V3, "macos", "x86_64") => ("x86_64-darwin", ext),
+            (Version::V3, "macos", "aarch64") => ("aarch64-darwin", ext),
+            (Version::V3, "windows", "x86_64") => ("x86_64-windows", ext),
+            _ => return None,
+        })
+    }
+}
+
 /// What a variable is to the host.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
+    /// Time (FMI 3.0's independent variable).
+    Independent,
     /// Set by the host at each communication point.
     Input,
     /// Read by the host.
@@ -99,12 +170,14 @@ pub enum Type {
 }
 
 impl Type {
-    /// Its element name in the description.
-    pub fn name(self) -> &'static str {
-        match self {
-            Type::Real => "Real",
-            Type::Integer => "Integer",
-            Type::Boolean => "Boolean",
+    /// Its element name in a description of `version` (and in messages).
+    pub fn name(self, version: Version) -> &'static str {
+        match (self, version) {
+            (Type::Real, Version::V2) => "Real",
+            (Type::Integer, Version::V2) => "Integer",
+            (Type::Real, Version::V3) => "Float64",
+            (Type::Integer, Version::V3) => "Int32",
+            (Type::Boolean, _) => "Boolean",
         }
     }
 }
@@ -144,7 +217,15 @@ pub mod valve {
     pub const Q: u32 = 6;
     /// The core's mode (integer).
     pub const MODE: u32 = 7;
+    /// The inlet pressure's rate over the next step (Pa/s), an input in FMI 3.0, which has no
+    /// input derivatives.
+    pub const PM_RATE: u32 = 8;
+    /// The coil current's rate over the next step (A/s), likewise.
+    pub const CURRENT_RATE: u32 = 9;
 }
+
+/// FMI 3.0's independent variable, time (s).
+pub const TIME_VR: u32 = 99;
 
 /// The braking plant's value references: the ECU's signals from [`braking::INPUTS`], the
 /// sensors' from [`braking::SENSORS`], the KPIs from [`braking::KPIS`].
@@ -299,10 +380,32 @@ pub fn parameters(kind: Kind) -> Vec<&'static paths::ParamPath> {
         .collect()
 }
 
-/// Every variable of `kind`: the signals, then the parameters.
-pub fn variables(kind: Kind) -> Vec<Variable> {
+/// Every variable of `kind` in `version`: the signals, then the parameters. FMI 3.0 adds time
+/// and, for the valve, its inputs' rates (FMI 2.0 sets them as input derivatives).
+pub fn variables(kind: Kind, version: Version) -> Vec<Variable> {
     let mut v = match kind {
-        Kind::Valve => VALVE_SIGNALS.to_vec(),
+        Kind::Valve => {
+            let mut v = VALVE_SIGNALS.to_vec();
+            if version == Version::V3 {
+                v.push(signal(
+                    "pm_rate_pa_s",
+                    valve::PM_RATE,
+                    Causality::Input,
+                    Type::Real,
+                    "Pa/s",
+                    "rate of pm_pa over the next step (first-order hold), 0 to hold it",
+                ));
+                v.push(signal(
+                    "current_rate_a_s",
+                    valve::CURRENT_RATE,
+                    Causality::Input,
+                    Type::Real,
+                    "A/s",
+                    "rate of current_a over the next step, 0 to hold it",
+                ));
+            }
+            v
+        }
         Kind::Braking => {
             let mut v = Vec::new();
             for (k, p) in protocol::placed(&COMMAND_FRAMES).enumerate() {
@@ -348,6 +451,19 @@ pub fn variables(kind: Kind) -> Vec<Variable> {
             v
         }
     };
+    if version == Version::V3 {
+        v.insert(
+            0,
+            signal(
+                "time",
+                TIME_VR,
+                Causality::Independent,
+                Type::Real,
+                "s",
+                "simulation time",
+            ),
+        );
+    }
     for (k, p) in parameters(kind).into_iter().enumerate() {
         v.push(Variable {
             name: p.path,
@@ -403,6 +519,8 @@ fn unit_definition(unit: &str) -> Option<(&'static str, [i32; 6], f64, f64)> {
         "Hz" => ("Hz", [0, 0, -1, 0, 0, 0], 1.0, 0.0),
         "1/s" => ("1/s", [0, 0, -1, 0, 0, 0], 1.0, 0.0),
         "m/s" => ("m/s", [0, 1, -1, 0, 0, 0], 1.0, 0.0),
+        "Pa/s" => ("Pa/s", [1, -1, -3, 0, 0, 0], 1.0, 0.0),
+        "A/s" => ("A/s", [0, 0, -1, 1, 0, 0], 1.0, 0.0),
         "km/h" => ("km/h", [0, 1, -1, 0, 0, 0], 1.0 / 3.6, 0.0),
         "m/s²" => ("m/s2", [0, 1, -2, 0, 0, 0], 1.0, 0.0),
         "m3/s" | "m³/s" => ("m3/s", [0, 3, -1, 0, 0, 0], 1.0, 0.0),
@@ -436,13 +554,13 @@ fn unit_definition(unit: &str) -> Option<(&'static str, [i32; 6], f64, f64)> {
     })
 }
 
-/// An output's direct dependencies on the inputs (their 1-based indices), `None` for "depends
+/// An output's direct dependencies on the inputs (their value references), empty for "depends
 /// on none directly". The valve's `Δp` and flow read the inlet pressure at the communication
 /// point; every other output depends on the inputs only through the integration.
-fn dependencies(kind: Kind, v: &Variable) -> Option<&'static str> {
+fn dependencies(kind: Kind, v: &Variable) -> &'static [u32] {
     match (kind, v.vr) {
-        (Kind::Valve, valve::DP | valve::Q) => Some("1"),
-        _ => None,
+        (Kind::Valve, valve::DP | valve::Q) => &[valve::PM],
+        _ => &[],
     }
 }
 
@@ -453,12 +571,13 @@ fn xml_escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// The GUID of `kind`'s FMU with the start values of `params`: a digest of its description
-/// without it, so a changed model or changed start values are a new GUID.
-pub fn guid(kind: Kind, params: &Params) -> String {
+/// The GUID (FMI 3.0: the instantiation token) of `kind`'s FMU in `version` with the start
+/// values of `params`: a digest of its description without it, so a changed model or changed
+/// start values are a new token.
+pub fn guid(kind: Kind, version: Version, params: &Params) -> String {
     // FNV-1a over the description: two 64-bit halves, as a GUID's 32 hex digits (a digest, not
     // a security measure; no crate needed for 10 lines).
-    let body = description_body(kind, params, "");
+    let body = description_body(kind, version, params, "");
     let mut h1: u64 = 0xcbf2_9ce4_8422_2325;
     let mut h2: u64 = 0x8422_2325_cbf2_9ce4;
     for b in body.bytes() {
@@ -476,36 +595,17 @@ pub fn guid(kind: Kind, params: &Params) -> String {
     )
 }
 
-/// `kind`'s `modelDescription.xml` with the start values of `params`.
-pub fn model_description(kind: Kind, params: &Params) -> String {
-    description_body(kind, params, &guid(kind, params))
+/// `kind`'s `modelDescription.xml` in `version` with the start values of `params`.
+pub fn model_description(kind: Kind, version: Version, params: &Params) -> String {
+    description_body(kind, version, params, &guid(kind, version, params))
 }
 
-fn description_body(kind: Kind, params: &Params, guid: &str) -> String {
-    let vars = variables(kind);
-    let mut s = String::new();
-    let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-    let _ = writeln!(
-        s,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="pdl {}" variableNamingConvention="flat" numberOfEventIndicators="0">"#,
-        kind.model_name(),
-        xml_escape(kind.description()),
-        env!("CARGO_PKG_VERSION")
-    );
-    // The valve's inputs may ramp over a step (input derivatives); the plant's are commands,
-    // held, and its steps are whole ECU periods.
-    let (variable_step, interpolate) = match kind {
-        Kind::Valve => ("true", "true"),
-        Kind::Braking => ("true", "false"),
-    };
-    let _ = writeln!(
-        s,
-        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="{variable_step}" canInterpolateInputs="{interpolate}" maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
-    );
+/// The `UnitDefinitions` element of `vars` (the same in FMI 2.0 and 3.0).
+fn unit_definitions(vars: &[Variable]) -> String {
     let mut units: Vec<(&str, [i32; 6], f64, f64)> = vars.iter().filter_map(|v| unit_definition(v.unit)).collect();
     units.sort_by(|a, b| a.0.cmp(b.0));
     units.dedup_by(|a, b| a.0 == b.0);
-    s.push_str("  <UnitDefinitions>\n");
+    let mut s = String::from("  <UnitDefinitions>\n");
     for (name, e, factor, offset) in &units {
         let mut base = String::new();
         for (k, sym) in ["kg", "m", "s", "A", "K", "rad"].iter().enumerate() {
@@ -522,6 +622,78 @@ fn description_body(kind: Kind, params: &Params, guid: &str) -> String {
         let _ = writeln!(s, r#"    <Unit name="{}"><BaseUnit{base}/></Unit>"#, xml_escape(name));
     }
     s.push_str("  </UnitDefinitions>\n");
+    s
+}
+
+/// A variable's attributes shared by both versions: causality, variability, initial, unit, start.
+fn attributes(kind: Kind, params: &Params, v: &Variable) -> (String, String, String) {
+    let continuous = v.ty == Type::Real;
+    let (causality, variability, initial) = match v.causality {
+        Causality::Independent => ("independent", "continuous", ""),
+        Causality::Input => ("input", if continuous { "continuous" } else { "discrete" }, ""),
+        Causality::Output => (
+            "output",
+            if continuous { "continuous" } else { "discrete" },
+            r#" initial="calculated""#,
+        ),
+        Causality::Parameter => ("parameter", "fixed", ""),
+    };
+    let unit = unit_definition(v.unit)
+        .filter(|_| v.ty == Type::Real)
+        .map(|u| format!(r#" unit="{}""#, xml_escape(u.0)))
+        .unwrap_or_default();
+    let start = match v.causality {
+        Causality::Input => Some(input_start(kind, v)),
+        Causality::Parameter => {
+            let p = paths::resolve(v.name).expect("a registry path");
+            Some(p.get(params).unwrap_or(0.0))
+        }
+        Causality::Output | Causality::Independent => None,
+    };
+    let start = start.map_or(String::new(), |x| match v.ty {
+        Type::Real => format!(" start=\"{x:e}\""),
+        Type::Integer => format!(" start=\"{}\"", x as i64),
+        Type::Boolean => format!(" start=\"{}\"", x != 0.0),
+    });
+    (
+        format!(r#"causality="{causality}" variability="{variability}"{initial}"#),
+        unit,
+        start,
+    )
+}
+
+fn description_body(kind: Kind, version: Version, params: &Params, token: &str) -> String {
+    let vars = variables(kind, version);
+    let mut s = String::new();
+    let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let (tool, what) = (env!("CARGO_PKG_VERSION"), xml_escape(kind.description()));
+    let name = kind.model_name();
+    // The valve's inputs may ramp over a step (FMI 2.0's input derivatives, FMI 3.0's rate
+    // inputs); the plant's are commands, held, and its steps are whole ECU periods.
+    match version {
+        Version::V2 => {
+            let interpolate = kind == Kind::Valve;
+            let _ = writeln!(
+                s,
+                r#"<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{token}" description="{what}" generationTool="pdl {tool}" variableNamingConvention="flat" numberOfEventIndicators="0">"#
+            );
+            let _ = writeln!(
+                s,
+                r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="{interpolate}" maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
+            );
+        }
+        Version::V3 => {
+            let _ = writeln!(
+                s,
+                r#"<fmiModelDescription fmiVersion="3.0" modelName="{name}" instantiationToken="{token}" description="{what}" generationTool="pdl {tool}" variableNamingConvention="flat">"#
+            );
+            let _ = writeln!(
+                s,
+                r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" canSerializeFMUState="false" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>"#
+            );
+        }
+    }
+    s.push_str(&unit_definitions(&vars));
     let _ = writeln!(
         s,
         "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" tolerance=\"{}\" stepSize=\"{}\"/>",
@@ -530,63 +702,70 @@ fn description_body(kind: Kind, params: &Params, guid: &str) -> String {
         kind.step_size_s(params)
     );
     s.push_str("  <ModelVariables>\n");
-    let mut outputs = Vec::new();
-    for (index, v) in vars.iter().enumerate() {
-        let continuous = v.ty == Type::Real;
-        let (causality, variability, initial) = match v.causality {
-            Causality::Input => ("input", if continuous { "continuous" } else { "discrete" }, ""),
-            Causality::Output => (
-                "output",
-                if continuous { "continuous" } else { "discrete" },
-                r#" initial="calculated""#,
-            ),
-            Causality::Parameter => ("parameter", "fixed", ""),
-        };
-        if v.causality == Causality::Output {
-            outputs.push(index + 1);
-        }
-        let unit = unit_definition(v.unit)
-            .filter(|_| v.ty == Type::Real)
-            .map(|u| format!(r#" unit="{}""#, xml_escape(u.0)))
-            .unwrap_or_default();
-        let start = match v.causality {
-            Causality::Input => Some(input_start(kind, v)),
-            Causality::Parameter => {
-                let p = paths::resolve(v.name).expect("a registry path");
-                Some(p.get(params).unwrap_or(0.0))
+    for v in &vars {
+        let (attrs, unit, start) = attributes(kind, params, v);
+        let (name, vr) = (xml_escape(v.name), v.vr);
+        let what = xml_escape(v.description.lines().next().unwrap_or(""));
+        match version {
+            Version::V2 => {
+                let _ = writeln!(
+                    s,
+                    r#"    <ScalarVariable name="{name}" valueReference="{vr}" {attrs} description="{what}">"#
+                );
+                let _ = writeln!(s, "      <{}{unit}{start}/>", v.ty.name(version));
+                s.push_str("    </ScalarVariable>\n");
             }
-            Causality::Output => None,
-        };
-        let start = start.map_or(String::new(), |x| match v.ty {
-            Type::Real => format!(" start=\"{x:e}\""),
-            Type::Integer => format!(" start=\"{}\"", x as i64),
-            Type::Boolean => format!(" start=\"{}\"", x != 0.0),
-        });
-        let _ = writeln!(
-            s,
-            r#"    <ScalarVariable name="{}" valueReference="{}" causality="{causality}" variability="{variability}"{initial} description="{}">"#,
-            xml_escape(v.name),
-            v.vr,
-            xml_escape(v.description.lines().next().unwrap_or(""))
-        );
-        let _ = writeln!(s, "      <{}{unit}{start}/>", v.ty.name());
-        s.push_str("    </ScalarVariable>\n");
+            Version::V3 => {
+                let _ = writeln!(
+                    s,
+                    r#"    <{} name="{name}" valueReference="{vr}" {attrs} description="{what}"{unit}{start}/>"#,
+                    v.ty.name(version)
+                );
+            }
+        }
     }
-    let unknown = |k: &usize| {
-        let deps = match dependencies(kind, &vars[*k - 1]) {
-            Some(d) => format!(r#" dependencies="{d}" dependenciesKind="dependent""#),
-            None => r#" dependencies="""#.to_string(),
-        };
-        format!("      <Unknown index=\"{k}\"{deps}/>\n")
+    s.push_str("  </ModelVariables>\n  <ModelStructure>\n");
+    let outputs: Vec<(usize, &Variable)> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == Causality::Output)
+        .collect();
+    // FMI 2.0 names variables by their 1-based index in ModelVariables, FMI 3.0 by reference.
+    let index_of = |vr: u32| vars.iter().position(|v| v.vr == vr).expect("a variable") + 1;
+    let deps = |v: &Variable| {
+        let d = dependencies(kind, v);
+        let list: Vec<String> = d
+            .iter()
+            .map(|vr| match version {
+                Version::V2 => index_of(*vr).to_string(),
+                Version::V3 => vr.to_string(),
+            })
+            .collect();
+        if list.is_empty() {
+            r#" dependencies="""#.to_string()
+        } else {
+            let kinds = vec!["dependent"; list.len()].join(" ");
+            format!(r#" dependencies="{}" dependenciesKind="{kinds}""#, list.join(" "))
+        }
     };
-    s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
-    for k in &outputs {
-        s.push_str(&unknown(k));
+    match version {
+        Version::V2 => {
+            for section in ["Outputs", "InitialUnknowns"] {
+                let _ = writeln!(s, "    <{section}>");
+                for (k, v) in &outputs {
+                    let _ = writeln!(s, "      <Unknown index=\"{}\"{}/>", k + 1, deps(v));
+                }
+                let _ = writeln!(s, "    </{section}>");
+            }
+        }
+        Version::V3 => {
+            for element in ["Output", "InitialUnknown"] {
+                for (_, v) in &outputs {
+                    let _ = writeln!(s, "    <{element} valueReference=\"{}\"{}/>", v.vr, deps(v));
+                }
+            }
+        }
     }
-    s.push_str("    </Outputs>\n    <InitialUnknowns>\n");
-    for k in &outputs {
-        s.push_str(&unknown(k));
-    }
-    s.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    s.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
     s
 }

@@ -11,7 +11,7 @@ use pdl_core::params::Params;
 use pdl_core::plant;
 use pdl_hil::protocol::{self, COMMAND_FRAMES, Message, SENSOR_FRAMES};
 
-use crate::model::{self, Kind, Type, Variable, braking, valve};
+use crate::model::{self, Causality, Kind, Type, Variable, Version, braking, valve};
 
 /// How a step ended, for its status.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,6 +20,14 @@ pub enum Stepped {
     Reached,
     /// `fmi2OK`, at the communication point, and the run has ended there.
     EndedAtPoint,
+    /// The run ended at `t_s`, inside the step (the car stopped): FMI 2.0's `fmi2Discard` with
+    /// `fmi2Terminated`, FMI 3.0's `terminateSimulation` with `lastSuccessfulTime`.
+    Ended {
+        /// When.
+        t_s: f64,
+        /// Why, for the log.
+        why: String,
+    },
     /// `fmi2Discard`: the step stopped early (the run ended inside it, or the solver failed
     /// and the slave is back at the step's start), with why.
     Discard(String),
@@ -34,6 +42,9 @@ pub enum Slave {
     Valve {
         /// Values and slopes for the next step.
         inputs: ValveInputs,
+        /// The slopes are inputs that stay as set (FMI 3.0); else input derivatives for one
+        /// step, then zero (FMI 2.0).
+        rates_held: bool,
         /// The slave.
         slave: Option<Box<ValveCosim>>,
     },
@@ -61,9 +72,19 @@ pub struct Cached {
 #[derive(Debug, Clone)]
 pub enum SavedSlave {
     /// A copy of the valve.
-    Valve(ValveInputs, Option<Box<ValveCosim>>),
+    Valve(ValveInputs, bool, Option<Box<ValveCosim>>),
     /// The braking plant's inputs and its snapshot, restored by a re-run.
     Braking(Vec<u8>, Option<Box<BrakingSnapshot>>),
+}
+
+/// The valve's input `vr` as set.
+fn valve_input(inputs: &ValveInputs, vr: u32) -> f64 {
+    match vr {
+        valve::PM => inputs.pm_pa,
+        valve::CURRENT => inputs.current_a,
+        valve::PM_RATE => inputs.pm_rate_pa_s,
+        _ => inputs.current_rate_a_s,
+    }
 }
 
 fn text(e: PdlError) -> String {
@@ -72,10 +93,11 @@ fn text(e: PdlError) -> String {
 
 impl Slave {
     /// A fresh model of `kind` with its start inputs.
-    pub fn new(kind: Kind) -> Self {
+    pub fn new(kind: Kind, version: Version) -> Self {
         match kind {
             Kind::Valve => Slave::Valve {
                 inputs: ValveInputs::held(0.0, 0.0),
+                rates_held: version == Version::V3,
                 slave: None,
             },
             Kind::Braking => Slave::Braking {
@@ -106,17 +128,11 @@ impl Slave {
     /// outputs are those of one built now from `params` at `t0_s`.
     pub fn get(&self, v: &Variable, params: &Params, t0_s: f64) -> Result<f64, String> {
         match self {
-            Slave::Valve { inputs, slave } => {
+            Slave::Valve { inputs, slave, .. } => {
                 let built;
                 let s = match slave {
                     Some(s) => s,
-                    None if matches!(v.vr, valve::PM | valve::CURRENT) => {
-                        return Ok(if v.vr == valve::PM {
-                            inputs.pm_pa
-                        } else {
-                            inputs.current_a
-                        });
-                    }
+                    None if v.causality == Causality::Input => return Ok(valve_input(inputs, v.vr)),
                     None => {
                         built = ValveCosim::new(params, t0_s, *inputs).map_err(text)?;
                         &built
@@ -124,8 +140,7 @@ impl Slave {
                 };
                 let o = s.outputs();
                 Ok(match v.vr {
-                    valve::PM => inputs.pm_pa,
-                    valve::CURRENT => inputs.current_a,
+                    valve::PM | valve::CURRENT | valve::PM_RATE | valve::CURRENT_RATE => valve_input(inputs, v.vr),
                     valve::PW => o.pw_pa,
                     valve::DP => o.dp_pa,
                     valve::X => o.x_m,
@@ -186,12 +201,13 @@ impl Slave {
     /// Set input `v` to `value` (checked: on an error nothing changes).
     pub fn set(&mut self, v: &Variable, value: f64) -> Result<(), String> {
         match self {
-            Slave::Valve { inputs, slave } => {
+            Slave::Valve { inputs, slave, .. } => {
                 let mut next = *inputs;
-                if v.vr == valve::PM {
-                    next.pm_pa = value;
-                } else {
-                    next.current_a = value;
+                match v.vr {
+                    valve::PM => next.pm_pa = value,
+                    valve::CURRENT => next.current_a = value,
+                    valve::PM_RATE => next.pm_rate_pa_s = value,
+                    _ => next.current_rate_a_s = value,
                 }
                 next.check().map_err(|e| e.to_string())?;
                 *inputs = next;
@@ -222,7 +238,7 @@ impl Slave {
     /// Set the first derivative of input `vr` for the next step.
     pub fn set_derivative(&mut self, vr: u32, value: f64) -> Result<(), String> {
         match self {
-            Slave::Valve { inputs, slave } => {
+            Slave::Valve { inputs, slave, .. } => {
                 let mut next = *inputs;
                 match vr {
                     valve::PM => next.pm_rate_pa_s = value,
@@ -245,7 +261,7 @@ impl Slave {
     /// End the initialisation: the slave of `params` at `t0_s` with the inputs set.
     pub fn start(&mut self, params: &Params, t0_s: f64) -> Result<(), String> {
         match self {
-            Slave::Valve { inputs, slave } => {
+            Slave::Valve { inputs, slave, .. } => {
                 *slave = Some(Box::new(ValveCosim::new(params, t0_s, *inputs).map_err(text)?));
             }
             Slave::Braking { slave, outputs, .. } => {
@@ -265,7 +281,11 @@ impl Slave {
     /// sign).
     pub fn do_step(&mut self, h_s: f64) -> Stepped {
         match self {
-            Slave::Valve { inputs, slave } => {
+            Slave::Valve {
+                inputs,
+                slave,
+                rates_held,
+            } => {
                 let Some(s) = slave.as_mut() else {
                     return Stepped::Error("no slave (initialisation did not finish)".into());
                 };
@@ -275,10 +295,12 @@ impl Slave {
                 }
                 match s.do_step(h_s) {
                     Ok(()) => {
-                        // The slopes were for this step: the next holds the inputs at the values
-                        // the host set unless it sets slopes again.
-                        inputs.pm_rate_pa_s = 0.0;
-                        inputs.current_rate_a_s = 0.0;
+                        // FMI 2.0's derivatives were for this step: the next holds the inputs at
+                        // the values the host set unless it sets slopes again.
+                        if !*rates_held {
+                            inputs.pm_rate_pa_s = 0.0;
+                            inputs.current_rate_a_s = 0.0;
+                        }
                         Stepped::Reached
                     }
                     Err(e) => Stepped::Discard(format!("from {t} s by {h_s} s: {e}")),
@@ -292,9 +314,7 @@ impl Slave {
                 };
                 let t = s.t_s();
                 if s.ended() {
-                    return Stepped::Discard(format!(
-                        "the run ended at {t} s (run_ended, fmi2Terminated): there is nothing to step"
-                    ));
+                    return Stepped::Discard(format!("the run ended at {t} s (run_ended): there is nothing to step"));
                 }
                 let command = match protocol::decode(image) {
                     Ok(Message::Command { command, .. }) => command,
@@ -304,9 +324,12 @@ impl Slave {
                 match s.do_step(h_s, &command) {
                     Ok(StepEnd::Reached) => Stepped::Reached,
                     Ok(StepEnd::Ended { t_s }) if t_s >= t + h_s - 1e-9 * h_s => Stepped::EndedAtPoint,
-                    Ok(StepEnd::Ended { t_s }) => Stepped::Discard(format!(
-                        "the run ended at {t_s} s, inside the step from {t} s by {h_s} s (the car stopped): fmi2GetRealStatus(fmi2LastSuccessfulTime) is {t_s} s, run_ended and fmi2Terminated are true"
-                    )),
+                    Ok(StepEnd::Ended { t_s }) => Stepped::Ended {
+                        t_s,
+                        why: format!(
+                            "the run ended at {t_s} s, inside the step from {t} s by {h_s} s (the car stopped)"
+                        ),
+                    },
                     Err(PdlError::Param(e)) => Stepped::Error(e.to_string()),
                     Err(e) => Stepped::Discard(format!("from {t} s by {h_s} s: {e}")),
                 }
@@ -317,7 +340,11 @@ impl Slave {
     /// Save the model.
     pub fn save(&self) -> SavedSlave {
         match self {
-            Slave::Valve { inputs, slave } => SavedSlave::Valve(*inputs, slave.clone()),
+            Slave::Valve {
+                inputs,
+                slave,
+                rates_held,
+            } => SavedSlave::Valve(*inputs, *rates_held, slave.clone()),
             Slave::Braking { image, slave, .. } => {
                 SavedSlave::Braking(image.clone(), slave.as_ref().map(|s| Box::new(s.snapshot())))
             }
@@ -327,8 +354,9 @@ impl Slave {
     /// The model of a saved state.
     pub fn restore(saved: &SavedSlave) -> Result<Slave, String> {
         Ok(match saved {
-            SavedSlave::Valve(inputs, slave) => Slave::Valve {
+            SavedSlave::Valve(inputs, rates_held, slave) => Slave::Valve {
                 inputs: *inputs,
+                rates_held: *rates_held,
                 slave: slave.clone(),
             },
             SavedSlave::Braking(image, snapshot) => Slave::Braking {

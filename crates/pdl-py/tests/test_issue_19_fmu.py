@@ -245,36 +245,81 @@ def host_callbacks(logged: List[str]) -> Any:
 
 @pytest.fixture(scope="module")
 def braking_fmu(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
-    path = tmp_path_factory.mktemp("fmu") / "braking.fmu"
-    out = pdl_cli.run("fmu", "--model", "braking", "--scenario", "mild", "--out", str(path))
+    return write_fmu(tmp_path_factory, "braking", "2")
+
+
+@pytest.fixture(scope="module", params=["2", "3"])
+def braking_fmu_any(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    return write_fmu(tmp_path_factory, "braking", request.param)
+
+
+def write_fmu(tmp_path_factory: pytest.TempPathFactory, model: str, version: str) -> pathlib.Path:
+    path = tmp_path_factory.mktemp("fmu") / f"{model}{version}.fmu"
+    extra = ["--scenario", "mild"] if model == "braking" else []
+    out = pdl_cli.run("fmu", "--model", model, *extra, "--fmi-version", version, "--out", str(path))
     assert out.returncode == 0, out.stderr
-    assert "pdl.braking" in out.stderr
+    assert f"pdl.{model}, FMI {version}.0" in out.stderr
     return path
 
 
 class BrakingHost:
-    """FMPy's FMU2Slave on the braking FMU, stepped at the ECU period by a `pdl.hil.Ecu`: the
-    sensors read from its outputs, each command written to its inputs by their bus names."""
+    """FMPy's FMU2Slave or FMU3Slave on a braking FMU, stepped at the ECU period by a
+    `pdl.hil.Ecu`: the sensors read from its outputs, each command written to its inputs by their
+    bus names."""
 
-    def __init__(self, fmu: pathlib.Path, callbacks: Any = None) -> None:
+    def __init__(self, fmu: pathlib.Path, callbacks: Any = None, log: Any = None) -> None:
         self.md = read_model_description(str(fmu))
+        self.v3 = self.md.fmiVersion.startswith("3")
         self.var = {v.name: v for v in self.md.modelVariables}
         self.dir = extract(str(fmu))
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="plant")
-        self.s.instantiate(loggingOn=False, callbacks=callbacks)
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
+        ident = self.md.coSimulation.modelIdentifier
+        if self.v3:
+            from fmpy.fmi3 import FMU3Slave
+            self.s = FMU3Slave(guid=self.md.instantiationToken, unzipDirectory=self.dir,
+                               modelIdentifier=ident, instanceName="plant")
+            self.s.instantiate(loggingOn=False, logMessage=log)
+            self.s.enterInitializationMode(startTime=0.0)
+        else:
+            self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir, modelIdentifier=ident,
+                               instanceName="plant")
+            self.s.instantiate(loggingOn=False, callbacks=callbacks)
+            self.s.setupExperiment(startTime=0.0)
+            self.s.enterInitializationMode()
         self.s.exitInitializationMode()
         self.dt = float(self.md.defaultExperiment.stepSize)
         self.t = 0.0
         self.k = 0
 
+    def get_reals(self, vrs: List[int]) -> List[float]:
+        return list(self.s.getFloat64(vrs) if self.v3 else self.s.getReal(vrs))
+
+    def set_reals(self, vrs: List[int], values: List[float]) -> None:
+        (self.s.setFloat64 if self.v3 else self.s.setReal)(vrs, values)
+
+    def set_ints(self, vrs: List[int], values: List[int]) -> None:
+        (self.s.setInt32 if self.v3 else self.s.setInteger)(vrs, values)
+
+    def step(self, t: float, h: float) -> bool:
+        """Step from t by h; whether the run ended in it."""
+        if self.v3:
+            _, terminate, early, _ = self.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            assert not early
+            return bool(terminate)
+        from fmpy.fmi1 import FMICallException
+        try:
+            self.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        except FMICallException as e:
+            # fmi2Discard: the car stopped inside the step.
+            assert e.status == 2
+            assert self.s.getBooleanStatus(3)  # fmi2Terminated
+            return True
+        return bool(self.s.getBoolean([self.vr("run_ended")])[0])
+
     def vr(self, name: str) -> int:
         return int(self.var[name].valueReference)
 
     def real(self, *names: str) -> List[float]:
-        return list(self.s.getReal([self.vr(n) for n in names]))
+        return self.get_reals([self.vr(n) for n in names])
 
     def sensors(self) -> "pdl.hil.Sensors":
         import pdl.hil
@@ -297,26 +342,19 @@ class BrakingHost:
         for n, (t, o) in enumerate(c.outlet_edges, start=1):
             reals[f"outlet_edge{n}_t_s"] = t
             bools[f"outlet_edge{n}_open"] = o
-        self.s.setReal([self.vr(n) for n in reals], list(reals.values()))
+        self.set_reals([self.vr(n) for n in reals], list(reals.values()))
         self.s.setBoolean([self.vr(n) for n in bools], list(bools.values()))
-        self.s.setInteger([self.vr("inlet_edge_count"), self.vr("outlet_edge_count")],
-                          [len(c.inlet_edges), len(c.outlet_edges)])
+        self.set_ints([self.vr("inlet_edge_count"), self.vr("outlet_edge_count")],
+                      [len(c.inlet_edges), len(c.outlet_edges)])
 
     def run(self, ecu: "pdl.hil.Ecu") -> int:
         """Step to the end of the run; the number of steps."""
-        from fmpy.fmi1 import FMICallException
         while True:
             self.command(ecu.step(self.sensors()))
-            try:
-                self.s.doStep(currentCommunicationPoint=self.t, communicationStepSize=self.dt)
-            except FMICallException as e:
-                # fmi2Discard: the car stopped inside the step.
-                assert e.status == 2
-                assert self.s.getBooleanStatus(3)  # fmi2Terminated
-                return self.k + 1
+            ended = self.step(self.t, self.dt)
             self.k += 1
             self.t = self.k * self.dt
-            if self.s.getBoolean([self.vr("run_ended")])[0]:
+            if ended:
                 return self.k
 
     def close(self) -> None:
@@ -325,12 +363,12 @@ class BrakingHost:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def test_the_braking_fmu_passes_fmpys_validator_with_the_bus_names(braking_fmu: pathlib.Path) -> None:
+def test_the_braking_fmu_passes_fmpys_validator_with_the_bus_names(braking_fmu_any: pathlib.Path) -> None:
     import pdl.hil
-    problems = validate_fmu(str(braking_fmu))
-    print("validate_fmu (braking):", problems)
+    problems = validate_fmu(str(braking_fmu_any))
+    md = read_model_description(str(braking_fmu_any))
+    print(f"validate_fmu (braking, FMI {md.fmiVersion}):", problems)
     assert problems == []
-    md = read_model_description(str(braking_fmu))
     by = {v.name: v for v in md.modelVariables}
     # Every signal of the DBC is a variable: the ECU's frames inputs, the plant's outputs.
     import cantools  # type: ignore[import-untyped]
@@ -339,7 +377,8 @@ def test_the_braking_fmu_passes_fmpys_validator_with_the_bus_names(braking_fmu: 
         for s in m.signals:
             want = "input" if m.name.startswith("ECU_") else "output"
             assert by[s.name].causality == want, s.name
-    assert by["outlet_open"].type == "Boolean" and by["inlet_edge_count"].type == "Integer"
+    ints = "Int32" if md.fmiVersion.startswith("3") else "Integer"
+    assert by["outlet_open"].type == "Boolean" and by["inlet_edge_count"].type == ints
     assert {"rmse_mpa", "stop_distance_m", "run_ended", "vehicle.mass", "motor.t_peak_nm"} <= set(by)
     assert any(n.startswith("tyre.") for n in by) and any(n.startswith("battery.") for n in by)
     assert "ecu.ks" not in by and "control.release_band_pa" not in by, "the ECU's beliefs are the host's"
@@ -348,9 +387,9 @@ def test_the_braking_fmu_passes_fmpys_validator_with_the_bus_names(braking_fmu: 
 
 @pytest.mark.parametrize("controller", ["pdl", "pwm"])
 def test_fmpy_drives_the_braking_plant_with_pdls_ecu_to_pdl_hils_kpis(
-        braking_fmu: pathlib.Path, controller: str) -> None:
+        braking_fmu_any: pathlib.Path, controller: str) -> None:
     import pdl.hil
-    host = BrakingHost(braking_fmu)
+    host = BrakingHost(braking_fmu_any)
     steps = host.run(pdl.hil.PdlEcu(controller))
     got = dict(zip(["rmse_mpa", "stop_distance_m", "stop_time_s", "mean_decel_mps2", "regen_share",
                     "energy_recovered_wh"],
@@ -359,7 +398,7 @@ def test_fmpy_drives_the_braking_plant_with_pdls_ecu_to_pdl_hils_kpis(
     v0 = host.real("vehicle_speed_m_s")
     host.close()
     ref = pdl_cli.json_out("hil", "--scenario", "mild", "--controller", controller, "--summary", "json")
-    print(f"{controller}: {steps} FMU steps of 1 ms; " + ", ".join(
+    print(f"FMI {host.md.fmiVersion}, {controller}: {steps} FMU steps of 1 ms; " + ", ".join(
         f"{k} {got[k]:.6g} (pdl hil {ref[k]:.6g}, rel {abs(got[k] / ref[k] - 1):.1e})" for k in got))
     assert ref["v_pedal_kmh"] > 79.0, "a stop from 80 km/h"
     assert v0[0] < 0.5, "the car stopped"
@@ -367,26 +406,26 @@ def test_fmpy_drives_the_braking_plant_with_pdls_ecu_to_pdl_hils_kpis(
         assert abs(v / ref[k] - 1.0) < 0.01, (k, v, ref[k])
 
 
-def test_a_saved_braking_state_steps_again_to_the_same_result(braking_fmu: pathlib.Path) -> None:
+def test_a_saved_braking_state_steps_again_to_the_same_result(braking_fmu_any: pathlib.Path) -> None:
     import pdl.hil
-    host = BrakingHost(braking_fmu)
+    host = BrakingHost(braking_fmu_any)
     ecu = pdl.hil.PdlEcu("pdl")
     for _ in range(2000):
         host.command(ecu.step(host.sensors()))
-        host.s.doStep(currentCommunicationPoint=host.t, communicationStepSize=host.dt)
+        host.step(host.t, host.dt)
         host.k += 1
         host.t = host.k * host.dt
-    state = host.s.getFMUstate()
+    state = host.s.getFMUState() if host.v3 else host.s.getFMUstate()
     c = pdl.hil.Command(inlet_current_a=0.12, motor_torque_request_nm=40.0)
     names = ("pm_pa", "pw_pa", "vehicle_speed_m_s", "motor_torque_nm", "rmse_mpa")
     outs = []
     for _ in range(2):
         for k in range(50):
             host.command(c)
-            host.s.doStep(currentCommunicationPoint=host.t + k * host.dt, communicationStepSize=host.dt)
+            host.step(host.t + k * host.dt, host.dt)
         outs.append(host.real(*names))
-        host.s.setFMUstate(state)
-    host.s.freeFMUstate(state)
+        (host.s.setFMUState if host.v3 else host.s.setFMUstate)(state)
+    (host.s.freeFMUState if host.v3 else host.s.freeFMUstate)(state)
     host.close()
     print("after 2 s and 50 ms more, twice:", outs[0])
     assert outs[0] == outs[1]
@@ -431,3 +470,123 @@ def test_bad_calls_to_the_braking_fmu_are_errors_with_a_logged_reason(braking_fm
     s.doStep(currentCommunicationPoint=0.0, communicationStepSize=5e-3)
     assert s.getRealStatus(2) == pytest.approx(5e-3, abs=1e-15)
     host.close()
+
+
+# --- FMI 3.0 (docs/model.md §12.3): the same instances behind fmi3Functions.h. ---
+
+@pytest.fixture(scope="module")
+def valve3(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    return write_fmu(tmp_path_factory, "valve", "3")
+
+
+class Valve3:
+    """FMPy's FMU3Slave on the FMI 3.0 valve FMU, with its variables by name and its log."""
+
+    def __init__(self, fmu: pathlib.Path, parameters: Dict[str, float], **instantiate: Any) -> None:
+        from fmpy.fmi3 import FMU3Slave
+        self.md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.dir = extract(str(fmu))
+        self.logged: List[str] = []
+
+        def log(env: Any, status: int, category: Any, message: bytes) -> None:
+            self.logged.append(message.decode())
+
+        self.s = FMU3Slave(guid=self.md.instantiationToken, unzipDirectory=self.dir,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="valve3")
+        self.s.instantiate(logMessage=log, **instantiate)
+        self.s.enterInitializationMode(startTime=0.0)
+        for k, v in parameters.items():
+            self.s.setFloat64([self.vr[k]], [v])
+
+    def close(self) -> None:
+        self.s.terminate()
+        self.s.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def drive3(fmu: pathlib.Path, top_pa: float, current_a: float, parameters: Dict[str, float],
+           h: float = 1e-3, t_end: float = 1.5) -> List[Tuple[float, float]]:
+    """As `drive`, the ramp's slope set through the rate input FMI 3.0 has in place of FMI
+    2.0's input derivatives."""
+    sl = Valve3(fmu, parameters)
+    sl.s.setFloat64([sl.vr["current_a"]], [current_a])
+    sl.s.exitInitializationMode()
+    out = []
+    n = round(t_end / h)
+    for k in range(n + 1):
+        t = k * h
+        out.append((t, sl.s.getFloat64([sl.vr["pw_pa"]])[0]))
+        if k == n:
+            break
+        v, d = ramp(t, 0.1, 0.6, top_pa)
+        sl.s.setFloat64([sl.vr["pm_pa"], sl.vr["pm_rate_pa_s"]], [v, d])
+        _, terminate, early, last = sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        assert not terminate and not early and abs(last - (t + h)) < 1e-12
+    assert sl.s.getFloat64([sl.vr["time"]])[0] == pytest.approx(t_end, abs=1e-12)
+    sl.close()
+    return out
+
+
+def test_the_fmi3_valve_passes_fmpys_validator(valve3: pathlib.Path) -> None:
+    problems = validate_fmu(str(valve3))
+    print("validate_fmu (valve, FMI 3.0):", problems)
+    assert problems == []
+    md = read_model_description(str(valve3))
+    assert md.fmiVersion == "3.0"
+    by = {v.name: v for v in md.modelVariables}
+    assert by["time"].causality == "independent"
+    assert by["pm_rate_pa_s"].causality == "input" and by["mode"].type == "Int32"
+    assert md.coSimulation.canGetAndSetFMUstate
+
+
+@pytest.mark.parametrize("case,top,current", [("fig7", 3.5e6, 0.14), ("fig9", 3.0e6, 0.19)])
+def test_fmi3_at_1_ms_follows_pdl_valve(valve3: pathlib.Path, tmp_path: pathlib.Path, case: str,
+                                        top: float, current: float) -> None:
+    base = ["--pm-mpa", str(top * 1e-6), "--current-ma", str(current * 1e3)]
+    err = worst_mpa(drive3(valve3, top, current, TIGHT), reference(tmp_path, *base, *sets_of(TIGHT)))
+    print(f"{case}: FMI 3.0 FMU3Slave vs pdl valve, worst |Δp_w| {err:.3e} MPa at rtol 1e-10, atol 1e-12")
+    assert err < 1e-6
+
+
+def test_fmi3_state_and_bad_calls(valve3: pathlib.Path) -> None:
+    from fmpy.fmi1 import FMICallException
+    sl = Valve3(valve3, {})
+    s, vr = sl.s, sl.vr
+    s.setFloat64([vr["current_a"], vr["pm_pa"]], [0.14, 2e6])
+    s.exitInitializationMode()
+    for k in range(300):
+        s.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+    state = s.getFMUState()
+    outs = []
+    for _ in range(2):
+        s.doStep(currentCommunicationPoint=0.3, communicationStepSize=1e-3)
+        outs.append(s.getFloat64([vr["pw_pa"], vr["x_m"], vr["v_m_s"]]))
+        s.setFMUState(state)
+    s.freeFMUState(state)
+    assert outs[0] == outs[1]
+    cases = [
+        ("NaN input", lambda: s.setFloat64([vr["pm_pa"]], [math.nan]), "pm_pa"),
+        ("negative pressure", lambda: s.setFloat64([vr["pm_pa"]], [-1e5]), "pm_pa"),
+        ("unknown value reference", lambda: s.getFloat64([99999]), "unknown value reference 99999"),
+        ("an Int32 read as a Float64", lambda: s.getFloat64([vr["mode"]]), "is an Int32, not a Float64"),
+        ("zero step", lambda: s.doStep(currentCommunicationPoint=0.3, communicationStepSize=0.0),
+         "communicationStepSize"),
+        ("negative step", lambda: s.doStep(currentCommunicationPoint=0.3, communicationStepSize=-1e-3),
+         "communicationStepSize"),
+        ("parameter after initialisation", lambda: s.setFloat64([vr["valve.ks"]], [320.0]),
+         "before fmi3ExitInitializationMode"),
+        ("event mode", lambda: s.enterEventMode(), "hasEventMode is false"),
+    ]
+    for name, call, needle in cases:
+        before = len(sl.logged)
+        with pytest.raises(FMICallException, match="status 3"):
+            call()
+        assert any(needle in m for m in sl.logged[before:]), (name, sl.logged[before:])
+        print(f"FMI 3.0, {name}: fmi3Error, logged: {sl.logged[-1]}")
+    s.doStep(currentCommunicationPoint=0.3, communicationStepSize=1e-3)
+    assert s.getFloat64([vr["pw_pa"]])[0] > 0.0
+    sl.close()
+    # An importer that asks for Event Mode gets no instance, and a logged reason.
+    with pytest.raises(Exception):
+        Valve3(valve3, {}, eventModeUsed=True)
