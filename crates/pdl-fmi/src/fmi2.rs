@@ -6,7 +6,7 @@ use std::panic::catch_unwind;
 
 use crate::instance::{
     Instance, Logger2, Phase, Resources, Sink, free_state, get_state, get_values, no_variables, set_state, set_values,
-    slice, slice_mut, unsupported, with, written_params,
+    slice, unsupported, with, written_params,
 };
 use crate::model::{Type, Version};
 use crate::slave::Stepped;
@@ -194,18 +194,7 @@ pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut f64) -> Status {
     // SAFETY: the contract above.
-    let out = unsafe { slice_mut(value, nvr) };
-    let mut out = out;
-    // SAFETY: the contract above.
-    unsafe {
-        get_values(c, "fmi2GetReal", Type::Real, vr, nvr, |k, x| match out.as_deref_mut() {
-            Some(o) => {
-                o[k] = x;
-                true
-            }
-            None => false,
-        })
-    }
+    unsafe { get_values(c, "fmi2GetReal", Type::Real, vr, nvr, value, |x| x) }
 }
 
 /// `fmi2SetReal`: the inputs (any time) and the parameters (before the end of initialisation).
@@ -215,9 +204,7 @@ pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const c_uint, nvr: usi
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const f64) -> Status {
     // SAFETY: the contract above.
-    let vals = unsafe { slice(value, nvr) };
-    // SAFETY: the contract above.
-    unsafe { set_values(c, "fmi2SetReal", Type::Real, vr, nvr, |k| vals.map(|v| v[k])) }
+    unsafe { set_values(c, "fmi2SetReal", Type::Real, vr, nvr, value, |x| x) }
 }
 
 /// `fmi2GetInteger`: the valve's core mode, the plant's edge counts.
@@ -227,19 +214,7 @@ pub unsafe extern "C" fn fmi2SetReal(c: *mut c_void, vr: *const c_uint, nvr: usi
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut c_int) -> Status {
     // SAFETY: the contract above.
-    let mut out = unsafe { slice_mut(value, nvr) };
-    // SAFETY: the contract above.
-    unsafe {
-        get_values(c, "fmi2GetInteger", Type::Integer, vr, nvr, |k, x| {
-            match out.as_deref_mut() {
-                Some(o) => {
-                    o[k] = x as c_int;
-                    true
-                }
-                None => false,
-            }
-        })
-    }
+    unsafe { get_values(c, "fmi2GetInteger", Type::Integer, vr, nvr, value, |x| x as c_int) }
 }
 
 /// `fmi2SetInteger`: the plant's edge counts (the valve has no integer input).
@@ -249,13 +224,7 @@ pub unsafe extern "C" fn fmi2GetInteger(c: *mut c_void, vr: *const c_uint, nvr: 
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const c_int) -> Status {
     // SAFETY: the contract above.
-    let vals = unsafe { slice(value, nvr) };
-    // SAFETY: the contract above.
-    unsafe {
-        set_values(c, "fmi2SetInteger", Type::Integer, vr, nvr, |k| {
-            vals.map(|v| f64::from(v[k]))
-        })
-    }
+    unsafe { set_values(c, "fmi2SetInteger", Type::Integer, vr, nvr, value, f64::from) }
 }
 
 /// `fmi2GetBoolean`: the plant's flags (the valve has none).
@@ -265,17 +234,9 @@ pub unsafe extern "C" fn fmi2SetInteger(c: *mut c_void, vr: *const c_uint, nvr: 
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut c_int) -> Status {
     // SAFETY: the contract above.
-    let mut out = unsafe { slice_mut(value, nvr) };
-    // SAFETY: the contract above.
     unsafe {
-        get_values(c, "fmi2GetBoolean", Type::Boolean, vr, nvr, |k, x| {
-            match out.as_deref_mut() {
-                Some(o) => {
-                    o[k] = c_int::from(x != 0.0);
-                    true
-                }
-                None => false,
-            }
+        get_values(c, "fmi2GetBoolean", Type::Boolean, vr, nvr, value, |x| {
+            c_int::from(x != 0.0)
         })
     }
 }
@@ -287,11 +248,9 @@ pub unsafe extern "C" fn fmi2GetBoolean(c: *mut c_void, vr: *const c_uint, nvr: 
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetBoolean(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const c_int) -> Status {
     // SAFETY: the contract above.
-    let vals = unsafe { slice(value, nvr) };
-    // SAFETY: the contract above.
     unsafe {
-        set_values(c, "fmi2SetBoolean", Type::Boolean, vr, nvr, |k| {
-            vals.map(|v| f64::from(u8::from(v[k] != 0)))
+        set_values(c, "fmi2SetBoolean", Type::Boolean, vr, nvr, value, |x| {
+            f64::from(u8::from(x != 0))
         })
     }
 }

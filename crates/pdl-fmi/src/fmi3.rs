@@ -279,19 +279,7 @@ pub unsafe extern "C" fn fmi3GetFloat64(
         return s;
     }
     // SAFETY: the contract above.
-    let mut out = unsafe { crate::instance::slice_mut(values, nvr) };
-    // SAFETY: the contract above.
-    unsafe {
-        get_values(c, "fmi3GetFloat64", Type::Real, vr, nvr, |k, x| {
-            match out.as_deref_mut() {
-                Some(o) => {
-                    o[k] = x;
-                    true
-                }
-                None => false,
-            }
-        })
-    }
+    unsafe { get_values(c, "fmi3GetFloat64", Type::Real, vr, nvr, values, |x| x) }
 }
 
 /// `fmi3SetFloat64`: the inputs (any time) and the parameters (before the end of
@@ -311,9 +299,7 @@ pub unsafe extern "C" fn fmi3SetFloat64(
         return s;
     }
     // SAFETY: the contract above.
-    let vals = unsafe { crate::instance::slice(values, nvr) };
-    // SAFETY: the contract above.
-    unsafe { set_values(c, "fmi3SetFloat64", Type::Real, vr, nvr, |k| vals.map(|v| v[k])) }
+    unsafe { set_values(c, "fmi3SetFloat64", Type::Real, vr, nvr, values, |x| x) }
 }
 
 /// `fmi3GetInt32`: the valve's core mode, the plant's edge counts.
@@ -332,19 +318,7 @@ pub unsafe extern "C" fn fmi3GetInt32(
         return s;
     }
     // SAFETY: the contract above.
-    let mut out = unsafe { crate::instance::slice_mut(values, nvr) };
-    // SAFETY: the contract above.
-    unsafe {
-        get_values(c, "fmi3GetInt32", Type::Integer, vr, nvr, |k, x| {
-            match out.as_deref_mut() {
-                Some(o) => {
-                    o[k] = x as i32;
-                    true
-                }
-                None => false,
-            }
-        })
-    }
+    unsafe { get_values(c, "fmi3GetInt32", Type::Integer, vr, nvr, values, |x| x as i32) }
 }
 
 /// `fmi3SetInt32`: the plant's edge counts.
@@ -363,13 +337,7 @@ pub unsafe extern "C" fn fmi3SetInt32(
         return s;
     }
     // SAFETY: the contract above.
-    let vals = unsafe { crate::instance::slice(values, nvr) };
-    // SAFETY: the contract above.
-    unsafe {
-        set_values(c, "fmi3SetInt32", Type::Integer, vr, nvr, |k| {
-            vals.map(|v| f64::from(v[k]))
-        })
-    }
+    unsafe { set_values(c, "fmi3SetInt32", Type::Integer, vr, nvr, values, f64::from) }
 }
 
 /// `fmi3GetBoolean`: the plant's flags.
@@ -388,19 +356,7 @@ pub unsafe extern "C" fn fmi3GetBoolean(
         return s;
     }
     // SAFETY: the contract above.
-    let mut out = unsafe { crate::instance::slice_mut(values, nvr) };
-    // SAFETY: the contract above.
-    unsafe {
-        get_values(c, "fmi3GetBoolean", Type::Boolean, vr, nvr, |k, x| {
-            match out.as_deref_mut() {
-                Some(o) => {
-                    o[k] = x != 0.0;
-                    true
-                }
-                None => false,
-            }
-        })
-    }
+    unsafe { get_values(c, "fmi3GetBoolean", Type::Boolean, vr, nvr, values, |x| x != 0.0) }
 }
 
 /// `fmi3SetBoolean`: the plant's flags.
@@ -418,12 +374,10 @@ pub unsafe extern "C" fn fmi3SetBoolean(
     if let Some(s) = scalars(c, "fmi3SetBoolean", nvr, n_values) {
         return s;
     }
-    // SAFETY: the contract above; a C `bool` is 0 or 1, as Rust's.
-    let vals = unsafe { crate::instance::slice(values, nvr) };
     // SAFETY: the contract above.
     unsafe {
-        set_values(c, "fmi3SetBoolean", Type::Boolean, vr, nvr, |k| {
-            vals.map(|v| f64::from(u8::from(v[k])))
+        set_values(c, "fmi3SetBoolean", Type::Boolean, vr, nvr, values, |x| {
+            f64::from(u8::from(x))
         })
     }
 }

@@ -79,6 +79,10 @@ pub(crate) struct Instance {
     pub(crate) params: Params,
     pub(crate) slave: Slave,
     pub(crate) t_start: f64,
+    /// The host set `solver.rtol` as a parameter: the experiment's tolerance does not override
+    /// it, whichever came first (FMI 2.0 hosts set up the experiment before the start values,
+    /// FMI 3.0 hosts after).
+    rtol_set: bool,
 }
 
 impl Instance {
@@ -121,6 +125,7 @@ impl Instance {
             params,
             slave: Slave::new(kind, version),
             t_start: 0.0,
+            rtol_set: false,
         })
     }
 
@@ -155,8 +160,8 @@ impl Instance {
         Ok(())
     }
 
-    /// Set up the experiment: the tolerance, if given, is `solver.rtol`; the start time the
-    /// slave's. Only before the initialisation.
+    /// Set up the experiment: the tolerance, if given, is `solver.rtol` unless the host set that
+    /// parameter itself; the start time is the slave's. Only before the initialisation.
     pub(crate) fn setup(&mut self, tolerance: Option<f64>, start_time: f64) -> Result<(), String> {
         if self.phase != Phase::Instantiated {
             return Err("the experiment is set up once, before the initialisation mode".into());
@@ -164,7 +169,7 @@ impl Instance {
         if !start_time.is_finite() {
             return Err(format!("startTime = {start_time}: must be finite"));
         }
-        if let Some(tol) = tolerance {
+        if let Some(tol) = tolerance.filter(|_| !self.rtol_set) {
             let mut next = self.params.clone();
             next.solver.rtol = tol;
             next.validate().map_err(|e| format!("tolerance: {e}"))?;
@@ -200,6 +205,7 @@ impl Instance {
         self.params = self.written.clone();
         self.slave = Slave::new(self.kind, self.version);
         self.t_start = 0.0;
+        self.rtol_set = false;
     }
 
     /// Check a step from `t` by `h` and take it; `Err` is a refused call (nothing moved).
@@ -280,6 +286,7 @@ impl Instance {
                 p.set(&mut next, value).map_err(|e| e.to_string())?;
                 next.validate().map_err(|e| e.to_string())?;
                 self.params = next;
+                self.rtol_set |= p.path == "solver.rtol";
                 Ok(())
             }
         }
@@ -422,30 +429,27 @@ pub(crate) fn written_params(location: Option<Resources<'_>>) -> Result<Params, 
     }
 }
 
-/// Get `nvr` values of type `ty` through `put` (which converts each to the C type).
+/// Get `nvr` values of type `ty` into `values`, each converted to the C type by `from`.
 ///
 /// # Safety
-/// `vr` points to `nvr` values.
-pub(crate) unsafe fn get_values(
+/// `vr` points to `nvr` values and `values` to `nvr` writable ones.
+pub(crate) unsafe fn get_values<T>(
     c: *mut c_void,
     function: &str,
     ty: Type,
     vr: *const c_uint,
     nvr: usize,
-    mut put: impl FnMut(usize, f64) -> bool,
+    values: *mut T,
+    from: fn(f64) -> T,
 ) -> Status {
     with(c, |i| {
         // SAFETY: the contract above.
-        let Some(vrs) = (unsafe { slice(vr, nvr) }) else {
+        let (Some(vrs), Some(out)) = (unsafe { slice(vr, nvr) }, unsafe { slice_mut(values, nvr) }) else {
             return i.error(&format!("{function}: a null array with nvr > 0"));
         };
-        for (k, v) in vrs.iter().enumerate() {
+        for (v, o) in vrs.iter().zip(out.iter_mut()) {
             match i.get(*v, ty) {
-                Ok(x) => {
-                    if !put(k, x) {
-                        return i.error(&format!("{function}: a null value array with nvr > 0"));
-                    }
-                }
+                Ok(x) => *o = from(x),
                 Err(why) => return i.error(&format!("{function}: {why}")),
             }
         }
@@ -453,32 +457,31 @@ pub(crate) unsafe fn get_values(
     })
 }
 
-/// Set `nvr` values of type `ty`, each read by `value(k)`. A refused value stops there: those
-/// before it are set, as the standard allows (the status is `fmi2Error`).
+/// Set `nvr` values of type `ty` from `values`, each converted from the C type by `into`. A
+/// refused value stops there: those before it are set, as the standard allows (the status is
+/// an error).
 ///
 /// # Safety
-/// `vr` points to `nvr` values.
-pub(crate) unsafe fn set_values(
+/// `vr` and `values` point to `nvr` values.
+pub(crate) unsafe fn set_values<T: Copy>(
     c: *mut c_void,
     function: &str,
     ty: Type,
     vr: *const c_uint,
     nvr: usize,
-    value: impl Fn(usize) -> Option<f64>,
+    values: *const T,
+    into: fn(T) -> f64,
 ) -> Status {
     with(c, |i| {
         // SAFETY: the contract above.
-        let Some(vrs) = (unsafe { slice(vr, nvr) }) else {
+        let (Some(vrs), Some(vals)) = (unsafe { slice(vr, nvr) }, unsafe { slice(values, nvr) }) else {
             return i.error(&format!("{function}: a null array with nvr > 0"));
         };
         if i.phase == Phase::Terminated {
-            return i.error(&format!("{function} after fmi2Terminate"));
+            return i.error(&format!("{function} after {}Terminate", i.version.prefix()));
         }
-        for (k, v) in vrs.iter().enumerate() {
-            let Some(x) = value(k) else {
-                return i.error(&format!("{function}: a null value array with nvr > 0"));
-            };
-            if let Err(why) = i.set(*v, ty, x) {
+        for (v, x) in vrs.iter().zip(vals) {
+            if let Err(why) = i.set(*v, ty, into(*x)) {
                 return i.error(&format!("{function}: {why}"));
             }
         }

@@ -28,19 +28,41 @@ def fmu(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
 
 
 class Slave:
-    """FMPy's FMU2Slave on the valve FMU, with its variables by name."""
+    """FMPy's FMU2Slave or FMU3Slave on a valve FMU, with its variables by name; an FMI 3.0
+    instance logs into `logged`."""
 
-    def __init__(self, fmu: pathlib.Path, parameters: Dict[str, float]) -> None:
+    def __init__(self, fmu: pathlib.Path, parameters: Dict[str, float], **instantiate: Any) -> None:
         self.md = read_model_description(str(fmu))
+        self.v3 = self.md.fmiVersion.startswith("3")
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.dir = extract(str(fmu))
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="valve")
-        self.s.instantiate()
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
+        self.logged: List[str] = []
+        ident = self.md.coSimulation.modelIdentifier
+        if self.v3:
+            from fmpy.fmi3 import FMU3Slave
+
+            def log(env: Any, status: int, category: Any, message: bytes) -> None:
+                self.logged.append(message.decode())
+
+            self.s = FMU3Slave(guid=self.md.instantiationToken, unzipDirectory=self.dir,
+                               modelIdentifier=ident, instanceName="valve3")
+            self.s.instantiate(logMessage=log, **instantiate)
+            self.s.enterInitializationMode(startTime=0.0)
+        else:
+            self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir, modelIdentifier=ident,
+                               instanceName="valve")
+            self.s.instantiate(**instantiate)
+            self.s.setupExperiment(startTime=0.0)
+            self.s.enterInitializationMode()
         for k, v in parameters.items():
-            self.s.setReal([self.vr[k]], [v])
+            self.set({k: v})
+
+    def get(self, *names: str) -> List[float]:
+        vrs = [self.vr[n] for n in names]
+        return list(self.s.getFloat64(vrs) if self.v3 else self.s.getReal(vrs))
+
+    def set(self, values: Dict[str, float]) -> None:
+        (self.s.setFloat64 if self.v3 else self.s.setReal)([self.vr[n] for n in values], list(values.values()))
 
     def close(self) -> None:
         self.s.terminate()
@@ -59,21 +81,29 @@ def ramp(t: float, t0: float, t1: float, top: float) -> Tuple[float, float]:
 
 def drive(fmu: pathlib.Path, top_pa: float, current_a: float, parameters: Dict[str, float],
           h: float = 1e-3, t_end: float = 1.5) -> List[Tuple[float, float]]:
-    """`(t, pw_pa)` at every communication point, the paper's ramp 0.1-0.6 s set with its slope."""
+    """`(t, pw_pa)` at every communication point, the paper's ramp 0.1-0.6 s set with its slope:
+    FMI 2.0's input derivative, or the rate input FMI 3.0 has in its place."""
     sl = Slave(fmu, parameters)
-    sl.s.setReal([sl.vr["current_a"]], [current_a])
+    sl.set({"current_a": current_a})
     sl.s.exitInitializationMode()
     out = []
     n = round(t_end / h)
     for k in range(n + 1):
         t = k * h
-        out.append((t, sl.s.getReal([sl.vr["pw_pa"]])[0]))
+        out.append((t, sl.get("pw_pa")[0]))
         if k == n:
             break
         v, d = ramp(t, 0.1, 0.6, top_pa)
-        sl.s.setReal([sl.vr["pm_pa"]], [v])
-        sl.s.setRealInputDerivatives([sl.vr["pm_pa"]], [1], [d])
-        sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        if sl.v3:
+            sl.set({"pm_pa": v, "pm_rate_pa_s": d})
+            _, terminate, early, last = sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            assert not terminate and not early and abs(last - (t + h)) < 1e-12
+        else:
+            sl.set({"pm_pa": v})
+            sl.s.setRealInputDerivatives([sl.vr["pm_pa"]], [1], [d])
+            sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    if sl.v3:
+        assert sl.get("time")[0] == pytest.approx(t_end, abs=1e-12)
     sl.close()
     return out
 
@@ -479,55 +509,6 @@ def valve3(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
     return write_fmu(tmp_path_factory, "valve", "3")
 
 
-class Valve3:
-    """FMPy's FMU3Slave on the FMI 3.0 valve FMU, with its variables by name and its log."""
-
-    def __init__(self, fmu: pathlib.Path, parameters: Dict[str, float], **instantiate: Any) -> None:
-        from fmpy.fmi3 import FMU3Slave
-        self.md = read_model_description(str(fmu))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.dir = extract(str(fmu))
-        self.logged: List[str] = []
-
-        def log(env: Any, status: int, category: Any, message: bytes) -> None:
-            self.logged.append(message.decode())
-
-        self.s = FMU3Slave(guid=self.md.instantiationToken, unzipDirectory=self.dir,
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="valve3")
-        self.s.instantiate(logMessage=log, **instantiate)
-        self.s.enterInitializationMode(startTime=0.0)
-        for k, v in parameters.items():
-            self.s.setFloat64([self.vr[k]], [v])
-
-    def close(self) -> None:
-        self.s.terminate()
-        self.s.freeInstance()
-        shutil.rmtree(self.dir, ignore_errors=True)
-
-
-def drive3(fmu: pathlib.Path, top_pa: float, current_a: float, parameters: Dict[str, float],
-           h: float = 1e-3, t_end: float = 1.5) -> List[Tuple[float, float]]:
-    """As `drive`, the ramp's slope set through the rate input FMI 3.0 has in place of FMI
-    2.0's input derivatives."""
-    sl = Valve3(fmu, parameters)
-    sl.s.setFloat64([sl.vr["current_a"]], [current_a])
-    sl.s.exitInitializationMode()
-    out = []
-    n = round(t_end / h)
-    for k in range(n + 1):
-        t = k * h
-        out.append((t, sl.s.getFloat64([sl.vr["pw_pa"]])[0]))
-        if k == n:
-            break
-        v, d = ramp(t, 0.1, 0.6, top_pa)
-        sl.s.setFloat64([sl.vr["pm_pa"], sl.vr["pm_rate_pa_s"]], [v, d])
-        _, terminate, early, last = sl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        assert not terminate and not early and abs(last - (t + h)) < 1e-12
-    assert sl.s.getFloat64([sl.vr["time"]])[0] == pytest.approx(t_end, abs=1e-12)
-    sl.close()
-    return out
-
-
 def test_the_fmi3_valve_passes_fmpys_validator(valve3: pathlib.Path) -> None:
     problems = validate_fmu(str(valve3))
     print("validate_fmu (valve, FMI 3.0):", problems)
@@ -544,14 +525,14 @@ def test_the_fmi3_valve_passes_fmpys_validator(valve3: pathlib.Path) -> None:
 def test_fmi3_at_1_ms_follows_pdl_valve(valve3: pathlib.Path, tmp_path: pathlib.Path, case: str,
                                         top: float, current: float) -> None:
     base = ["--pm-mpa", str(top * 1e-6), "--current-ma", str(current * 1e3)]
-    err = worst_mpa(drive3(valve3, top, current, TIGHT), reference(tmp_path, *base, *sets_of(TIGHT)))
+    err = worst_mpa(drive(valve3, top, current, TIGHT), reference(tmp_path, *base, *sets_of(TIGHT)))
     print(f"{case}: FMI 3.0 FMU3Slave vs pdl valve, worst |Δp_w| {err:.3e} MPa at rtol 1e-10, atol 1e-12")
     assert err < 1e-6
 
 
 def test_fmi3_state_and_bad_calls(valve3: pathlib.Path) -> None:
     from fmpy.fmi1 import FMICallException
-    sl = Valve3(valve3, {})
+    sl = Slave(valve3, {})
     s, vr = sl.s, sl.vr
     s.setFloat64([vr["current_a"], vr["pm_pa"]], [0.14, 2e6])
     s.exitInitializationMode()
@@ -589,4 +570,30 @@ def test_fmi3_state_and_bad_calls(valve3: pathlib.Path) -> None:
     sl.close()
     # An importer that asks for Event Mode gets no instance, and a logged reason.
     with pytest.raises(Exception):
-        Valve3(valve3, {}, eventModeUsed=True)
+        Slave(valve3, {}, eventModeUsed=True)
+
+
+@pytest.mark.parametrize("case,top,current", [("fig7", 3.5e6, 0.14), ("fig9", 3.0e6, 0.19)])
+def test_fmpy_simulate_fmu_of_the_fmi3_valve_follows_pdl_valve(valve3: pathlib.Path, tmp_path: pathlib.Path,
+                                                               case: str, top: float, current: float) -> None:
+    # FMPy's own driver: the inputs as a table it interpolates at each communication point, the
+    # ramp's rate a step input (its value just after 0.1 s and 0.6 s, as FMPy takes a repeated
+    # time), the tolerances as start values. FMPy passes the default experiment's tolerance
+    # (1e-6) to fmi3EnterInitializationMode after the start values: the explicit solver.rtol
+    # start value must still win (with the tolerance winning, the error was 5.5e-7 MPa).
+    import numpy as np
+    from fmpy import simulate_fmu
+    rate = top / 0.5
+    signals = np.array(
+        [(0.0, 0.0, 0.0, current), (0.1, 0.0, 0.0, current), (0.1, 0.0, rate, current),
+         (0.6, top, rate, current), (0.6, top, 0.0, current), (1.5, top, 0.0, current)],
+        dtype=[("time", np.float64), ("pm_pa", np.float64), ("pm_rate_pa_s", np.float64),
+               ("current_a", np.float64)])
+    result = simulate_fmu(str(valve3), start_time=0.0, stop_time=1.5, step_size=1e-3, output_interval=1e-3,
+                          input=signals, start_values=TIGHT, output=["pw_pa"])
+    run = [(float(t), float(pw)) for t, pw in zip(result["time"], result["pw_pa"])]
+    base = ["--pm-mpa", str(top * 1e-6), "--current-ma", str(current * 1e3)]
+    err = worst_mpa(run, reference(tmp_path, *base, *sets_of(TIGHT)))
+    print(f"{case}: fmpy.simulate_fmu (FMI 3.0) vs pdl valve over {len(run)} points, worst |Δp_w| {err:.3e} MPa")
+    assert len(run) == 1501
+    assert err < 1e-8
