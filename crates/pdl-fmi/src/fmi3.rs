@@ -263,123 +263,39 @@ fn scalars(c: *mut c_void, function: &str, nvr: usize, n_values: usize) -> Optio
     })
 }
 
-/// `fmi3GetFloat64`: time, inputs, outputs (from the initialisation mode on) and parameters.
-///
-/// # Safety
-/// `vr` points to `nvr` values and `values` to `n_values`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3GetFloat64(
-    c: *mut c_void,
-    vr: *const Vr,
-    nvr: usize,
-    values: *mut f64,
-    n_values: usize,
-) -> Status {
-    if let Some(s) = scalars(c, "fmi3GetFloat64", nvr, n_values) {
-        return s;
-    }
-    // SAFETY: the contract above.
-    unsafe { get_values(c, "fmi3GetFloat64", Type::Real, vr, nvr, values, |x| x) }
+/// The getters and setters of the FMUs' three types: each checks that every variable is a
+/// scalar (`nValues` = `nValueReferences`) and converts through the shared helpers.
+macro_rules! typed {
+    ($($(#[$doc:meta])* $name:ident: $helper:ident, $ty:ident, $ptr:ty, $conv:expr;)*) => {$(
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// `vr` points to `nvr` values and `values` to `n_values`.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name(c: *mut c_void, vr: *const Vr, nvr: usize, values: $ptr, n_values: usize) -> Status {
+            if let Some(s) = scalars(c, stringify!($name), nvr, n_values) {
+                return s;
+            }
+            // SAFETY: the contract above.
+            unsafe { $helper(c, stringify!($name), Type::$ty, vr, nvr, values, $conv) }
+        }
+    )*};
 }
 
-/// `fmi3SetFloat64`: the inputs (any time) and the parameters (before the end of
-/// initialisation).
-///
-/// # Safety
-/// `vr` points to `nvr` values and `values` to `n_values`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3SetFloat64(
-    c: *mut c_void,
-    vr: *const Vr,
-    nvr: usize,
-    values: *const f64,
-    n_values: usize,
-) -> Status {
-    if let Some(s) = scalars(c, "fmi3SetFloat64", nvr, n_values) {
-        return s;
-    }
-    // SAFETY: the contract above.
-    unsafe { set_values(c, "fmi3SetFloat64", Type::Real, vr, nvr, values, |x| x) }
-}
-
-/// `fmi3GetInt32`: the valve's core mode, the plant's edge counts.
-///
-/// # Safety
-/// `vr` points to `nvr` values and `values` to `n_values`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3GetInt32(
-    c: *mut c_void,
-    vr: *const Vr,
-    nvr: usize,
-    values: *mut i32,
-    n_values: usize,
-) -> Status {
-    if let Some(s) = scalars(c, "fmi3GetInt32", nvr, n_values) {
-        return s;
-    }
-    // SAFETY: the contract above.
-    unsafe { get_values(c, "fmi3GetInt32", Type::Integer, vr, nvr, values, |x| x as i32) }
-}
-
-/// `fmi3SetInt32`: the plant's edge counts.
-///
-/// # Safety
-/// `vr` points to `nvr` values and `values` to `n_values`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3SetInt32(
-    c: *mut c_void,
-    vr: *const Vr,
-    nvr: usize,
-    values: *const i32,
-    n_values: usize,
-) -> Status {
-    if let Some(s) = scalars(c, "fmi3SetInt32", nvr, n_values) {
-        return s;
-    }
-    // SAFETY: the contract above.
-    unsafe { set_values(c, "fmi3SetInt32", Type::Integer, vr, nvr, values, f64::from) }
-}
-
-/// `fmi3GetBoolean`: the plant's flags.
-///
-/// # Safety
-/// `vr` points to `nvr` values and `values` to `n_values`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3GetBoolean(
-    c: *mut c_void,
-    vr: *const Vr,
-    nvr: usize,
-    values: *mut bool,
-    n_values: usize,
-) -> Status {
-    if let Some(s) = scalars(c, "fmi3GetBoolean", nvr, n_values) {
-        return s;
-    }
-    // SAFETY: the contract above.
-    unsafe { get_values(c, "fmi3GetBoolean", Type::Boolean, vr, nvr, values, |x| x != 0.0) }
-}
-
-/// `fmi3SetBoolean`: the plant's flags.
-///
-/// # Safety
-/// `vr` points to `nvr` values and `values` to `n_values`.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi3SetBoolean(
-    c: *mut c_void,
-    vr: *const Vr,
-    nvr: usize,
-    values: *const bool,
-    n_values: usize,
-) -> Status {
-    if let Some(s) = scalars(c, "fmi3SetBoolean", nvr, n_values) {
-        return s;
-    }
-    // SAFETY: the contract above.
-    unsafe {
-        set_values(c, "fmi3SetBoolean", Type::Boolean, vr, nvr, values, |x| {
-            f64::from(u8::from(x))
-        })
-    }
+typed! {
+    /// `fmi3GetFloat64`: time, inputs, outputs (from the initialisation mode on) and parameters.
+    fmi3GetFloat64: get_values, Real, *mut f64, |x| x;
+    /// `fmi3SetFloat64`: the inputs (any time) and the parameters (before the end of
+    /// initialisation).
+    fmi3SetFloat64: set_values, Real, *const f64, |x| x;
+    /// `fmi3GetInt32`: the valve's core mode, the plant's edge counts.
+    fmi3GetInt32: get_values, Integer, *mut i32, |x| x as i32;
+    /// `fmi3SetInt32`: the plant's edge counts.
+    fmi3SetInt32: set_values, Integer, *const i32, f64::from;
+    /// `fmi3GetBoolean`: the plant's flags.
+    fmi3GetBoolean: get_values, Boolean, *mut bool, |x| x != 0.0;
+    /// `fmi3SetBoolean`: the plant's flags (a C `bool` is 0 or 1, as Rust's).
+    fmi3SetBoolean: set_values, Boolean, *const bool, |x| f64::from(u8::from(x));
 }
 
 /// Getters and setters of the types the FMUs have no variable of.
