@@ -230,29 +230,35 @@ pub const TIME_VR: u32 = 99;
 /// The braking plant's value references: the ECU's signals from [`braking::INPUTS`], the
 /// sensors' from [`braking::SENSORS`], the KPIs from [`braking::KPIS`].
 pub mod braking {
+    use pdl_core::braking_run::{BrakingRun, SUMMARY};
+    use pdl_core::metrics::keys::Key;
+
     /// First input: the signals of the ECU's frames in order.
     pub const INPUTS: u32 = 0;
     /// First output: the signals of the plant's frames in order.
     pub const SENSORS: u32 = 20;
     /// First KPI output, in the order of [`KPI_NAMES`].
     pub const KPIS: u32 = 40;
-    /// The KPIs of the run so far, as `pdl hil` reports them (NaN before the first step).
-    pub const KPI_NAMES: [(&str, &str, &str); 6] = [
-        (
-            "rmse_mpa",
-            "MPa",
-            "RMSE of the front wheel pressure against its target over the stop",
-        ),
-        ("stop_distance_m", "m", "distance from the pedal to standstill (so far)"),
-        ("stop_time_s", "s", "time from the pedal to standstill (so far)"),
-        ("mean_decel_mps2", "m/s²", "mean deceleration from the pedal (so far)"),
-        (
-            "regen_share",
-            "-",
-            "share of the braking energy the motor recovered (so far)",
-        ),
-        ("energy_recovered_wh", "Wh", "energy into the battery (so far)"),
+    /// The KPIs of the run so far, by their names in `pdl hil`'s summary
+    /// (`braking_run::SUMMARY`, which gives their units, meanings and values; NaN before the
+    /// first step).
+    pub const KPI_NAMES: [&str; 6] = [
+        "rmse_mpa",
+        "stop_distance_m",
+        "stop_time_s",
+        "mean_decel_mps2",
+        "regen_share",
+        "energy_recovered_wh",
     ];
+
+    /// The summary key of KPI output `k`.
+    pub fn kpi(k: usize) -> &'static Key<BrakingRun> {
+        SUMMARY
+            .iter()
+            .find(|key| key.name == KPI_NAMES[k])
+            .expect("every KPI output is a key of the braking summary")
+    }
+
     /// The Boolean output: the run has ended (the car stopped, or `inputs.t_end_s`).
     pub const RUN_ENDED: u32 = KPIS + KPI_NAMES.len() as u32;
 }
@@ -430,14 +436,15 @@ pub fn variables(kind: Kind, version: Version) -> Vec<Variable> {
                     s.comment,
                 ));
             }
-            for (k, (name, unit, what)) in braking::KPI_NAMES.iter().enumerate() {
+            for k in 0..braking::KPI_NAMES.len() {
+                let key = braking::kpi(k);
                 v.push(signal(
-                    name,
+                    key.name,
                     braking::KPIS + k as u32,
                     Causality::Output,
                     Type::Real,
-                    unit,
-                    what,
+                    key.unit,
+                    key.meaning,
                 ));
             }
             v.push(signal(

@@ -7,6 +7,7 @@ use std::cell::OnceCell;
 
 use pdl_core::cosim::{BrakingCosim, BrakingSnapshot, StepEnd, ValveCosim, ValveInputs};
 use pdl_core::error::PdlError;
+use pdl_core::metrics::keys::Value;
 use pdl_core::params::Params;
 use pdl_core::plant;
 use pdl_hil::protocol::{self, COMMAND_FRAMES, Message, SENSOR_FRAMES};
@@ -179,19 +180,12 @@ impl Slave {
                 let Some(s) = slave else {
                     return Ok(f64::NAN);
                 };
-                let kpis = outputs.kpis.get_or_init(|| match s.run_so_far() {
-                    Some(run) => {
-                        let k = &run.kpis;
-                        [
-                            k.rmse_mpa,
-                            k.stop_distance_m,
-                            k.stop_time_s,
-                            k.mean_decel_mps2,
-                            k.regen_share,
-                            k.energy_recovered_wh,
-                        ]
-                    }
-                    None => [f64::NAN; 6],
+                let kpis = outputs.kpis.get_or_init(|| {
+                    let run = s.run_so_far();
+                    std::array::from_fn(|k| match run.as_ref().map(|r| (braking::kpi(k).value)(r)) {
+                        Some(Value::Real(x)) => x,
+                        _ => f64::NAN,
+                    })
                 });
                 Ok(kpis[(vr - braking::KPIS) as usize])
             }
