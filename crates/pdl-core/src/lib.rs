@@ -25,6 +25,7 @@ pub mod fit;
 pub mod trace_fit;
 
 pub mod input;
+pub mod lanes;
 pub mod limits;
 pub mod metrics;
 pub mod params;

@@ -8,7 +8,7 @@ use crate::metrics::keys::{self, Key, Summary, Value, join, real, shown, solver_
 use crate::metrics::{KpiTracker, ValveKpis};
 use crate::params::{Method, Params};
 use crate::solver::{self, Recorder, Stats};
-use crate::system::valve::{ValveMode, ValveSystem};
+use crate::system::valve::{ValveLanes, ValveMode, ValveSystem};
 use crate::system::{HybridSystem, Vector};
 use crate::trace::{ValveColumns, ValveTrace};
 
@@ -260,8 +260,59 @@ pub fn simulate_system<R: Recorder<4, ValveMode>>(
     let start = Instant::now();
     let result = solver::integrate(sys, 0.0, sys.initial_state(), t_end, &params.solver, &mut tee);
     let wall_s = start.elapsed().as_secs_f64();
+    finish(params, &tee.0, result, wall_s)
+}
+
+/// Simulate many valves at once, `L` to a vector register: each run's [`simulate_system`],
+/// to the bit (docs/model.md §13), in the order given. The explicit methods and `auto` run in
+/// lanes on the vector unit `isa` (default: the widest the CPU has); the Rosenbrock methods one
+/// by one. A run's `wall_s` is its share of the batch's wall time.
+pub fn simulate_many<const L: usize>(
+    runs: &[(&ValveSystem, &Params)],
+    isa: Option<crate::lanes::Isa>,
+) -> Vec<Result<ValveRun, PdlError>> {
+    let mut out: Vec<Option<Result<ValveRun, PdlError>>> = (0..runs.len()).map(|_| None).collect();
+    let mut methods: Vec<Method> = runs.iter().map(|r| r.1.solver.method).collect();
+    methods.sort_by_key(|m| m.name());
+    methods.dedup();
+    let start = Instant::now();
+    for method in methods {
+        let mut jobs = runs
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, p))| p.solver.method == method)
+            .map(|(tag, &(sys, params))| solver::lanes::LaneJob {
+                sys,
+                opts: &params.solver,
+                t0: 0.0,
+                y0: sys.initial_state(),
+                t_end: params.inputs.t_end_s,
+                recorder: KpiTracker::new(sys),
+                tag,
+            });
+        solver::lanes::integrate_many::<ValveSystem, _, ValveLanes<'_, L>, 4, L>(
+            method,
+            isa,
+            &mut jobs,
+            &mut |tag, tracker, result| {
+                let wall_s = start.elapsed().as_secs_f64() / runs.len() as f64;
+                out[tag] = Some(finish(runs[tag].1, &tracker, result, wall_s));
+            },
+        );
+    }
+    out.into_iter().map(|r| r.expect("every run is done")).collect()
+}
+
+/// A run's result from its integration and KPI tracker: the KPIs at its end, refused if the
+/// physics cannot produce them.
+fn finish(
+    params: &Params,
+    tracker: &KpiTracker<'_>,
+    result: solver::lanes::LaneResult<4, ValveMode>,
+    wall_s: f64,
+) -> Result<ValveRun, PdlError> {
     let sol = result.map_err(|f| PdlError::Solver(f.error))?;
-    let kpis = tee.0.finish(sol.t, &sol.y, &sol.mode);
+    let kpis = tracker.finish(sol.t, &sol.y, &sol.mode);
     check_invariants(&kpis, params, sol.t)?;
     Ok(ValveRun {
         kpis,

@@ -92,6 +92,13 @@ impl PvCurve {
         (self.pressure[seg] + s * (v_m3 - self.volume[seg]), s)
     }
 
+    /// The line of segment `seg`: its pressure at its first volume (Pa), its slope (Pa/m³) and
+    /// that volume (m³), `p = p₀ + s (V − V₀)` ([`PvCurve::pressure`]).
+    #[inline(always)]
+    pub fn segment_line(&self, seg: usize) -> (f64, f64, f64) {
+        (self.pressure[seg], self.slope[seg], self.volume[seg])
+    }
+
     /// The volume (m³) that gives pressure `p_pa` (Pa): the inverse curve.
     pub fn volume_at(&self, p_pa: f64) -> f64 {
         let seg = (1..self.len).rev().find(|&k| p_pa >= self.pressure[k]).unwrap_or(0);

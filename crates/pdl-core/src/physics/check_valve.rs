@@ -2,27 +2,41 @@
 //! that lets the wheel cylinder back to the master cylinder once `p_w` exceeds `p_m` by its
 //! cracking pressure, so a pedal release is not trapped behind an energised inlet.
 
+use crate::lanes::{Lanes, Real};
 use crate::params::{CheckValveModel, CheckValveParams, FluidParams, ValveParams};
 use crate::physics::caliper::PvCurve;
 use crate::physics::orifice::Orifice;
 
-/// The check valve, with its constants computed once.
+/// The check valve, with its constants computed once; `R` is `f64` or [`Lanes`] of several
+/// trajectories' ([`CheckValve::lanes`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CheckValve {
-    orifice: Orifice,
+pub struct CheckValve<R = f64> {
+    orifice: Orifice<R>,
     /// Fully open area (m²); 0 when none is fitted.
-    area_m2: f64,
-    crack_pa: f64,
-    band_pa: f64,
+    area_m2: R,
+    crack_pa: R,
+    band_pa: R,
 }
 
 /// Flow back to the master cylinder and its slope.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CheckFlow {
+pub struct CheckFlow<R = f64> {
     /// Flow from the wheel cylinder to the master cylinder (m³/s, ≥ 0).
-    pub q: f64,
+    pub q: R,
     /// `∂q/∂(p_w − p_m)` (m³/(s·Pa)).
-    pub q_dp: f64,
+    pub q_dp: R,
+}
+
+impl<const L: usize> CheckValve<Lanes<L>> {
+    /// The check valves of `L` trajectories, one per lane.
+    pub fn lanes(each: [&CheckValve; L]) -> Self {
+        CheckValve {
+            orifice: Orifice::lanes(each.map(|c| &c.orifice)),
+            area_m2: Lanes::from_fn(|l| each[l].area_m2),
+            crack_pa: Lanes::from_fn(|l| each[l].crack_pa),
+            band_pa: Lanes::from_fn(|l| each[l].band_pa),
+        }
+    }
 }
 
 impl CheckValve {
@@ -66,27 +80,30 @@ impl CheckValve {
         let v_crack = caliper.volume_at(pm_pa + self.crack_pa);
         if open { vw_m3 - v_crack } else { v_crack - vw_m3 }
     }
+}
 
-    /// Flow at `dp_back_pa = p_w − p_m` (Pa) with the ball off its seat (`open`, a mode of the
-    /// system, switched by a located event at the cracking pressure, so no step straddles it).
-    /// The ball's opening area rises from 0 at the cracking pressure to the bore's over
+impl<R: Real> CheckValve<R> {
+    /// Flow at `dp_back_pa = p_w − p_m` (Pa) with the ball off its seat where `open` (a mode of
+    /// the system, switched by a located event at the cracking pressure, so no step straddles
+    /// it). The ball's opening area rises from 0 at the cracking pressure to the bore's over
     /// `band_pa` as a smoothstep `u² (3 − 2u)`.
-    #[inline]
-    pub fn flow(&self, open: bool, dp_back_pa: f64) -> CheckFlow {
+    #[inline(always)]
+    pub fn flow(&self, open: R::Mask, dp_back_pa: R) -> CheckFlow<R> {
+        let zero = R::splat(0.0);
         let u = (dp_back_pa - self.crack_pa) / self.band_pa;
-        if !open || self.area_m2 == 0.0 || u <= 0.0 {
-            return CheckFlow { q: 0.0, q_dp: 0.0 };
+        let shut = !open | self.area_m2.eq(zero) | u.le(zero);
+        if R::all(shut) {
+            return CheckFlow { q: zero, q_dp: zero };
         }
-        let (s, s_u) = if u >= 1.0 {
-            (1.0, 0.0)
-        } else {
-            (u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u))
-        };
+        let one = R::splat(1.0);
+        let full = u.ge(one);
+        let s = R::select(full, one, u * u * (R::splat(3.0) - u * 2.0));
+        let s_u = R::select(full, zero, u * 6.0 * (one - u));
         let area = self.area_m2 * s;
         let of = self.orifice.flow_with_derivatives(area, dp_back_pa);
         CheckFlow {
-            q: of.q,
-            q_dp: of.q_dp + of.q_a * self.area_m2 * s_u / self.band_pa,
+            q: R::select(shut, zero, of.q),
+            q_dp: R::select(shut, zero, of.q_dp + of.q_a * self.area_m2 * s_u / self.band_pa),
         }
     }
 }

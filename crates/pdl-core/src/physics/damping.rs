@@ -15,18 +15,20 @@
 //!
 //! Plus any damping that is not the fluid's (`valve.b`: eddy currents, seals).
 
+use crate::lanes::{Lanes, Real};
 use crate::params::{FluidParams, SeatFilm, ValveParams};
 use crate::physics::fluid::dynamic_viscosity_pa_s;
 
-/// The core's viscous damping coefficient, with every constant computed once.
+/// The core's viscous damping coefficient, with every constant computed once; `R` is `f64` or
+/// [`Lanes`] of several trajectories' ([`CoreDamping::lanes`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CoreDamping {
+pub struct CoreDamping<R = f64> {
     /// The part that does not depend on position (N·s/m): guide shear, displacement, `valve.b`.
-    pub constant_n_s_m: f64,
+    pub constant_n_s_m: R,
     /// `μ · 6√2 π² r_c R_v^{3/2} sin^{1/2}φ` (N·s·m^{1/2}); 0 without a squeeze film.
-    squeeze_coef: f64,
+    squeeze_coef: R,
     /// Roughness offset `x_r = h_r / sin φ` of the squeeze film (m).
-    x_rough_m: f64,
+    x_rough_m: R,
 }
 
 impl CoreDamping {
@@ -54,18 +56,36 @@ impl CoreDamping {
             x_rough_m: v.seat_roughness / phi.sin(),
         }
     }
+}
 
+impl<const L: usize> CoreDamping<Lanes<L>> {
+    /// The damping of `L` trajectories, one per lane.
+    pub fn lanes(each: [&CoreDamping; L]) -> Self {
+        CoreDamping {
+            constant_n_s_m: Lanes::from_fn(|l| each[l].constant_n_s_m),
+            squeeze_coef: Lanes::from_fn(|l| each[l].squeeze_coef),
+            x_rough_m: Lanes::from_fn(|l| each[l].x_rough_m),
+        }
+    }
+}
+
+impl<R: Real> CoreDamping<R> {
     /// Damping coefficient `B(x)` (N·s/m) at core position `x` (m) and its slope `dB/dx`
     /// (N·s/m²). Below the seat (penalty contact) the film stays at its contact value.
     #[inline(always)]
-    pub fn coefficient(&self, x: f64) -> (f64, f64) {
-        if self.squeeze_coef == 0.0 {
-            return (self.constant_n_s_m, 0.0);
+    pub fn coefficient(&self, x: R) -> (R, R) {
+        let zero = R::splat(0.0);
+        let no_film = self.squeeze_coef.eq(zero);
+        if R::all(no_film) {
+            return (self.constant_n_s_m, zero);
         }
-        let gap = x.max(0.0) + self.x_rough_m;
+        let gap = x.max(zero) + self.x_rough_m;
         let squeeze = self.squeeze_coef / (gap * gap.sqrt());
-        let slope = if x > 0.0 { -1.5 * squeeze / gap } else { 0.0 };
-        (self.constant_n_s_m + squeeze, slope)
+        let slope = R::select(x.gt(zero), squeeze * (-1.5) / gap, zero);
+        (
+            R::select(no_film, self.constant_n_s_m, self.constant_n_s_m + squeeze),
+            R::select(no_film, zero, slope),
+        )
     }
 }
 

@@ -1,31 +1,48 @@
 //! Solenoid magnet force on the valve core (paper eq 3-5).
 
+use crate::lanes::{Lanes, Real};
 use crate::params::{MagnetLaw, ValveParams};
 
-/// Magnet force law, closing the valve (acts in −x).
+/// Magnet force law, closing the valve (acts in −x); `R` is `f64` or [`Lanes`] of several
+/// trajectories' magnets of one law ([`Magnet::lanes`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Magnet {
+pub struct Magnet<R = f64> {
     law: MagnetLaw,
     /// `K_i` (N/A).
-    ki: f64,
+    ki: R,
     /// `K_xv` (N/m), linear law only.
-    kxv: f64,
+    kxv: R,
     /// `l_0` (m), reluctance law only.
-    l0: f64,
+    l0: R,
     /// Saturation knee `I_k` (A) and span `I_w` (A).
-    sat_knee_a: f64,
-    sat_span_a: f64,
+    sat_knee_a: R,
+    sat_span_a: R,
+}
+
+impl<const L: usize> Magnet<Lanes<L>> {
+    /// The magnets of `L` trajectories, one per lane; `None` unless they share a law.
+    pub fn lanes(each: [&Magnet; L]) -> Option<Self> {
+        let law = each[0].law;
+        each.iter().all(|m| m.law == law).then(|| Magnet {
+            law,
+            ki: Lanes::from_fn(|l| each[l].ki),
+            kxv: Lanes::from_fn(|l| each[l].kxv),
+            l0: Lanes::from_fn(|l| each[l].l0),
+            sat_knee_a: Lanes::from_fn(|l| each[l].sat_knee_a),
+            sat_span_a: Lanes::from_fn(|l| each[l].sat_span_a),
+        })
+    }
 }
 
 /// Magnet force and its partial derivatives at one operating point.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MagnetForce {
+pub struct MagnetForce<R = f64> {
     /// Force magnitude `F_e` (N), closing.
-    pub force_n: f64,
+    pub force_n: R,
     /// `∂F_e/∂x` (N/m).
-    pub d_dx: f64,
+    pub d_dx: R,
     /// `∂F_e/∂I` (N/A).
-    pub d_di: f64,
+    pub d_di: R,
 }
 
 impl Magnet {
@@ -41,30 +58,37 @@ impl Magnet {
         }
     }
 
-    /// The current the flux follows (A) and its derivative in `I` (-): `I` itself up to the knee
-    /// `I_k`, then `I_k + I_w tanh((I − I_k)/I_w)` (odd in `I`), tangent to the line at the knee
-    /// and bounded by `I_k + I_w`: the iron saturates (docs/model.md §2, "Saturation").
-    #[inline]
-    pub fn effective_current(&self, current_a: f64) -> (f64, f64) {
-        let over = current_a.abs() - self.sat_knee_a;
-        if over <= 0.0 {
-            return (current_a, 1.0);
-        }
-        let th = (over / self.sat_span_a).tanh();
-        (
-            (self.sat_knee_a + self.sat_span_a * th).copysign(current_a),
-            1.0 - th * th,
-        )
-    }
-
     /// Whether `current_a` (A) is beyond the linear range (the saturation is an estimate there).
     pub fn saturates(&self, current_a: f64) -> bool {
         current_a.abs() > self.sat_knee_a
     }
+}
+
+impl<R: Real> Magnet<R> {
+    /// The current the flux follows (A) and its derivative in `I` (-): `I` itself up to the knee
+    /// `I_k`, then `I_k + I_w tanh((I − I_k)/I_w)` (odd in `I`), tangent to the line at the knee
+    /// and bounded by `I_k + I_w`: the iron saturates (docs/model.md §2, "Saturation").
+    #[inline(always)]
+    pub fn effective_current(&self, current_a: R) -> (R, R) {
+        let over = current_a.abs() - self.sat_knee_a;
+        let linear = over.le(R::splat(0.0));
+        let one = R::splat(1.0);
+        if R::all(linear) {
+            return (current_a, one);
+        }
+        let th = (over / self.sat_span_a).map(f64::tanh);
+        let magnitude = self.sat_knee_a + self.sat_span_a * th;
+        // `copysign` for a positive magnitude (a current beyond the knee is not ±0).
+        let saturated = R::select(current_a.lt(R::splat(0.0)), -magnitude, magnitude);
+        (
+            R::select(linear, current_a, saturated),
+            R::select(linear, one, one - th * th),
+        )
+    }
 
     /// Force at coil current `current_a` (A) and core position `x_m` (m).
-    #[inline]
-    pub fn force(&self, current_a: f64, x_m: f64) -> MagnetForce {
+    #[inline(always)]
+    pub fn force(&self, current_a: R, x_m: R) -> MagnetForce<R> {
         let (current_a, slope) = self.effective_current(current_a);
         match self.law {
             MagnetLaw::Linear => MagnetForce {
@@ -78,7 +102,7 @@ impl Magnet {
                 let r2 = r * r;
                 MagnetForce {
                     force_n: self.ki * current_a * r2,
-                    d_dx: -2.0 * self.ki * current_a * r2 / (self.l0 + x_m),
+                    d_dx: self.ki * (-2.0) * current_a * r2 / (self.l0 + x_m),
                     d_di: self.ki * r2 * slope,
                 }
             }

@@ -10,34 +10,47 @@
 //! For a closing gap (`c/A ≫ Δp`) it is laminar, `q ∝ A^(3/2) Δp`; for `Δp ≫ p_cr` it is the
 //! turbulent law.
 
+use crate::lanes::{Lanes, Real};
 use crate::params::{FluidParams, ValveParams};
 
-/// Orifice constants, computed once per parameter set.
+/// Orifice constants, computed once per parameter set; `R` is `f64`, or [`Lanes`] of several
+/// trajectories' orifices ([`Orifice::lanes`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Orifice {
+pub struct Orifice<R = f64> {
     /// `K = C_d sqrt(2/ρ)` (m^1.5/kg^0.5).
-    k: f64,
+    k: R,
     /// `c²` of the laminar transition (Pa² m⁴).
-    c2: f64,
+    c2: R,
     /// `p_floor²` (Pa²).
-    floor2: f64,
+    floor2: R,
 }
 
 /// Flow and its first and second partial derivatives in area `A` and pressure drop `Δp`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct OrificeFlow {
+pub struct OrificeFlow<R = f64> {
     /// Volume flow `q` (m³/s), positive from inlet to outlet.
-    pub q: f64,
+    pub q: R,
     /// `∂q/∂A` (m/s).
-    pub q_a: f64,
+    pub q_a: R,
     /// `∂q/∂Δp` (m³/(s·Pa)).
-    pub q_dp: f64,
+    pub q_dp: R,
     /// `∂²q/∂A²`.
-    pub q_aa: f64,
+    pub q_aa: R,
     /// `∂²q/∂A∂Δp`.
-    pub q_adp: f64,
+    pub q_adp: R,
     /// `∂²q/∂Δp²`.
-    pub q_dpdp: f64,
+    pub q_dpdp: R,
+}
+
+impl<const L: usize> Orifice<Lanes<L>> {
+    /// The orifices of `L` trajectories, one per lane.
+    pub fn lanes(each: [&Orifice; L]) -> Self {
+        Orifice {
+            k: Lanes::from_fn(|l| each[l].k),
+            c2: Lanes::from_fn(|l| each[l].c2),
+            floor2: Lanes::from_fn(|l| each[l].floor2),
+        }
+    }
 }
 
 impl Orifice {
@@ -73,12 +86,24 @@ impl Orifice {
         let t = area_m2 * area_m2 * (dp_pa * dp_pa + self.floor2) + self.c2;
         self.k * dp_pa * area_m2 * area_m2.sqrt() / t.sqrt().sqrt()
     }
+}
 
-    /// Flow with first and second derivatives (for the Jacobian of the transient flow force).
-    #[inline]
-    pub fn flow_with_derivatives(&self, area_m2: f64, dp_pa: f64) -> OrificeFlow {
-        if area_m2 <= 0.0 {
-            return OrificeFlow::default();
+impl<R: Real> Orifice<R> {
+    /// Flow with first and second derivatives (for the Jacobian of the transient flow force);
+    /// all 0 where the area is not positive.
+    #[inline(always)]
+    pub fn flow_with_derivatives(&self, area_m2: R, dp_pa: R) -> OrificeFlow<R> {
+        let shut = area_m2.le(R::splat(0.0));
+        if R::all(shut) {
+            let zero = R::splat(0.0);
+            return OrificeFlow {
+                q: zero,
+                q_a: zero,
+                q_dp: zero,
+                q_aa: zero,
+                q_adp: zero,
+                q_dpdp: zero,
+            };
         }
         let (w, u, k) = (area_m2, dp_pa, self.k);
         let w2 = w * w;
@@ -86,20 +111,34 @@ impl Orifice {
         let pp = u * u + self.floor2;
         let t = w2 * pp + self.c2;
         // One division, started alongside the two square roots instead of after them.
-        let inv_t = 1.0 / t;
+        let inv_t = R::splat(1.0) / t;
         let t_m14 = inv_t.sqrt().sqrt(); // T^(-1/4)
         let t_m54 = t_m14 * inv_t; // T^(-5/4)
         let t_m94 = t_m54 * inv_t; // T^(-9/4)
-        let n1 = w2 * (0.5 * u * u + self.floor2) + self.c2; // T − A²Δp²/2
-        let n2 = t + 0.5 * self.c2;
+        let half_u2 = u * u * 0.5;
+        let n1 = w2 * (half_u2 + self.floor2) + self.c2; // T − A²Δp²/2
+        let n2 = t + self.c2 * 0.5;
         let w32 = w * sw;
-        OrificeFlow {
+        let flow = OrificeFlow {
             q: k * u * w32 * t_m14,
             q_dp: k * w32 * t_m54 * n1,
             q_a: k * u * sw * t_m54 * n2,
-            q_dpdp: k * w32 * w2 * u * t_m94 * (1.25 * w2 * u * u - 1.5 * t),
-            q_adp: k * sw * t_m94 * (1.5 * t * n1 - 2.5 * w2 * pp * n1 + 2.0 * w2 * (0.5 * u * u + self.floor2) * t),
-            q_aa: k * u / sw * t_m94 * (0.5 * t * n2 - 2.5 * w2 * pp * n2 + 2.0 * w2 * pp * t),
+            q_dpdp: k * w32 * w2 * u * t_m94 * (w2 * 1.25 * u * u - t * 1.5),
+            q_adp: k * sw * t_m94 * (t * 1.5 * n1 - w2 * 2.5 * pp * n1 + w2 * 2.0 * (half_u2 + self.floor2) * t),
+            q_aa: k * u / sw * t_m94 * (t * 0.5 * n2 - w2 * 2.5 * pp * n2 + w2 * 2.0 * pp * t),
+        };
+        if !R::any(shut) {
+            return flow;
+        }
+        let zero = R::splat(0.0);
+        let pick = |v: R| R::select(shut, zero, v);
+        OrificeFlow {
+            q: pick(flow.q),
+            q_a: pick(flow.q_a),
+            q_dp: pick(flow.q_dp),
+            q_aa: pick(flow.q_aa),
+            q_adp: pick(flow.q_adp),
+            q_dpdp: pick(flow.q_dpdp),
         }
     }
 }

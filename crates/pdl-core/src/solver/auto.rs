@@ -57,6 +57,57 @@ impl<const N: usize> DenseOutput<N> for Auto<N> {
     }
 }
 
+impl<const N: usize> Auto<N> {
+    /// Before an attempt: make a pending switch, and note which method makes this attempt.
+    #[inline(always)]
+    fn prepare(&mut self, stats: &mut Stats) {
+        if self.switch_pending {
+            self.switch_pending = false;
+            self.implicit_active = !self.implicit_active;
+            self.stiff_count = 0;
+            self.nonstiff_count = 0;
+            self.explicit.invalidate();
+            self.implicit.invalidate();
+            stats.method_switches += 1;
+        }
+        self.last_implicit = self.implicit_active;
+    }
+
+    /// After an explicit attempt: count it stiff or not, and ask for the switch after enough.
+    #[inline(always)]
+    fn count_stiffness(&mut self) {
+        if self.explicit.h_rho > STIFF_H_RHO {
+            self.stiff_count += 1;
+            self.nonstiff_count = 0;
+            if self.stiff_count >= TO_IMPLICIT {
+                self.switch_pending = true;
+            }
+        } else {
+            self.nonstiff_count += 1;
+            if self.nonstiff_count >= RESET_STIFF_COUNT {
+                self.stiff_count = 0;
+            }
+        }
+    }
+}
+
+/// `auto` in lanes: its explicit attempts are DP5's, made in lanes; its implicit ones alone.
+impl<const N: usize> super::lanes::LaneStepper<super::dp5::Dp5Tableau, N, 7, 5> for Auto<N> {
+    #[inline(always)]
+    fn explicit(&mut self, stats: &mut Stats) -> Option<&mut Dp5<N>> {
+        self.prepare(stats);
+        (!self.implicit_active).then_some(&mut self.explicit)
+    }
+    #[inline(always)]
+    fn erk(&mut self) -> &mut Dp5<N> {
+        &mut self.explicit
+    }
+    #[inline(always)]
+    fn explicit_done(&mut self) {
+        self.count_stiffness();
+    }
+}
+
 impl<const N: usize> Stepper<N> for Auto<N> {
     #[inline(always)]
     fn error_exponent(&self) -> u32 {
@@ -92,16 +143,7 @@ impl<const N: usize> Stepper<N> for Auto<N> {
         h: f64,
         stats: &mut Stats,
     ) -> Result<Attempt<N>, SolverError> {
-        if self.switch_pending {
-            self.switch_pending = false;
-            self.implicit_active = !self.implicit_active;
-            self.stiff_count = 0;
-            self.nonstiff_count = 0;
-            self.explicit.invalidate();
-            self.implicit.invalidate();
-            stats.method_switches += 1;
-        }
-        self.last_implicit = self.implicit_active;
+        self.prepare(stats);
         if self.implicit_active {
             let a = self.implicit.attempt(sys, mode, t, y, h, stats)?;
             let scales = sys.scales();
@@ -115,18 +157,7 @@ impl<const N: usize> Stepper<N> for Auto<N> {
             Ok(a)
         } else {
             let a = self.explicit.attempt(sys, mode, t, y, h, stats)?;
-            if self.explicit.h_rho > STIFF_H_RHO {
-                self.stiff_count += 1;
-                self.nonstiff_count = 0;
-                if self.stiff_count >= TO_IMPLICIT {
-                    self.switch_pending = true;
-                }
-            } else {
-                self.nonstiff_count += 1;
-                if self.nonstiff_count >= RESET_STIFF_COUNT {
-                    self.stiff_count = 0;
-                }
-            }
+            self.count_stiffness();
             Ok(a)
         }
     }

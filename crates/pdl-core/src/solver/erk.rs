@@ -96,7 +96,7 @@ impl<T: Tableau, const N: usize, const K: usize, const F: usize> Erk<T, N, K, F>
 
     /// `h Σ_j a_j k_j` over a non-empty row, summed left to right.
     #[inline(always)]
-    fn sum_h(k: &[Vector<N>; K], row: Row, h: f64) -> Vector<N> {
+    pub(crate) fn sum_h(k: &[Vector<N>; K], row: Row, h: f64) -> Vector<N> {
         let (&(j0, a0), rest) = row.split_first().expect("a tableau row has an entry");
         if rest.is_empty() && T::ONE_TERM_H_FIRST {
             return k[j0] * (a0 * h);
@@ -106,6 +106,65 @@ impl<T: Tableau, const N: usize, const K: usize, const F: usize> Erk<T, N, K, F>
             s += k[j] * a;
         }
         s * h
+    }
+}
+
+impl<T: Tableau, const N: usize, const K: usize, const F: usize> Erk<T, N, K, F> {
+    /// Before an attempt from `(t, y)`: stage 0, `f(t, y)`, unless the last step left it.
+    #[inline(always)]
+    pub(crate) fn begin<S: HybridSystem<N>>(
+        &mut self,
+        sys: &S,
+        mode: &S::Mode,
+        t: f64,
+        y: &Vector<N>,
+        stats: &mut Stats,
+    ) {
+        if !self.f0_valid {
+            self.k[0] = sys.rhs(t, y, mode);
+            stats.rhs_evals += 1;
+            self.f0_valid = true;
+        }
+    }
+
+    /// After the stages `1..STAGES` of an attempt of size `h` from `(t, y)` are in `self.k`
+    /// (computed here or in lanes, [`super::lanes`]): its end state `y1`, the error estimates
+    /// `err` (and `err2`), the stiffness estimate from `y_before_last`, the interpolant.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn end<S: HybridSystem<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &Vector<N>,
+        h: f64,
+        y1: Vector<N>,
+        y_before_last: &Vector<N>,
+        err: Vector<N>,
+        err2: Option<Vector<N>>,
+        stats: &mut Stats,
+    ) -> Attempt<N> {
+        let last = T::STAGES - 1;
+        let k = &self.k;
+        stats.rhs_evals += last as u64;
+        if T::STIFFNESS_TEST && self.track_stiffness {
+            // The last two stages are both at t + h: ‖f(y1) − f(y_{s−1})‖ / ‖y1 − y_{s−1}‖
+            // estimates ρ(J) (DOPRI5).
+            let scales = sys.scales();
+            let dk = (k[last] - k[last - 1]).component_div(&scales).norm();
+            let dy = (y1 - y_before_last).component_div(&scales).norm();
+            self.h_rho = if dy > 0.0 { h * dk / dy } else { 0.0 };
+        }
+        if let Some(e2) = err2 {
+            self.err2 = e2;
+        }
+        self.y0 = *y;
+        self.y1 = y1;
+        self.t0 = t;
+        self.t1 = t + h;
+        self.h = h;
+        T::after_attempt(self);
+        Attempt { y1, err }
     }
 }
 
@@ -156,11 +215,7 @@ impl<T: Tableau, const N: usize, const K: usize, const F: usize> Stepper<N> for 
         h: f64,
         stats: &mut Stats,
     ) -> Result<Attempt<N>, SolverError> {
-        if !self.f0_valid {
-            self.k[0] = sys.rhs(t, y, mode);
-            stats.rhs_evals += 1;
-            self.f0_valid = true;
-        }
+        self.begin(sys, mode, t, y, stats);
         let last = T::STAGES - 1;
         // The stages go straight into the step's state (a copy on the stack, stored at the end,
         // cost 1-2 % more instructions); stage `last − 1`'s input is kept for the stiffness test.
@@ -182,26 +237,9 @@ impl<T: Tableau, const N: usize, const K: usize, const F: usize> Stepper<N> for 
         stages!(1 2 3 4 5 6 7 8 9 10 11);
         let y1 = y + Self::sum_h(k, T::A[last], h);
         k[last] = sys.rhs(t + h, &y1, mode);
-        stats.rhs_evals += last as u64;
-        if T::STIFFNESS_TEST && self.track_stiffness {
-            // The last two stages are both at t + h: ‖f(y1) − f(y_{s−1})‖ / ‖y1 − y_{s−1}‖
-            // estimates ρ(J) (DOPRI5).
-            let scales = sys.scales();
-            let dk = (k[last] - k[last - 1]).component_div(&scales).norm();
-            let dy = (y1 - y_before_last).component_div(&scales).norm();
-            self.h_rho = if dy > 0.0 { h * dk / dy } else { 0.0 };
-        }
         let err = Self::sum_h(k, T::E, h);
-        if let Some(e2) = T::E2 {
-            self.err2 = Self::sum_h(k, e2, h);
-        }
-        self.y0 = *y;
-        self.y1 = y1;
-        self.t0 = t;
-        self.t1 = t + h;
-        self.h = h;
-        T::after_attempt(self);
-        Ok(Attempt { y1, err })
+        let err2 = T::E2.map(|e2| Self::sum_h(k, e2, h));
+        Ok(self.end(sys, t, y, h, y1, &y_before_last, err, err2, stats))
     }
 
     fn second_error(&self) -> Option<&Vector<N>> {

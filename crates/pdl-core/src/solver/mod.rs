@@ -13,6 +13,7 @@ mod dop853;
 mod dp5;
 mod erk;
 mod events;
+pub mod lanes;
 pub mod lu;
 mod rosenbrock;
 mod tsit5;
@@ -541,6 +542,25 @@ where
     Ok(driver.solution())
 }
 
+/// A step the loop is about to attempt ([`Driver::next`]).
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    /// The step size (s), cut to land on the next breakpoint.
+    h_try: f64,
+    /// Whether the step ends on the breakpoint `t_stop`.
+    hits_stop: bool,
+    /// The next breakpoint or the end (s).
+    t_stop: f64,
+}
+
+/// What the loop does next.
+enum Next {
+    /// Attempt this step.
+    Attempt(Pending),
+    /// The run finished or paused.
+    Done(Progress),
+}
+
 /// A breakpoint due at the current time that a pause held back.
 #[derive(Debug, Clone, Copy)]
 enum Held {
@@ -665,13 +685,37 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         R: Recorder<N, S::Mode>,
         P: FnMut(f64, &S::Mode) -> bool + ?Sized,
     {
+        loop {
+            match self.next(recorder, pause)? {
+                Next::Done(progress) => return Ok(progress),
+                Next::Attempt(pending) => {
+                    let lp = &mut self.lp;
+                    let attempt = self
+                        .stepper
+                        .attempt(lp.sys, &lp.mode, lp.t, &lp.y, pending.h_try, &mut lp.stats);
+                    if let Some(progress) = self.finish(pending, attempt, recorder, pause)? {
+                        return Ok(progress);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The loop up to its next step attempt: breakpoints due now are applied, the limits checked
+    /// and the step size chosen; or the run is done (or paused). A lane integrator
+    /// ([`lanes`]) makes the attempt of several runs at once between this and [`Driver::finish`].
+    #[inline(always)]
+    fn next<R, P>(&mut self, recorder: &mut R, pause: &mut P) -> Result<Next, Box<Failure<N, S::Mode>>>
+    where
+        R: Recorder<N, S::Mode>,
+        P: FnMut(f64, &S::Mode) -> bool + ?Sized,
+    {
         if let Some(held) = self.held.take() {
             self.apply_breakpoint(held, recorder)?;
         }
         let (sys, opts, t_end, fixed) = (self.lp.sys, self.lp.opts, self.t_end, self.fixed);
         while self.lp.t < t_end && self.lp.terminal.is_none() {
             let lp = &mut self.lp;
-            let stepper = &mut self.stepper;
             if recorder.stop_requested() {
                 return Err(lp.fail(SolverError::Interrupted { t_s: lp.t }));
             }
@@ -688,12 +732,12 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
                 // breakpoint is due now, not after a zero-length step (which Rosenbrock cannot take).
                 if pause(lp.t, &lp.mode) {
                     self.held = Some(Held::Now);
-                    return Ok(Progress::Paused);
+                    return Ok(Next::Done(Progress::Paused));
                 }
                 self.apply_breakpoint(Held::Now, recorder)?;
                 continue;
             }
-            let mut h = if fixed {
+            let h = if fixed {
                 opts.fixed_step_s
             } else {
                 self.h.min(opts.h_max_s)
@@ -701,90 +745,119 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
             // Land exactly on a breakpoint rather than leave a sliver step before it.
             let hits_stop = lp.t + 1.01 * h >= t_stop;
             let h_try = if hits_stop { t_stop - lp.t } else { h };
+            return Ok(Next::Attempt(Pending {
+                h_try,
+                hits_stop,
+                t_stop,
+            }));
+        }
+        Ok(Next::Done(Progress::Finished))
+    }
 
-            let attempt = stepper.attempt(sys, &lp.mode, lp.t, &lp.y, h_try, &mut lp.stats);
-            let (y1, err_norm) = match attempt {
-                Ok(a) => {
-                    let mut e = lp.error_norm(&a.err, &a.y1);
-                    if let Some(second) = stepper.second_error() {
-                        e = stepper.combine_error_norms(e, lp.error_norm(second, &a.y1));
-                    }
-                    (
-                        a.y1,
-                        if e.is_finite() && a.y1.iter().all(|v| v.is_finite()) {
-                            e
-                        } else {
-                            f64::INFINITY
-                        },
-                    )
+    /// The rest of the loop after the attempt [`Driver::next`] asked for: accept or reject,
+    /// locate events and apply them, and the breakpoint the step ended on. `Some` when the run
+    /// paused there.
+    #[inline(always)]
+    fn finish<R, P>(
+        &mut self,
+        pending: Pending,
+        attempt: Result<Attempt<N>, SolverError>,
+        recorder: &mut R,
+        pause: &mut P,
+    ) -> Result<Option<Progress>, Box<Failure<N, S::Mode>>>
+    where
+        R: Recorder<N, S::Mode>,
+        P: FnMut(f64, &S::Mode) -> bool + ?Sized,
+    {
+        let (sys, opts, t_end, fixed) = (self.lp.sys, self.lp.opts, self.t_end, self.fixed);
+        let Pending {
+            h_try,
+            hits_stop,
+            t_stop,
+        } = pending;
+        let lp = &mut self.lp;
+        let stepper = &mut self.stepper;
+        let (y1, err_norm) = match attempt {
+            Ok(a) => {
+                let mut e = lp.error_norm(&a.err, &a.y1);
+                if let Some(second) = stepper.second_error() {
+                    e = stepper.combine_error_norms(e, lp.error_norm(second, &a.y1));
                 }
-                Err(SolverError::SingularMatrix { .. }) => (lp.y, f64::INFINITY),
-                Err(e) => return Err(lp.fail(e)),
-            };
-
-            if fixed && !err_norm.is_finite() {
-                return Err(lp.fail(SolverError::NonFinite { t_s: lp.t }));
-            }
-            if err_norm > 1.0 && !fixed {
-                lp.stats.rejected += 1;
-                let factor = if err_norm.is_finite() {
-                    (SAFETY * inverse_root(err_norm, stepper.error_exponent())).max(FAC_MIN)
-                } else {
-                    0.25
-                };
-                h = h_try * factor;
-                self.h = h;
-                self.last_rejected = true;
-                if h < opts.h_min_s {
-                    let error = if err_norm.is_finite() {
-                        SolverError::StepSizeTooSmall { t_s: lp.t, h_s: h }
+                (
+                    a.y1,
+                    if e.is_finite() && a.y1.iter().all(|v| v.is_finite()) {
+                        e
                     } else {
-                        SolverError::NonFinite { t_s: lp.t }
-                    };
-                    return Err(lp.fail(error));
-                }
-                continue;
+                        f64::INFINITY
+                    },
+                )
             }
+            Err(SolverError::SingularMatrix { .. }) => (lp.y, f64::INFINITY),
+            Err(e) => return Err(lp.fail(e)),
+        };
 
-            lp.stats.accepted += 1;
-            let fac_max = if self.last_rejected { 1.0 } else { FAC_MAX };
-            self.last_rejected = false;
-            let factor = (SAFETY * inverse_root(err_norm.max(1e-10), stepper.error_exponent())).clamp(FAC_MIN, fac_max);
-            self.h = h_try * factor;
+        if fixed && !err_norm.is_finite() {
+            return Err(lp.fail(SolverError::NonFinite { t_s: lp.t }));
+        }
+        if err_norm > 1.0 && !fixed {
+            lp.stats.rejected += 1;
+            let factor = if err_norm.is_finite() {
+                (SAFETY * inverse_root(err_norm, stepper.error_exponent())).max(FAC_MIN)
+            } else {
+                0.25
+            };
+            let h = h_try * factor;
+            self.h = h;
+            self.last_rejected = true;
+            if h < opts.h_min_s {
+                let error = if err_norm.is_finite() {
+                    SolverError::StepSizeTooSmall { t_s: lp.t, h_s: h }
+                } else {
+                    SolverError::NonFinite { t_s: lp.t }
+                };
+                return Err(lp.fail(error));
+            }
+            return Ok(None);
+        }
 
-            let t1 = if hits_stop { t_stop } else { lp.t + h_try };
-            stepper.prepare_dense(sys, &lp.mode, &mut lp.stats);
-            let g1 = sys.guards(t1, &y1, &lp.mode);
-            match events::first_crossing(sys, &lp.mode, &*stepper, &self.g0, &g1, &lp.floor, opts.event_tol_s) {
-                Some((t_event, guard)) => {
-                    stepper.truncate(t_event);
-                    recorder.on_step(&lp.mode, &*stepper);
-                    lp.t = t_event;
-                    lp.y = stepper.eval(t_event);
-                    lp.fire(guard, recorder)?;
-                    stepper.invalidate();
-                    self.g0 = lp.settle(recorder)?;
-                }
-                None => {
-                    recorder.on_step(&lp.mode, &*stepper);
-                    lp.t = t1;
-                    lp.y = y1;
-                    stepper.accepted();
-                    self.g0 = g1;
-                    if hits_stop && t_stop < t_end {
-                        let held = Held::AfterStep {
-                            events_before: lp.stats.total_events(),
-                        };
-                        if pause(lp.t, &lp.mode) {
-                            self.held = Some(held);
-                            return Ok(Progress::Paused);
-                        }
-                        self.apply_breakpoint(held, recorder)?;
+        lp.stats.accepted += 1;
+        let fac_max = if self.last_rejected { 1.0 } else { FAC_MAX };
+        self.last_rejected = false;
+        let factor = (SAFETY * inverse_root(err_norm.max(1e-10), stepper.error_exponent())).clamp(FAC_MIN, fac_max);
+        self.h = h_try * factor;
+
+        let t1 = if hits_stop { t_stop } else { lp.t + h_try };
+        stepper.prepare_dense(sys, &lp.mode, &mut lp.stats);
+        let g1 = sys.guards(t1, &y1, &lp.mode);
+        match events::first_crossing(sys, &lp.mode, &*stepper, &self.g0, &g1, &lp.floor, opts.event_tol_s) {
+            Some((t_event, guard)) => {
+                stepper.truncate(t_event);
+                recorder.on_step(&lp.mode, &*stepper);
+                lp.t = t_event;
+                lp.y = stepper.eval(t_event);
+                lp.fire(guard, recorder)?;
+                stepper.invalidate();
+                self.g0 = lp.settle(recorder)?;
+            }
+            None => {
+                recorder.on_step(&lp.mode, &*stepper);
+                lp.t = t1;
+                lp.y = y1;
+                stepper.accepted();
+                self.g0 = g1;
+                if hits_stop && t_stop < t_end {
+                    let held = Held::AfterStep {
+                        events_before: lp.stats.total_events(),
+                    };
+                    if pause(lp.t, &lp.mode) {
+                        self.held = Some(held);
+                        return Ok(Some(Progress::Paused));
                     }
+                    self.apply_breakpoint(held, recorder)?;
                 }
             }
         }
-        Ok(Progress::Finished)
+        Ok(None)
     }
 
     fn solution(&self) -> Solution<N, S::Mode> {

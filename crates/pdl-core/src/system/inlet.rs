@@ -3,6 +3,7 @@
 //! what lies downstream of the valve.
 
 use super::Guards;
+use crate::lanes::{Lanes, Real};
 use crate::params::{ContactModel, FluidParams, ValveParams};
 use crate::physics::damping::CoreDamping;
 use crate::physics::inlet_valve::SeatGeometry;
@@ -90,6 +91,53 @@ pub enum Zone {
     AboveStop,
 }
 
+/// A [`Zone`] as masks, lane by lane (`M` is `bool` for one trajectory): which smooth branch of
+/// the position each lane's law takes. Capped is none of the three.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ZoneMask<M> {
+    /// [`Zone::BelowSeat`].
+    pub below_seat: M,
+    /// [`Zone::Throttling`].
+    pub throttling: M,
+    /// [`Zone::AboveStop`].
+    pub above_stop: M,
+}
+
+impl Zone {
+    /// The zone as the masks of the generic law.
+    #[inline(always)]
+    pub fn mask(self) -> ZoneMask<bool> {
+        ZoneMask {
+            below_seat: self == Zone::BelowSeat,
+            throttling: self == Zone::Throttling,
+            above_stop: self == Zone::AboveStop,
+        }
+    }
+}
+
+/// A [`Core`] mode as masks, lane by lane; Stuck is none of the three.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CoreMask<M> {
+    /// [`Core::Seated`].
+    pub seated: M,
+    /// [`Core::FullOpen`].
+    pub full_open: M,
+    /// [`Core::Free`].
+    pub free: M,
+}
+
+impl Core {
+    /// The core mode as the masks of the generic law.
+    #[inline(always)]
+    pub fn mask(self) -> CoreMask<bool> {
+        CoreMask {
+            seated: self == Core::Seated,
+            full_open: self == Core::FullOpen,
+            free: self == Core::Free,
+        }
+    }
+}
+
 /// Guard slot of the lower bound of the position zone.
 pub const G_ZONE_LO: usize = 0;
 /// Guard slot of the upper bound of the position zone.
@@ -143,82 +191,131 @@ pub mod event {
     pub const BREAKAWAY: usize = 10;
 }
 
-/// The valve core, with every derived constant computed once.
+/// The valve core, with every derived constant computed once; `R` is `f64`, or [`Lanes`] of
+/// several trajectories' cores of one contact model ([`InletValve::lanes`]), for the smooth law
+/// (flow, forces); modes, guards and resets are one trajectory's.
 #[derive(Debug, Clone)]
-pub struct InletValve {
-    pub(crate) geometry: SeatGeometry,
-    pub(crate) orifice: Orifice,
-    pub(crate) magnet: Magnet,
+pub struct InletValve<R = f64> {
+    /// Pressure area `A_s` (m²), eq 9.
+    pub(crate) pressure_area_m2: R,
+    /// Slope of the flow area `dA_j/dx` (m), eq 19.
+    pub(crate) flow_area_slope_m: R,
+    /// Bore area, the flow area's cap (m²).
+    pub(crate) bore_area_m2: R,
+    pub(crate) orifice: Orifice<R>,
+    pub(crate) magnet: Magnet<R>,
     pub(crate) contact: ContactModel,
     /// `k_s` (N/m).
-    pub(crate) ks: f64,
+    pub(crate) ks: R,
     /// `k_s (x_0 + x_m)`: spring force at the seat (N).
-    pub(crate) spring_at_seat_n: f64,
+    pub(crate) spring_at_seat_n: R,
     /// Stroke `x_m` (m).
-    pub(crate) xm: f64,
+    pub(crate) xm: R,
     /// Flow-area cap opening, at most `x_m` (m).
-    pub(crate) x_cap: f64,
+    pub(crate) x_cap: R,
     /// Core mass (kg).
-    pub(crate) mass: f64,
+    pub(crate) mass: R,
     /// Its inverse (1/kg): the right-hand side multiplies instead of dividing.
-    pub(crate) inv_mass: f64,
+    pub(crate) inv_mass: R,
     /// Viscous damping from the fluid and `valve.b` (docs/model.md §2.2).
-    pub(crate) damping: CoreDamping,
+    pub(crate) damping: CoreDamping<R>,
     /// `2 C_d² cos φ` of the steady flow force (-).
-    pub(crate) k_flow_force: f64,
+    pub(crate) k_flow_force: R,
     /// `ρ L` of the transient flow force (kg/m²).
-    pub(crate) rho_l: f64,
+    pub(crate) rho_l: R,
     /// Leakage area (m²).
-    pub(crate) leak_area: f64,
-    restitution: f64,
-    v_stick: f64,
+    pub(crate) leak_area: R,
+    restitution: R,
+    v_stick: R,
     /// Coulomb friction `F_c sign(v)` of a core sliding open and closed (N): `±F_c`, both
     /// exactly +0 without friction.
-    friction_opening_n: f64,
+    friction_opening_n: R,
     /// See `friction_opening_n`.
-    friction_closing_n: f64,
+    friction_closing_n: R,
     /// Static friction `F_st ≥ F_c` (N); 0 turns the friction model off.
-    stiction_n: f64,
-    pub(crate) penalty_k: f64,
-    pub(crate) penalty_c: f64,
+    stiction_n: R,
+    pub(crate) penalty_k: R,
+    pub(crate) penalty_c: R,
     /// Offset from a stop after a reset, so a re-impact is seen as a sign change (m).
-    pub(crate) nudge_m: f64,
+    pub(crate) nudge_m: R,
+}
+
+impl<const L: usize> InletValve<Lanes<L>> {
+    /// The cores of `L` trajectories, one per lane; `None` unless they share their contact
+    /// model and magnet law (the structure of the law, which lanes cannot mix).
+    pub fn lanes(each: [&InletValve; L]) -> Option<Self> {
+        let contact = each[0].contact;
+        if each.iter().any(|v| v.contact != contact) {
+            return None;
+        }
+        macro_rules! pack {
+            ($f:ident) => {
+                Lanes::from_fn(|l| each[l].$f)
+            };
+        }
+        Some(InletValve {
+            pressure_area_m2: pack!(pressure_area_m2),
+            flow_area_slope_m: pack!(flow_area_slope_m),
+            bore_area_m2: pack!(bore_area_m2),
+            orifice: Orifice::lanes(each.map(|v| &v.orifice)),
+            magnet: Magnet::lanes(each.map(|v| &v.magnet))?,
+            contact,
+            ks: pack!(ks),
+            spring_at_seat_n: pack!(spring_at_seat_n),
+            xm: pack!(xm),
+            x_cap: pack!(x_cap),
+            mass: pack!(mass),
+            inv_mass: pack!(inv_mass),
+            damping: CoreDamping::lanes(each.map(|v| &v.damping)),
+            k_flow_force: pack!(k_flow_force),
+            rho_l: pack!(rho_l),
+            leak_area: pack!(leak_area),
+            restitution: pack!(restitution),
+            v_stick: pack!(v_stick),
+            friction_opening_n: pack!(friction_opening_n),
+            friction_closing_n: pack!(friction_closing_n),
+            stiction_n: pack!(stiction_n),
+            penalty_k: pack!(penalty_k),
+            penalty_c: pack!(penalty_c),
+            nudge_m: pack!(nudge_m),
+        })
+    }
 }
 
 /// The forces on the free core at one instant (eq 14), term by term, so the net force and its
 /// partial derivatives come from one law ([`InletValve::forces`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CoreForces {
+pub struct CoreForces<R = f64> {
     /// The magnet's closing force and its partials.
-    pub magnet: crate::physics::magnet::MagnetForce,
+    pub magnet: crate::physics::magnet::MagnetForce<R>,
     /// Spring force `k_s (x_0 + x_m − x)` (N), opening.
-    pub spring_n: f64,
+    pub spring_n: R,
     /// `A_s − 2 C_d² cos φ A_j(x)` (m²): the hydrostatic less the steady flow force per Pa.
-    pub pressure_coef_m2: f64,
+    pub pressure_coef_m2: R,
     /// The pressure drop it acts on (Pa).
-    pub dp_pa: f64,
+    pub dp_pa: R,
     /// Transient flow force `−ρ L q̇` (N).
-    pub transient_n: f64,
+    pub transient_n: R,
     /// Penalty contact force (N) and its partials in `x` (N/m) and `v` (N·s/m).
-    pub contact_n: f64,
+    pub contact_n: R,
     /// See `contact_n`.
-    pub contact_x: f64,
+    pub contact_x: R,
     /// See `contact_n`.
-    pub contact_v: f64,
+    pub contact_v: R,
     /// Viscous damping force `B(x) v` (N), resisting.
-    pub damping_n: f64,
+    pub damping_n: R,
     /// Its partials in `x` (N/m) and `v` (N·s/m): `B'(x) v` and `B(x)`.
-    pub damping_x: f64,
+    pub damping_x: R,
     /// See `damping_x`.
-    pub damping_v: f64,
+    pub damping_v: R,
     /// Coulomb friction `F_c sign(v)` (N), resisting; constant within a mode.
-    pub friction_n: f64,
+    pub friction_n: R,
 }
 
-impl CoreForces {
+impl<R: Real> CoreForces<R> {
     /// Net force in `+x` (N): `−F_e + F_s + F_h − B v − F_c sign(v)` (+ contact).
     #[inline(always)]
-    pub fn net_n(&self) -> f64 {
+    pub fn net_n(&self) -> R {
         -self.magnet.force_n + self.spring_n + self.pressure_coef_m2 * self.dp_pa + self.transient_n + self.contact_n
             - self.damping_n
             - self.friction_n
@@ -234,12 +331,145 @@ pub struct InletState {
     pub force_n: f64,
 }
 
+impl<R: Real> InletValve<R> {
+    /// Flow area (m²) and its slope `dA/dx` (m) for position `x` on branch `zone`: 0 below the
+    /// seat and at a closed throttle, `(dA/dx) x` while throttling, the bore's when capped.
+    #[inline(always)]
+    pub fn flow_area_on(&self, x: R, zone: ZoneMask<R::Mask>) -> (R, R) {
+        let zero = R::splat(0.0);
+        let throttling = zone.throttling & x.gt(zero);
+        let capped = !(zone.below_seat | zone.throttling);
+        (
+            R::select(
+                throttling,
+                self.flow_area_slope_m * x,
+                R::select(capped, self.bore_area_m2, zero),
+            ),
+            R::select(throttling, self.flow_area_slope_m, zero),
+        )
+    }
+
+    /// Position, velocity and zone that the dynamics use in `core` mode, lane by lane: a
+    /// seated core at the seat, one on the open stop at `x_m`, a stuck one at rest.
+    #[inline(always)]
+    pub fn effective_on(
+        &self,
+        core: CoreMask<R::Mask>,
+        zone: ZoneMask<R::Mask>,
+        x: R,
+        v: R,
+    ) -> (R, R, ZoneMask<R::Mask>) {
+        let zero = R::splat(0.0);
+        let held = core.seated | core.full_open;
+        let moving = !held;
+        let open_stop_throttling = self.x_cap.ge(self.xm);
+        (
+            R::select(core.seated, zero, R::select(core.full_open, self.xm, x)),
+            R::select(core.free, v, zero),
+            ZoneMask {
+                below_seat: moving & zone.below_seat,
+                throttling: core.seated | (core.full_open & open_stop_throttling) | (moving & zone.throttling),
+                above_stop: moving & zone.above_stop,
+            },
+        )
+    }
+
+    /// Coulomb friction `F_c sign(v)` of a core sliding open where `opening`, else closed (N,
+    /// resisting).
+    #[inline(always)]
+    pub fn sliding_friction_on(&self, opening: R::Mask) -> R {
+        R::select(opening, self.friction_opening_n, self.friction_closing_n)
+    }
+
+    /// Penalty contact force (N) and its derivatives in `x` and `v`: the stops' springs and
+    /// dampers where the core is past them (penalty contact only).
+    #[inline(always)]
+    pub fn contact_force(&self, zone: ZoneMask<R::Mask>, x: R, v: R) -> (R, R, R) {
+        let zero = R::splat(0.0);
+        if self.contact != ContactModel::Penalty {
+            return (zero, zero, zero);
+        }
+        let inside = zone.below_seat | zone.above_stop;
+        let depth = R::select(zone.above_stop, x - self.xm, x);
+        (
+            R::select(inside, -self.penalty_k * depth - self.penalty_c * v, zero),
+            R::select(inside, -self.penalty_k, zero),
+            R::select(inside, -self.penalty_c, zero),
+        )
+    }
+
+    /// The terms of eq 14 on the free core at `(x, v)` on `zone` (the effective state), for coil
+    /// current `current_a` (A), pressure drop `dp` (Pa), geometric flow area `a_geom` (m²) and
+    /// flow rate of change `q_dot` (m³/s²), with Coulomb friction `friction_n` (N,
+    /// [`InletValve::friction_n`]): the one force law of the valve and the braking systems
+    /// (docs/model.md §2).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn forces_on(
+        &self,
+        x: R,
+        v: R,
+        zone: ZoneMask<R::Mask>,
+        current_a: R,
+        dp: R,
+        a_geom: R,
+        q_dot: R,
+        friction_n: R,
+    ) -> CoreForces<R> {
+        let (contact_n, contact_x, contact_v) = self.contact_force(zone, x, v);
+        let (b, b_x) = self.damping.coefficient(x);
+        CoreForces {
+            magnet: self.magnet.force(current_a, x),
+            spring_n: self.spring_at_seat_n - self.ks * x,
+            // Hydrostatic force opens, steady flow force closes (eq 20-22).
+            pressure_coef_m2: self.pressure_area_m2 - self.k_flow_force * a_geom,
+            dp_pa: dp,
+            transient_n: -self.rho_l * q_dot,
+            contact_n,
+            contact_x,
+            contact_v,
+            damping_n: b * v,
+            damping_x: b_x * v,
+            damping_v: b,
+            friction_n,
+        }
+    }
+
+    /// The partial derivatives of the net force of `f` (the terms at one instant), by the
+    /// chain rule through `q̇`: `a_geom_x = ∂A/∂x` (m), `dpw_dvw = p_w'(V_w)` (Pa/m³), `pm_dot`
+    /// (Pa/s), `current_dot` (A/s) and `qdot`, the partials of `q̇` in `x`, `v`, `V_w` and `t`.
+    /// For the valve system's analytic Jacobian.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn force_partials(
+        &self,
+        f: &CoreForces<R>,
+        a_geom_x: R,
+        dpw_dvw: R,
+        pm_dot: R,
+        current_dot: R,
+        qdot: [R; 4],
+    ) -> [R; 4] {
+        let [qdot_x, qdot_v, qdot_vw, qdot_t] = qdot;
+        let dp = f.dp_pa;
+        [
+            -f.magnet.d_dx - self.ks - self.k_flow_force * a_geom_x * dp - self.rho_l * qdot_x + f.contact_x
+                - f.damping_x,
+            -self.rho_l * qdot_v + f.contact_v - f.damping_v,
+            -f.pressure_coef_m2 * dpw_dvw - self.rho_l * qdot_vw,
+            -f.magnet.d_di * current_dot + f.pressure_coef_m2 * pm_dot - self.rho_l * qdot_t,
+        ]
+    }
+}
+
 impl InletValve {
     /// The inlet valve of a parameter set.
     pub fn new(v: &ValveParams, fluid: &FluidParams) -> Self {
         let geometry = SeatGeometry::new(v);
         InletValve {
-            geometry,
+            pressure_area_m2: geometry.pressure_area_m2,
+            flow_area_slope_m: geometry.flow_area_slope_m,
+            bore_area_m2: geometry.bore_area_m2,
             orifice: Orifice::new(v, fluid),
             magnet: Magnet::new(v),
             contact: v.contact,
@@ -264,17 +494,6 @@ impl InletValve {
         }
     }
 
-    /// Flow area (m²) and its slope `dA/dx` (m) for position `x` on branch `zone`.
-    #[inline]
-    pub fn flow_area(&self, x: f64, zone: Zone) -> (f64, f64) {
-        match zone {
-            Zone::BelowSeat => (0.0, 0.0),
-            Zone::Throttling if x > 0.0 => (self.geometry.flow_area_slope_m * x, self.geometry.flow_area_slope_m),
-            Zone::Throttling => (0.0, 0.0),
-            Zone::Capped | Zone::AboveStop => (self.geometry.bore_area_m2, 0.0),
-        }
-    }
-
     /// The zone a position belongs to.
     pub fn zone_of(&self, x: f64) -> Zone {
         if x < 0.0 {
@@ -296,6 +515,12 @@ impl InletValve {
             Zone::Capped => (self.x_cap, self.xm),
             Zone::AboveStop => (self.xm, f64::INFINITY),
         }
+    }
+
+    /// Flow area (m²) and its slope `dA/dx` (m) for position `x` on branch `zone`.
+    #[inline(always)]
+    pub fn flow_area(&self, x: f64, zone: Zone) -> (f64, f64) {
+        self.flow_area_on(x, zone.mask())
     }
 
     /// Position, velocity and zone that the dynamics use in `core` mode.
@@ -323,10 +548,7 @@ impl InletValve {
     /// Coulomb friction `F_c sign(v)` of a core sliding `slide` (N, resisting).
     #[inline(always)]
     pub fn sliding_friction_n(&self, slide: Slide) -> f64 {
-        match slide {
-            Slide::Opening => self.friction_opening_n,
-            Slide::Closing => self.friction_closing_n,
-        }
+        self.sliding_friction_on(slide == Slide::Opening)
     }
 
     /// Whether the core has friction at all (`F_st > 0`; `F_c ≤ F_st`).
@@ -340,24 +562,6 @@ impl InletValve {
             Zone::Capped
         } else {
             Zone::Throttling
-        }
-    }
-
-    /// Penalty contact force (N) and its derivatives in `x` and `v`.
-    #[inline]
-    pub fn contact_force(&self, zone: Zone, x: f64, v: f64) -> (f64, f64, f64) {
-        match (self.contact, zone) {
-            (ContactModel::Penalty, Zone::BelowSeat) => (
-                -self.penalty_k * x - self.penalty_c * v,
-                -self.penalty_k,
-                -self.penalty_c,
-            ),
-            (ContactModel::Penalty, Zone::AboveStop) => (
-                -self.penalty_k * (x - self.xm) - self.penalty_c * v,
-                -self.penalty_k,
-                -self.penalty_c,
-            ),
-            _ => (0.0, 0.0, 0.0),
         }
     }
 
@@ -393,11 +597,7 @@ impl InletValve {
         InletState { q: of.q, force_n }
     }
 
-    /// The terms of eq 14 on the free core at `(x, v)` on `zone` (the effective state), for coil
-    /// current `current_a` (A), pressure drop `dp` (Pa), geometric flow area `a_geom` (m²) and
-    /// flow rate of change `q_dot` (m³/s²), with Coulomb friction `friction_n` (N,
-    /// [`InletValve::friction_n`]): the one force law of the valve and the braking systems
-    /// (docs/model.md §2).
+    /// The terms of eq 14 on the free core at `(x, v)` on `zone` (see [`InletValve::forces_on`]).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn forces(
@@ -411,49 +611,7 @@ impl InletValve {
         q_dot: f64,
         friction_n: f64,
     ) -> CoreForces {
-        let (contact_n, contact_x, contact_v) = self.contact_force(zone, x, v);
-        let (b, b_x) = self.damping.coefficient(x);
-        CoreForces {
-            magnet: self.magnet.force(current_a, x),
-            spring_n: self.spring_at_seat_n - self.ks * x,
-            // Hydrostatic force opens, steady flow force closes (eq 20-22).
-            pressure_coef_m2: self.geometry.pressure_area_m2 - self.k_flow_force * a_geom,
-            dp_pa: dp,
-            transient_n: -self.rho_l * q_dot,
-            contact_n,
-            contact_x,
-            contact_v,
-            damping_n: b * v,
-            damping_x: b_x * v,
-            damping_v: b,
-            friction_n,
-        }
-    }
-
-    /// The partial derivatives of the net force of `f` (the terms at one instant), by the
-    /// chain rule through `q̇`: `a_geom_x = ∂A/∂x` (m), `dpw_dvw = p_w'(V_w)` (Pa/m³), `pm_dot`
-    /// (Pa/s), `current_dot` (A/s) and `qdot`, the partials of `q̇` in `x`, `v`, `V_w` and `t`.
-    /// For the valve system's analytic Jacobian.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    pub fn force_partials(
-        &self,
-        f: &CoreForces,
-        a_geom_x: f64,
-        dpw_dvw: f64,
-        pm_dot: f64,
-        current_dot: f64,
-        qdot: [f64; 4],
-    ) -> [f64; 4] {
-        let [qdot_x, qdot_v, qdot_vw, qdot_t] = qdot;
-        let dp = f.dp_pa;
-        [
-            -f.magnet.d_dx - self.ks - self.k_flow_force * a_geom_x * dp - self.rho_l * qdot_x + f.contact_x
-                - f.damping_x,
-            -self.rho_l * qdot_v + f.contact_v - f.damping_v,
-            -f.pressure_coef_m2 * dpw_dvw - self.rho_l * qdot_vw,
-            -f.magnet.d_di * current_dot + f.pressure_coef_m2 * pm_dot - self.rho_l * qdot_t,
-        ]
+        self.forces_on(x, v, zone.mask(), current_a, dp, a_geom, q_dot, friction_n)
     }
 
     /// Write the core's guards for `(core, zone, slide)` at `(x, v)` into `g`. `held_force` is

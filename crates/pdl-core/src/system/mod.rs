@@ -21,6 +21,26 @@ pub const MAX_EVENT_KINDS: usize = 20;
 /// Guard values: an event fires when a guard goes from `≥ 0` to `< 0`; `+∞` means inactive.
 pub type Guards = [f64; MAX_GUARDS];
 
+/// The right-hand side of `L` trajectories of one system type at once, one per lane
+/// (docs/model.md §13): `L` systems packed, each lane in its own mode, computed by the same
+/// generic law as [`HybridSystem::rhs`], so each lane's value is that function's to the bit.
+pub trait LaneLaw<'a, S: HybridSystem<N> + 'a, const N: usize, const L: usize>: Sized {
+    /// The lanes' modes as the law takes them (built once an attempt).
+    type Modes;
+    /// `L` systems in lanes; `None` if their laws differ in structure (a choice parameter) so
+    /// that they cannot share lanes.
+    fn pack(systems: [&'a S; L]) -> Option<Self>;
+    /// The lanes' modes.
+    fn modes(&self, modes: [&S::Mode; L]) -> Self::Modes;
+    /// `f(t, y)` of every lane.
+    fn rhs(
+        &self,
+        t: crate::lanes::Lanes<L>,
+        y: &[crate::lanes::Lanes<L>; N],
+        modes: &Self::Modes,
+    ) -> [crate::lanes::Lanes<L>; N];
+}
+
 /// A hybrid system: smooth dynamics within a discrete mode, guards that end a mode, and resets.
 ///
 /// The solver knows nothing else about the physics. All methods are pure in `self`: the mode is

@@ -11,10 +11,11 @@
 //! branch of the piecewise-linear P-V curve applies. Every branch boundary is a guard, so no step
 //! ever straddles a kink of the right-hand side.
 
-use super::inlet::{CORE_EVENT_KINDS, G_CHECK, InletValve};
+use super::inlet::{CORE_EVENT_KINDS, CoreMask, G_CHECK, InletValve, ZoneMask};
 pub use super::inlet::{Core, Slide, Zone, event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::input::Signal;
+use crate::lanes::{LaneMask, Lanes, Real};
 use crate::params::Params;
 use crate::physics::caliper::PvCurve;
 use crate::physics::check_valve::CheckValve;
@@ -55,21 +56,262 @@ impl ValveMode {
     }
 }
 
-/// The hydraulic state of one instant ([`ValveSystem::instant`]).
-struct Instant {
-    pm_dot: f64,
-    dpw_dvw: f64,
-    dp: f64,
-    x: f64,
-    vel: f64,
-    zone: Zone,
-    a_geom: f64,
-    a_geom_x: f64,
-    of: crate::physics::orifice::OrificeFlow,
+/// The hydraulic state of one instant ([`instant`]).
+struct Instant<R: Real> {
+    pm_dot: R,
+    dpw_dvw: R,
+    dp: R,
+    x: R,
+    vel: R,
+    zone: ZoneMask<R::Mask>,
+    a_geom: R,
+    a_geom_x: R,
+    of: crate::physics::orifice::OrificeFlow<R>,
     /// The check valve's flow back to the master cylinder.
-    back: crate::physics::check_valve::CheckFlow,
-    dp_dot: f64,
-    q_dot: f64,
+    back: crate::physics::check_valve::CheckFlow<R>,
+    dp_dot: R,
+    q_dot: R,
+}
+
+/// A valve mode as the generic law sees it, lane by lane: the core's mode and zone as masks,
+/// the sliding direction, the check valve, and the line of the caliper segment.
+#[derive(Debug, Clone, Copy)]
+pub struct ModeMask<R: Real> {
+    core: CoreMask<R::Mask>,
+    zone: ZoneMask<R::Mask>,
+    /// The core slides open (its Coulomb friction's sign).
+    opening: R::Mask,
+    check_open: R::Mask,
+    /// The caliper segment's pressure at its first volume (Pa), its slope (Pa/m³) and that
+    /// volume (m³): `p_w = p₀ + s (V_w − V₀)`.
+    pw0_pa: R,
+    pw_slope: R,
+    vw0_m3: R,
+}
+
+impl ModeMask<f64> {
+    /// One trajectory's mode on its caliper curve.
+    #[inline(always)]
+    fn of(caliper: &PvCurve, mode: &ValveMode) -> Self {
+        let (pw0_pa, pw_slope, vw0_m3) = caliper.segment_line(mode.segment);
+        ModeMask {
+            core: mode.core.mask(),
+            zone: mode.zone.mask(),
+            opening: mode.slide == Slide::Opening,
+            check_open: mode.check_open,
+            pw0_pa,
+            pw_slope,
+            vw0_m3,
+        }
+    }
+}
+
+impl<const L: usize> ModeMask<Lanes<L>> {
+    /// The modes of `L` trajectories, one per lane.
+    #[inline(always)]
+    fn lanes(each: &[ModeMask<f64>; L]) -> Self {
+        let m = |f: fn(&ModeMask<f64>) -> bool| LaneMask(std::array::from_fn(|l| f(&each[l])));
+        ModeMask {
+            core: CoreMask {
+                seated: m(|e| e.core.seated),
+                full_open: m(|e| e.core.full_open),
+                free: m(|e| e.core.free),
+            },
+            zone: ZoneMask {
+                below_seat: m(|e| e.zone.below_seat),
+                throttling: m(|e| e.zone.throttling),
+                above_stop: m(|e| e.zone.above_stop),
+            },
+            opening: m(|e| e.opening),
+            check_open: m(|e| e.check_open),
+            pw0_pa: Lanes::from_fn(|l| each[l].pw0_pa),
+            pw_slope: Lanes::from_fn(|l| each[l].pw_slope),
+            vw0_m3: Lanes::from_fn(|l| each[l].vw0_m3),
+        }
+    }
+}
+
+/// The inputs at time `t`, value and slope: one trajectory's signals, or each lane's.
+trait Drive<R> {
+    /// Master-cylinder pressure (Pa) and its rate (Pa/s).
+    fn pm(&self, t: R) -> (R, R);
+    /// Coil current (A) and its rate (A/s).
+    fn current(&self, t: R) -> (R, R);
+}
+
+impl Drive<f64> for ValveSystem {
+    #[inline(always)]
+    fn pm(&self, t: f64) -> (f64, f64) {
+        self.pm.eval(t)
+    }
+    #[inline(always)]
+    fn current(&self, t: f64) -> (f64, f64) {
+        self.current.eval(t)
+    }
+}
+
+impl<const L: usize> Drive<Lanes<L>> for [&ValveSystem; L] {
+    #[inline(always)]
+    fn pm(&self, t: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
+        let v: [(f64, f64); L] = std::array::from_fn(|l| self[l].pm.eval(t.0[l]));
+        (Lanes(v.map(|p| p.0)), Lanes(v.map(|p| p.1)))
+    }
+    #[inline(always)]
+    fn current(&self, t: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
+        let v: [(f64, f64); L] = std::array::from_fn(|l| self[l].current.eval(t.0[l]));
+        (Lanes(v.map(|p| p.0)), Lanes(v.map(|p| p.1)))
+    }
+}
+
+/// The smooth law of the inlet and the check valve, with its constants: one trajectory's, or
+/// `L` trajectories' in lanes ([`ValveLanes`]).
+struct Law<'a, R: Real> {
+    inlet: &'a InletValve<R>,
+    check: &'a CheckValve<R>,
+}
+
+/// The hydraulic state at `(t, y)` in `mode` that the flow and the core's forces need.
+#[inline(always)]
+fn instant<R: Real>(law: &Law<'_, R>, drive: &impl Drive<R>, t: R, y: &[R; 4], mode: &ModeMask<R>) -> Instant<R> {
+    let (pm, pm_dot) = drive.pm(t);
+    let pw = mode.pw0_pa + mode.pw_slope * (y[VW] - mode.vw0_m3);
+    let dpw_dvw = mode.pw_slope;
+    let dp = pm - pw;
+    let iv = law.inlet;
+    let (x, vel, zone) = iv.effective_on(mode.core, mode.zone, y[X], y[V]);
+    let (a_geom, a_geom_x) = iv.flow_area_on(x, zone);
+    let of = iv.orifice.flow_with_derivatives(a_geom + iv.leak_area, dp);
+    let back = law.check.flow(mode.check_open, -dp);
+    // Δp changes with the inlet pressure and with the caliper filling:
+    // dΔp/dt = ṗm − p_w'(V) (q − q_back).
+    let dp_dot = pm_dot - dpw_dvw * (of.q - back.q);
+    let q_dot = of.q_a * a_geom_x * vel + of.q_dp * dp_dot;
+    Instant {
+        pm_dot,
+        dpw_dvw,
+        dp,
+        x,
+        vel,
+        zone,
+        a_geom,
+        a_geom_x,
+        of,
+        back,
+        dp_dot,
+        q_dot,
+    }
+}
+
+/// The right-hand side, and with `JAC` its Jacobian (row-major) and `∂f/∂t`, in one pass, for
+/// one trajectory or for each lane in its own mode; `at_rest` leaves out the core's Coulomb
+/// friction (for the force on a core at rest; it is constant within a mode, so it has no
+/// partials). docs/model.md §1-2.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn law<R: Real, const JAC: bool>(
+    law: &Law<'_, R>,
+    drive: &impl Drive<R>,
+    t: R,
+    y: &[R; 4],
+    mode: &ModeMask<R>,
+    at_rest: bool,
+    jac: Option<(&mut [[R; 4]; 4], &mut [R; 4])>,
+) -> [R; 4] {
+    let Instant {
+        pm_dot,
+        dpw_dvw,
+        dp,
+        x,
+        vel,
+        zone,
+        a_geom,
+        a_geom_x,
+        of,
+        back,
+        dp_dot,
+        q_dot,
+    } = instant(law, drive, t, y, mode);
+    let iv = law.inlet;
+    let zero = R::splat(0.0);
+    // Net flow into the wheel: the inlet's less the check valve's back to the master cylinder.
+    let q_net = of.q - back.q;
+    // Its partials in V_w and t through Δp = p_m − p_w (the check valve sees −Δp).
+    let q_net_dp = of.q_dp + back.q_dp;
+    let q_vw = -q_net_dp * dpw_dvw;
+    let q_t = q_net_dp * pm_dot;
+    // x acts on the flow through the inlet's area while the core moves or is stuck mid-stroke
+    // (on a stop the area is fixed).
+    let q_x = of.q_a * a_geom_x;
+    let on_stop = mode.core.seated | mode.core.full_open;
+
+    let free = mode.core.free;
+    if !R::any(free) {
+        if JAC {
+            let (jac, dfdt) = jac.expect("JAC needs outputs");
+            let q_x = R::select(on_stop, zero, q_x);
+            *jac = [[zero; 4]; 4];
+            jac[VW][VW] = q_vw;
+            jac[VIN][VW] = q_vw;
+            jac[VW][X] = q_x;
+            jac[VIN][X] = q_x;
+            *dfdt = [zero, zero, q_t, q_t];
+        }
+        return [zero, zero, q_net, q_net];
+    }
+
+    let (current, current_dot) = drive.current(t);
+    let friction_n = if at_rest {
+        zero
+    } else {
+        iv.sliding_friction_on(mode.opening)
+    };
+    let forces = iv.forces_on(x, vel, zone, current, dp, a_geom, q_dot, friction_n);
+    let force = forces.net_n();
+    let inv_m = iv.inv_mass;
+    let f = [
+        R::select(free, vel, zero),
+        R::select(free, force * inv_m, zero),
+        q_net,
+        q_net,
+    ];
+
+    if JAC {
+        let (jac, dfdt) = jac.expect("JAC needs outputs");
+        // Partial derivatives of the flow: x acts through the inlet's area, V_w and t through
+        // Δp (∂Δp/∂V_w = −p_w'), for the inlet and the check valve alike.
+        // dΔp/dt = ṗm − p_w' q_net (p̈m = 0 between breakpoints).
+        let dpdot_x = -dpw_dvw * q_x;
+        let dpdot_vw = -dpw_dvw * q_vw;
+        let dpdot_t = -dpw_dvw * q_t;
+        let qdot_x = of.q_aa * a_geom_x * a_geom_x * vel + of.q_adp * a_geom_x * dp_dot + of.q_dp * dpdot_x;
+        let qdot_v = of.q_a * a_geom_x;
+        let qdot_vw = -dpw_dvw * (of.q_adp * a_geom_x * vel + of.q_dpdp * dp_dot) + of.q_dp * dpdot_vw;
+        let qdot_t = pm_dot * (of.q_adp * a_geom_x * vel + of.q_dpdp * dp_dot) + of.q_dp * dpdot_t;
+
+        let [force_x, force_v, force_vw, force_t] = iv.force_partials(
+            &forces,
+            a_geom_x,
+            dpw_dvw,
+            pm_dot,
+            current_dot,
+            [qdot_x, qdot_v, qdot_vw, qdot_t],
+        );
+        let moving = |v: R| R::select(free, v, zero);
+        let q_x = R::select(on_stop, zero, q_x);
+        *jac = [
+            [zero, moving(R::splat(1.0)), zero, zero],
+            [
+                moving(force_x * inv_m),
+                moving(force_v * inv_m),
+                moving(force_vw * inv_m),
+                zero,
+            ],
+            [q_x, zero, q_vw, zero],
+            [q_x, zero, q_vw, zero],
+        ];
+        *dfdt = [zero, moving(force_t * inv_m), q_t, q_t];
+    }
+    f
 }
 
 /// Guard slots of the caliper segment bounds (the core's slots are `inlet`'s).
@@ -177,45 +419,23 @@ impl ValveSystem {
         }
     }
 
-    /// The hydraulic state at `(t, y)` in `mode` that the flow and the core's forces need.
+    /// The smooth law of this system's valves.
     #[inline(always)]
-    fn instant(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> Instant {
-        let (pm, pm_dot) = self.pm.eval(t);
-        let (pw, dpw_dvw) = self.caliper.pressure(y[VW], mode.segment);
-        let dp = pm - pw;
-        let iv = &self.inlet;
-        let (x, vel, zone) = iv.effective(mode.core, mode.zone, y[X], y[V]);
-        let (a_geom, a_geom_x) = iv.flow_area(x, zone);
-        let of = iv.orifice.flow_with_derivatives(a_geom + iv.leak_area, dp);
-        let back = self.check.flow(mode.check_open, -dp);
-        // Δp changes with the inlet pressure and with the caliper filling:
-        // dΔp/dt = ṗm − p_w'(V) (q − q_back).
-        let dp_dot = pm_dot - dpw_dvw * (of.q - back.q);
-        let q_dot = of.q_a * a_geom_x * vel + of.q_dp * dp_dot;
-        Instant {
-            pm_dot,
-            dpw_dvw,
-            dp,
-            x,
-            vel,
-            zone,
-            a_geom,
-            a_geom_x,
-            of,
-            back,
-            dp_dot,
-            q_dot,
+    fn law(&self) -> Law<'_, f64> {
+        Law {
+            inlet: &self.inlet,
+            check: &self.check,
         }
     }
 
     /// The terms of eq 14 on the core at `(t, y)` in `mode` (N), as if it were free at its
     /// effective position: what holds it at a stop, or moves it between them.
     pub fn core_forces(&self, t: f64, y: &Vector<4>, mode: &ValveMode) -> crate::system::inlet::CoreForces {
-        let i = self.instant(t, y, mode);
+        let i = instant(&self.law(), self, t, &(*y).into(), &ModeMask::of(&self.caliper, mode));
         let current = self.current.eval(t).0;
         let friction = self.inlet.friction_n(mode.core, mode.slide);
         self.inlet
-            .forces(i.x, i.vel, i.zone, current, i.dp, i.a_geom, i.q_dot, friction)
+            .forces_on(i.x, i.vel, i.zone, current, i.dp, i.a_geom, i.q_dot, friction)
     }
 
     /// Dry friction on the core (N, + opening) at `(t, y)` in `mode`: `−F_c sign(v)` while FREE,
@@ -229,9 +449,7 @@ impl ValveSystem {
         }
     }
 
-    /// The right-hand side, and with `JAC` its Jacobian and `∂f/∂t`, in one pass; `at_rest`
-    /// leaves out the core's Coulomb friction (for the force on a core at rest; it is constant
-    /// within a mode, so it has no partials).
+    /// The right-hand side, and with `JAC` its Jacobian and `∂f/∂t`, in one pass ([`law`]).
     #[inline(always)]
     fn eval<const JAC: bool>(
         &self,
@@ -241,100 +459,54 @@ impl ValveSystem {
         at_rest: bool,
         jac: Option<(&mut Matrix<4>, &mut Vector<4>)>,
     ) -> Vector<4> {
-        let Instant {
-            pm_dot,
-            dpw_dvw,
-            dp,
-            x,
-            vel,
-            zone,
-            a_geom,
-            a_geom_x,
-            of,
-            back,
-            dp_dot,
-            q_dot,
-            ..
-        } = self.instant(t, y, mode);
-        let iv = &self.inlet;
-        // Net flow into the wheel: the inlet's less the check valve's back to the master cylinder.
-        let q_net = of.q - back.q;
-        // Its partials in V_w and t through Δp = p_m − p_w (the check valve sees −Δp).
-        let q_net_dp = of.q_dp + back.q_dp;
-        let q_vw = -q_net_dp * dpw_dvw;
-        let q_t = q_net_dp * pm_dot;
-
-        let mut f = Vector::<4>::zeros();
-        f[VW] = q_net;
-        f[VIN] = q_net;
-        if mode.core != Core::Free {
-            if JAC {
-                let (jac, dfdt) = jac.expect("JAC needs outputs");
-                jac.fill(0.0);
-                dfdt.fill(0.0);
-                jac[(VW, VW)] = q_vw;
-                jac[(VIN, VW)] = q_vw;
-                dfdt[VW] = q_t;
-                dfdt[VIN] = q_t;
-                if mode.core == Core::Stuck {
-                    // Stuck mid-stroke, the flow area is the state's x (on a stop it is fixed).
-                    jac[(VW, X)] = of.q_a * a_geom_x;
-                    jac[(VIN, X)] = of.q_a * a_geom_x;
-                }
+        let mode = ModeMask::of(&self.caliper, mode);
+        let y: [f64; 4] = (*y).into();
+        match jac {
+            Some((jac, dfdt)) if JAC => {
+                let (mut j, mut d) = ([[0.0; 4]; 4], [0.0; 4]);
+                let f = law::<f64, true>(&self.law(), self, t, &y, &mode, at_rest, Some((&mut j, &mut d)));
+                *jac = Matrix::<4>::from_fn(|r, c| j[r][c]);
+                *dfdt = Vector::<4>::from(d);
+                Vector::<4>::from(f)
             }
-            return f;
+            _ => Vector::<4>::from(law::<f64, false>(&self.law(), self, t, &y, &mode, at_rest, None)),
         }
+    }
+}
 
-        let (current, current_dot) = self.current.eval(t);
-        let friction_n = if at_rest {
-            0.0
-        } else {
-            iv.sliding_friction_n(mode.slide)
+/// `L` valve systems in lanes ([`super::LaneLaw`]): their inlet and check valves' constants
+/// packed, their input signals each lane's own.
+pub struct ValveLanes<'a, const L: usize> {
+    inlet: InletValve<Lanes<L>>,
+    check: CheckValve<Lanes<L>>,
+    systems: [&'a ValveSystem; L],
+}
+
+impl<'a, const L: usize> super::LaneLaw<'a, ValveSystem, 4, L> for ValveLanes<'a, L> {
+    type Modes = ModeMask<Lanes<L>>;
+
+    fn pack(systems: [&'a ValveSystem; L]) -> Option<Self> {
+        Some(ValveLanes {
+            inlet: InletValve::lanes(systems.map(|s| &s.inlet))?,
+            check: CheckValve::lanes(systems.map(|s| &s.check)),
+            systems,
+        })
+    }
+
+    #[inline(always)]
+    fn modes(&self, modes: [&ValveMode; L]) -> Self::Modes {
+        ModeMask::lanes(&std::array::from_fn(|l| {
+            ModeMask::of(&self.systems[l].caliper, modes[l])
+        }))
+    }
+
+    #[inline(always)]
+    fn rhs(&self, t: Lanes<L>, y: &[Lanes<L>; 4], modes: &Self::Modes) -> [Lanes<L>; 4] {
+        let law_of_lanes = Law {
+            inlet: &self.inlet,
+            check: &self.check,
         };
-        let forces = iv.forces(x, vel, zone, current, dp, a_geom, q_dot, friction_n);
-        let force = forces.net_n();
-        let inv_m = iv.inv_mass;
-        f[X] = vel;
-        f[V] = force * inv_m;
-
-        if JAC {
-            let (jac, dfdt) = jac.expect("JAC needs outputs");
-            // Partial derivatives of the flow: x acts through the inlet's area, V_w and t through
-            // Δp (∂Δp/∂V_w = −p_w'), for the inlet and the check valve alike.
-            let q_x = of.q_a * a_geom_x;
-            // dΔp/dt = ṗm − p_w' q_net (p̈m = 0 between breakpoints).
-            let dpdot_x = -dpw_dvw * q_x;
-            let dpdot_vw = -dpw_dvw * q_vw;
-            let dpdot_t = -dpw_dvw * q_t;
-            let qdot_x = of.q_aa * a_geom_x * a_geom_x * vel + of.q_adp * a_geom_x * dp_dot + of.q_dp * dpdot_x;
-            let qdot_v = of.q_a * a_geom_x;
-            let qdot_vw = -dpw_dvw * (of.q_adp * a_geom_x * vel + of.q_dpdp * dp_dot) + of.q_dp * dpdot_vw;
-            let qdot_t = pm_dot * (of.q_adp * a_geom_x * vel + of.q_dpdp * dp_dot) + of.q_dp * dpdot_t;
-
-            let [force_x, force_v, force_vw, force_t] = iv.force_partials(
-                &forces,
-                a_geom_x,
-                dpw_dvw,
-                pm_dot,
-                current_dot,
-                [qdot_x, qdot_v, qdot_vw, qdot_t],
-            );
-
-            jac.fill(0.0);
-            jac[(X, V)] = 1.0;
-            jac[(V, X)] = force_x * inv_m;
-            jac[(V, V)] = force_v * inv_m;
-            jac[(V, VW)] = force_vw * inv_m;
-            jac[(VW, X)] = q_x;
-            jac[(VW, VW)] = q_vw;
-            jac[(VIN, X)] = q_x;
-            jac[(VIN, VW)] = q_vw;
-            dfdt[X] = 0.0;
-            dfdt[V] = force_t * inv_m;
-            dfdt[VW] = q_t;
-            dfdt[VIN] = q_t;
-        }
-        f
+        law::<Lanes<L>, false>(&law_of_lanes, &self.systems, t, y, modes, false, None)
     }
 }
 

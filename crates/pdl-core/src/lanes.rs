@@ -1,0 +1,433 @@
+//! Numbers that are one trajectory's or several trajectories' at once (docs/model.md §13).
+//!
+//! [`Real`] is what the physics' smooth laws are written over: `f64` for one trajectory, and
+//! [`Lanes<L>`] for `L` independent trajectories side by side, one per lane of a vector register.
+//! The same generic code is the scalar law and the lane law, so the two cannot drift apart, and
+//! because every lane operation is the IEEE operation of `f64` on that lane (no fused
+//! multiply-add, no reassociation), a lane's result is the scalar result to the bit.
+//!
+//! A branch of the scalar law on a value becomes a [`Real::select`] between both sides; where one
+//! side is much dearer and usually not taken, the law asks [`Real::any`] first, so the scalar
+//! path keeps its early return and lanes pay only when a lane needs it.
+//!
+//! `Lanes<L>` is a plain array whose operations are loops over the lanes: inlined into a function
+//! compiled for AVX-512 or AVX2 ([`dispatch`]), they become one vector instruction each.
+
+use std::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
+
+/// A scalar, or a vector of independent scalars, with the arithmetic the physics needs.
+pub trait Real:
+    Copy
+    + std::fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Mul<f64, Output = Self>
+    + Add<f64, Output = Self>
+    + Sub<f64, Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// A comparison's result, lane by lane.
+    type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask> + Not<Output = Self::Mask>;
+    /// Number of lanes.
+    const LANES: usize;
+    /// Every lane `v`.
+    fn splat(v: f64) -> Self;
+    /// Lane `l` from `f(l)`.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Lane `l` (`l < LANES`).
+    fn lane(self, l: usize) -> f64;
+    /// Every lane `m`.
+    fn splat_mask(m: bool) -> Self::Mask;
+    /// Mask lane `l` from `f(l)`.
+    fn mask_from_fn(f: impl FnMut(usize) -> bool) -> Self::Mask;
+    /// `√x`, correctly rounded (IEEE), lane by lane.
+    fn sqrt(self) -> Self;
+    /// `|x|`.
+    fn abs(self) -> Self;
+    /// `f64::max` lane by lane (the other operand where one is NaN).
+    fn max(self, o: Self) -> Self;
+    /// `f64::min` lane by lane.
+    fn min(self, o: Self) -> Self;
+    /// `f(x)` lane by lane, one scalar call each: for the transcendental functions (`tanh`),
+    /// which have no vector instruction.
+    fn map(self, f: impl Fn(f64) -> f64) -> Self;
+    /// `self < o`.
+    fn lt(self, o: Self) -> Self::Mask;
+    /// `self <= o`.
+    fn le(self, o: Self) -> Self::Mask;
+    /// `self > o`.
+    fn gt(self, o: Self) -> Self::Mask;
+    /// `self >= o`.
+    fn ge(self, o: Self) -> Self::Mask;
+    /// `self == o`.
+    fn eq(self, o: Self) -> Self::Mask;
+    /// `a` where `m`, else `b`.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether any lane of `m` is set.
+    fn any(m: Self::Mask) -> bool;
+    /// Whether every lane of `m` is set.
+    fn all(m: Self::Mask) -> bool;
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    const LANES: usize = 1;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn lane(self, _l: usize) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn splat_mask(m: bool) -> bool {
+        m
+    }
+    #[inline(always)]
+    fn mask_from_fn(mut f: impl FnMut(usize) -> bool) -> bool {
+        f(0)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        f64::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        f64::min(self, o)
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        f(self)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> bool {
+        self >= o
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> bool {
+        self == o
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m { a } else { b }
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
+        m
+    }
+    #[inline(always)]
+    fn all(m: bool) -> bool {
+        m
+    }
+}
+
+/// `L` independent `f64`s, one per lane.
+#[derive(Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct Lanes<const L: usize>(pub [f64; L]);
+
+/// `L` independent booleans: a [`Lanes`] comparison.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+#[repr(transparent)]
+pub struct LaneMask<const L: usize>(pub [bool; L]);
+
+impl<const L: usize> std::fmt::Debug for Lanes<L> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl<const L: usize> Default for Lanes<L> {
+    #[inline(always)]
+    fn default() -> Self {
+        Lanes([0.0; L])
+    }
+}
+
+/// `Lanes op Lanes` and `Lanes op f64`, lane by lane.
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
+        impl<const L: usize> $tr for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+            }
+        }
+        impl<const L: usize> $tr<f64> for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: f64) -> Self {
+                Lanes(std::array::from_fn(|l| self.0[l] $op o))
+            }
+        }
+        impl<const L: usize> $tra for Lanes<L> {
+            #[inline(always)]
+            fn $fa(&mut self, o: Self) {
+                *self = *self $op o;
+            }
+        }
+    };
+}
+lane_op!(Add, add, +, AddAssign, add_assign);
+lane_op!(Sub, sub, -, SubAssign, sub_assign);
+lane_op!(Mul, mul, *, MulAssign, mul_assign);
+
+impl<const L: usize> Div for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Lanes(std::array::from_fn(|l| self.0[l] / o.0[l]))
+    }
+}
+
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Lanes(self.0.map(|x| -x))
+    }
+}
+
+impl<const L: usize> BitAnd for LaneMask<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn bitand(self, o: Self) -> Self {
+        LaneMask(std::array::from_fn(|l| self.0[l] & o.0[l]))
+    }
+}
+
+impl<const L: usize> BitOr for LaneMask<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn bitor(self, o: Self) -> Self {
+        LaneMask(std::array::from_fn(|l| self.0[l] | o.0[l]))
+    }
+}
+
+impl<const L: usize> Not for LaneMask<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        LaneMask(self.0.map(|m| !m))
+    }
+}
+
+impl<const L: usize> Real for Lanes<L> {
+    type Mask = LaneMask<L>;
+    const LANES: usize = L;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Lanes([v; L])
+    }
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Lanes(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn lane(self, l: usize) -> f64 {
+        self.0[l]
+    }
+    #[inline(always)]
+    fn splat_mask(m: bool) -> LaneMask<L> {
+        LaneMask([m; L])
+    }
+    #[inline(always)]
+    fn mask_from_fn(f: impl FnMut(usize) -> bool) -> LaneMask<L> {
+        LaneMask(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Lanes(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Lanes(self.0.map(f64::abs))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Lanes(std::array::from_fn(|l| self.0[l].max(o.0[l])))
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Lanes(std::array::from_fn(|l| self.0[l].min(o.0[l])))
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        Lanes(self.0.map(f))
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> LaneMask<L> {
+        LaneMask(std::array::from_fn(|l| self.0[l] < o.0[l]))
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> LaneMask<L> {
+        LaneMask(std::array::from_fn(|l| self.0[l] <= o.0[l]))
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> LaneMask<L> {
+        LaneMask(std::array::from_fn(|l| self.0[l] > o.0[l]))
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> LaneMask<L> {
+        LaneMask(std::array::from_fn(|l| self.0[l] >= o.0[l]))
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> LaneMask<L> {
+        LaneMask(std::array::from_fn(|l| self.0[l] == o.0[l]))
+    }
+    #[inline(always)]
+    fn select(m: LaneMask<L>, a: Self, b: Self) -> Self {
+        Lanes(std::array::from_fn(|l| if m.0[l] { a.0[l] } else { b.0[l] }))
+    }
+    #[inline(always)]
+    fn any(m: LaneMask<L>) -> bool {
+        m.0.iter().any(|&b| b)
+    }
+    #[inline(always)]
+    fn all(m: LaneMask<L>) -> bool {
+        m.0.iter().all(|&b| b)
+    }
+}
+
+/// The vector unit [`dispatch`] runs lane code on, widest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// AVX-512 (F, VL, DQ, BW, CD): eight `f64` lanes in a register.
+    Avx512,
+    /// AVX2 with FMA: four `f64` lanes (FMA is not used: it would round differently from the
+    /// scalar path).
+    Avx2,
+    /// The baseline of the target (SSE2 on x86-64): two `f64` lanes.
+    Baseline,
+}
+
+impl Isa {
+    /// The name reports and benches print (`avx512`, `avx2`, `sse2`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Avx512 => "avx512",
+            Isa::Avx2 => "avx2",
+            Isa::Baseline => {
+                if cfg!(target_arch = "x86_64") {
+                    "sse2"
+                } else {
+                    "baseline"
+                }
+            }
+        }
+    }
+
+    /// The lane width that fills one register of this unit with `f64`s.
+    pub fn natural_lanes(self) -> usize {
+        match self {
+            Isa::Avx512 => 8,
+            Isa::Avx2 => 4,
+            Isa::Baseline => 2,
+        }
+    }
+}
+
+/// The widest vector unit this CPU has, detected at run time (once; `pulp` caches it).
+pub fn detected_isa() -> Isa {
+    match pulp::Arch::new() {
+        #[cfg(target_arch = "x86_64")]
+        pulp::Arch::V4(_) => Isa::Avx512,
+        #[cfg(target_arch = "x86_64")]
+        pulp::Arch::V3(_) => Isa::Avx2,
+        _ => Isa::Baseline,
+    }
+}
+
+/// Run `op` compiled for the widest vector unit the CPU has: a binary built for the baseline
+/// target (a wheel, `cargo install`) still runs its lane code on AVX-512 or AVX2. Only code
+/// that `op`'s `with_simd` inlines (`#[inline(always)]` down to the lane arithmetic) is
+/// compiled that way. `force` picks a narrower unit, for benches and tests; one wider than the
+/// CPU has is not taken, the detected one is.
+#[inline(always)]
+pub fn dispatch<Op: pulp::WithSimd>(force: Option<Isa>, op: Op) -> Op::Output {
+    let arch = pulp::Arch::new();
+    let arch = match (force, arch) {
+        #[cfg(target_arch = "x86_64")]
+        (Some(Isa::Avx2), pulp::Arch::V4(_)) => pulp::x86::V3::try_new().map_or(arch, pulp::Arch::V3),
+        (Some(Isa::Baseline), _) => pulp::Arch::Scalar,
+        _ => arch,
+    };
+    arch.dispatch(op)
+}
+
+/// [`dispatch`] of a closure, for code whose speed does not matter (a closure is not always
+/// inlined into the vector unit's function, so it may run on the baseline).
+pub fn dispatch_fn<T>(force: Option<Isa>, f: impl FnOnce() -> T) -> T {
+    struct Op<F>(F);
+    impl<T, F: FnOnce() -> T> pulp::WithSimd for Op<F> {
+        type Output = T;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) -> T {
+            (self.0)()
+        }
+    }
+    dispatch(force, Op(f))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Lane arithmetic is the scalar arithmetic on each lane, to the bit, through the square
+    /// root, division, `max` with a NaN and a select.
+    #[test]
+    fn lanes_compute_what_f64_computes_lane_by_lane() {
+        let a = [1.5, -2.25e-7, 3.0e9, f64::NAN];
+        let b = [0.1, 7.0, -1e-300, 2.0];
+        let (la, lb) = (Lanes(a), Lanes(b));
+        let f = |x: f64, y: f64| (x * y + x / y - 0.3).abs().sqrt().max(y) * 1.7;
+        let lanes = ((la * lb + la / lb - 0.3).abs().sqrt().max(lb)) * 1.7;
+        for l in 0..4 {
+            assert_eq!(lanes.0[l].to_bits(), f(a[l], b[l]).to_bits(), "lane {l}");
+        }
+        let picked = Lanes::select(la.gt(lb), la, lb);
+        assert_eq!(picked.0[..3], [1.5, 7.0, 3.0e9]);
+        assert!(Lanes::any(la.gt(lb)) && !Lanes::all(la.gt(lb)));
+        assert_eq!(picked.0[3], 2.0, "NaN > 2 is false, as for f64");
+    }
+
+    #[test]
+    fn dispatch_runs_the_closure_on_every_unit() {
+        for isa in [None, Some(Isa::Avx512), Some(Isa::Avx2), Some(Isa::Baseline)] {
+            let v = dispatch_fn(isa, || (Lanes([4.0; 8]).sqrt() * 3.0).0);
+            assert_eq!(v, [6.0; 8]);
+        }
+        assert!(detected_isa().natural_lanes() >= 2);
+    }
+}
