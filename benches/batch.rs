@@ -5,7 +5,9 @@
 //! 1-thread rate). Group `batch_ceiling_fig7` is the machine's own ceiling in the same run: the
 //! same number of nominal fig7 runs split over 1 or 2 plain threads that share nothing (no
 //! rayon, no study, no results), so a VM whose two vCPUs do not give twice the work shows it
-//! there and not as the batch engine's loss.
+//! there and not as the batch engine's loss. `batch_fig7_dp5_lanes` and
+//! `batch_ceiling_fig7_dp5_lanes` are the same with DP5, which valve studies run in SIMD lanes
+//! (docs/model.md §13), the ceiling's threads running their share in lanes too.
 
 // criterion_group! generates undocumented functions.
 #![allow(missing_docs)]
@@ -16,14 +18,17 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pdl_core::batch::design::{MonteCarlo, Tolerance};
+use pdl_core::batch::scenario::STUDY_LANES;
 use pdl_core::batch::{Design, RunRecord, Sampling, Study, StudyScenario, execute};
-use pdl_core::params::Params;
+use pdl_core::params::{Method, Params};
 use pdl_core::system::valve::ValveSystem;
-use pdl_core::valve_run::simulate_system;
+use pdl_core::valve_run::{simulate_many, simulate_system};
 
-fn study(scenario: &str, samples: u64) -> Study {
+fn study(scenario: &str, samples: u64, method: Method) -> Study {
     let scenario = StudyScenario::from_name(scenario).unwrap();
-    let nominal = scenario.prepare(&Params::default());
+    let mut base = Params::default();
+    base.solver.method = method;
+    let nominal = scenario.prepare(&base);
     let tolerances = [
         "valve.ks=norm:10%",
         "valve.ki=norm:5%",
@@ -39,7 +44,7 @@ fn study(scenario: &str, samples: u64) -> Study {
         seed: 1,
         sampling: Sampling::Random,
     });
-    Study::new(&Params::default(), scenario, design, Vec::new()).unwrap()
+    Study::new(&base, scenario, design, Vec::new()).unwrap()
 }
 
 /// Run the whole study, keeping only a checksum of the first KPI (constant memory).
@@ -61,8 +66,8 @@ fn run(study: &Study, jobs: usize) -> f64 {
     sum
 }
 
-fn bench(c: &mut Criterion, group_name: &str, scenario: &str, samples: u64, secs: u64) {
-    let s = study(scenario, samples);
+fn bench(c: &mut Criterion, group_name: &str, scenario: &str, samples: u64, secs: u64, method: Method) {
+    let s = study(scenario, samples, method);
     let mut group = c.benchmark_group(group_name);
     group.sample_size(10).measurement_time(Duration::from_secs(secs));
     group.throughput(Throughput::Elements(samples));
@@ -74,15 +79,25 @@ fn bench(c: &mut Criterion, group_name: &str, scenario: &str, samples: u64, secs
     group.finish();
 }
 
-/// `runs` nominal fig7 trajectories split over `threads` independent threads.
-fn independent(runs: u64, threads: u64) -> f64 {
-    let p = StudyScenario::from_name("fig7").unwrap().prepare(&Params::default());
+/// `runs` nominal fig7 trajectories split over `threads` independent threads, one by one or,
+/// with `lanes`, `STUDY_LANES` at a time (the study engine's width).
+fn independent(runs: u64, threads: u64, method: Method, lanes: bool) -> f64 {
+    let mut base = Params::default();
+    base.solver.method = method;
+    let p = StudyScenario::from_name("fig7").unwrap().prepare(&base);
     std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads)
             .map(|_| {
                 let p = &p;
                 scope.spawn(move || {
                     let sys = ValveSystem::new(p);
+                    if lanes {
+                        let share: Vec<(&ValveSystem, &Params)> = (0..runs / threads).map(|_| (&sys, p)).collect();
+                        return simulate_many::<STUDY_LANES>(&share, None)
+                            .into_iter()
+                            .map(|r| r.unwrap().kpis.dp_final_pa)
+                            .sum::<f64>();
+                    }
                     (0..runs / threads)
                         .map(|_| simulate_system(&sys, p, &mut ()).unwrap().kpis.dp_final_pa)
                         .sum::<f64>()
@@ -93,22 +108,26 @@ fn independent(runs: u64, threads: u64) -> f64 {
     })
 }
 
-fn ceiling(c: &mut Criterion) {
-    let mut group = c.benchmark_group("batch_ceiling_fig7");
+fn ceiling(c: &mut Criterion, group_name: &str, method: Method, lanes: bool) {
+    let mut group = c.benchmark_group(group_name);
     group.sample_size(10).measurement_time(Duration::from_secs(8));
     group.throughput(Throughput::Elements(2000));
     for threads in [1, 2] {
         group.bench_with_input(BenchmarkId::new("independent_threads", threads), &threads, |b, &t| {
-            b.iter(|| black_box(independent(2000, t)))
+            b.iter(|| black_box(independent(2000, t, method, lanes)))
         });
     }
     group.finish();
 }
 
 fn batch(c: &mut Criterion) {
-    bench(c, "batch_fig7", "fig7", 2000, 8);
-    bench(c, "batch_mild", "mild", 8, 10);
-    ceiling(c);
+    bench(c, "batch_fig7", "fig7", 2000, 8, Method::Rodas4);
+    bench(c, "batch_mild", "mild", 8, 10, Method::Rodas4);
+    ceiling(c, "batch_ceiling_fig7", Method::Rodas4, false);
+    // DP5 in the study engine's lanes (issue 20), beside its own ceiling: independent threads
+    // each running their share in lanes.
+    bench(c, "batch_fig7_dp5_lanes", "fig7", 2000, 8, Method::Dp5);
+    ceiling(c, "batch_ceiling_fig7_dp5_lanes", Method::Dp5, true);
 }
 
 criterion_group!(benches, batch);

@@ -97,7 +97,7 @@ fn lanes(c: &mut Criterion) {
                 });
             )*};
         }
-        width!(1 2 4 8 16);
+        width!(1 2 4 8);
     }
     group.finish();
 }

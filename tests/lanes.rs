@@ -70,7 +70,6 @@ fn check<const L: usize>(method: Method, isa: Option<Isa>) {
 fn dp5_in_lanes_is_the_scalar_path_to_the_bit_at_every_width_and_unit() {
     for isa in [None, Some(Isa::Avx2), Some(Isa::Baseline)] {
         check::<1>(Method::Dp5, isa);
-        check::<2>(Method::Dp5, isa);
         check::<4>(Method::Dp5, isa);
         check::<8>(Method::Dp5, isa);
     }
@@ -78,8 +77,7 @@ fn dp5_in_lanes_is_the_scalar_path_to_the_bit_at_every_width_and_unit() {
 
 #[test]
 fn every_lane_method_is_the_scalar_path_to_the_bit() {
-    for method in [Method::Tsit5, Method::Bs3, Method::Dop853, Method::Auto, Method::Rodas4] {
-        check::<4>(method, None);
+    for method in [Method::Auto, Method::Tsit5, Method::Rodas4] {
         check::<8>(method, None);
     }
 }

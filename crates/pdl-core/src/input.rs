@@ -4,6 +4,7 @@
 //! sits inside a step. Between knots the value is linear, so its second derivative is zero, which
 //! the analytic `∂f/∂t` relies on.
 
+use crate::lanes::{Lanes, Real};
 use crate::params::Profile;
 
 /// One linear piece of a signal: `value + slope·(t − t_start)`.
@@ -75,11 +76,83 @@ impl Signal {
         (p.value + p.slope * (t - p.t_start), p.slope)
     }
 
+    /// The pieces a step from `t` can reach: the one at `t` and the next, with the knots that
+    /// start the next and the one after it (+∞ past the last knot). A step never crosses a knot,
+    /// so its stages lie on these two pieces ([`Window`]).
+    #[inline]
+    pub fn window(&self, t: f64) -> Window {
+        let k = if self.t.len() <= 8 {
+            self.t.iter().take_while(|&&tk| tk <= t).count()
+        } else {
+            self.t.partition_point(|&tk| tk <= t)
+        };
+        let now = self.pieces[k];
+        Window {
+            now,
+            next_t: self.t.get(k).copied().unwrap_or(f64::INFINITY),
+            next: self.pieces.get(k + 1).copied().unwrap_or(now),
+            after_next_t: self.t.get(k + 1).copied().unwrap_or(f64::INFINITY),
+        }
+    }
+
     /// The first knot strictly after `t` (s), or +∞.
     #[inline]
     pub fn next_breakpoint(&self, t: f64) -> f64 {
         let n = self.t.partition_point(|&tk| tk <= t);
         self.t.get(n).copied().unwrap_or(f64::INFINITY)
+    }
+}
+
+/// The two pieces of a signal around a step ([`Signal::window`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    now: Piece,
+    next_t: f64,
+    next: Piece,
+    after_next_t: f64,
+}
+
+/// The windows of `L` trajectories' signals, one per lane: [`Signal::eval`] at a time in each
+/// lane's window, in lanes, with the same arithmetic.
+#[derive(Debug, Clone, Copy)]
+pub struct WindowLanes<const L: usize> {
+    now: [Lanes<L>; 3],
+    next_t: Lanes<L>,
+    next: [Lanes<L>; 3],
+    after_next_t: Lanes<L>,
+}
+
+impl<const L: usize> WindowLanes<L> {
+    /// The lanes' windows.
+    #[inline(always)]
+    pub fn new(each: &[Window; L]) -> Self {
+        let piece = |f: fn(&Window) -> Piece| {
+            [
+                Lanes::from_fn(|l| f(&each[l]).t_start),
+                Lanes::from_fn(|l| f(&each[l]).value),
+                Lanes::from_fn(|l| f(&each[l]).slope),
+            ]
+        };
+        WindowLanes {
+            now: piece(|w| w.now),
+            next_t: Lanes::from_fn(|l| each[l].next_t),
+            next: piece(|w| w.next),
+            after_next_t: Lanes::from_fn(|l| each[l].after_next_t),
+        }
+    }
+
+    /// Value and slope at `t`, each lane on its window's piece; `None` if a lane's `t` is past
+    /// its window.
+    #[inline(always)]
+    pub fn eval(&self, t: Lanes<L>) -> Option<(Lanes<L>, Lanes<L>)> {
+        if Lanes::any(t.ge(self.after_next_t)) {
+            return None;
+        }
+        // The piece index is the number of knots at or before `t`, as `Signal::eval` counts.
+        let after = t.ge(self.next_t);
+        let pick = |i: usize| Lanes::select(after, self.next[i], self.now[i]);
+        let (t_start, value, slope) = (pick(0), pick(1), pick(2));
+        Some((value + slope * (t - t_start), slope))
     }
 }
 

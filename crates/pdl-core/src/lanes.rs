@@ -13,6 +13,10 @@
 //! `Lanes<L>` is a plain array whose operations are loops over the lanes: inlined into a function
 //! compiled for AVX-512 or AVX2 ([`dispatch`]), they become one vector instruction each.
 
+// Lane by lane, an index loop over several arrays is the clearest form of each operation, and
+// it is what the vectoriser turns into one instruction.
+#![allow(clippy::needless_range_loop)]
+
 use std::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
 
 /// A scalar, or a vector of independent scalars, with the arithmetic the physics needs.
@@ -176,19 +180,25 @@ impl<const L: usize> Default for Lanes<L> {
 
 /// `Lanes op Lanes` and `Lanes op f64`, lane by lane.
 macro_rules! lane_op {
-    ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
+    ($tr:ident, $f:ident, $op:tt, $opa:tt, $tra:ident, $fa:ident) => {
         impl<const L: usize> $tr for Lanes<L> {
             type Output = Self;
             #[inline(always)]
-            fn $f(self, o: Self) -> Self {
-                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+            fn $f(mut self, o: Self) -> Self {
+                for l in 0..L {
+                    self.0[l] $opa o.0[l];
+                }
+                self
             }
         }
         impl<const L: usize> $tr<f64> for Lanes<L> {
             type Output = Self;
             #[inline(always)]
-            fn $f(self, o: f64) -> Self {
-                Lanes(std::array::from_fn(|l| self.0[l] $op o))
+            fn $f(mut self, o: f64) -> Self {
+                for l in 0..L {
+                    self.0[l] $opa o;
+                }
+                self
             }
         }
         impl<const L: usize> $tra for Lanes<L> {
@@ -199,47 +209,62 @@ macro_rules! lane_op {
         }
     };
 }
-lane_op!(Add, add, +, AddAssign, add_assign);
-lane_op!(Sub, sub, -, SubAssign, sub_assign);
-lane_op!(Mul, mul, *, MulAssign, mul_assign);
+lane_op!(Add, add, +, +=, AddAssign, add_assign);
+lane_op!(Sub, sub, -, -=, SubAssign, sub_assign);
+lane_op!(Mul, mul, *, *=, MulAssign, mul_assign);
 
 impl<const L: usize> Div for Lanes<L> {
     type Output = Self;
     #[inline(always)]
-    fn div(self, o: Self) -> Self {
-        Lanes(std::array::from_fn(|l| self.0[l] / o.0[l]))
+    fn div(mut self, o: Self) -> Self {
+        for l in 0..L {
+            self.0[l] /= o.0[l];
+        }
+        self
     }
 }
 
 impl<const L: usize> Neg for Lanes<L> {
     type Output = Self;
     #[inline(always)]
-    fn neg(self) -> Self {
-        Lanes(self.0.map(|x| -x))
+    fn neg(mut self) -> Self {
+        for l in 0..L {
+            self.0[l] = -self.0[l];
+        }
+        self
     }
 }
 
 impl<const L: usize> BitAnd for LaneMask<L> {
     type Output = Self;
     #[inline(always)]
-    fn bitand(self, o: Self) -> Self {
-        LaneMask(std::array::from_fn(|l| self.0[l] & o.0[l]))
+    fn bitand(mut self, o: Self) -> Self {
+        for l in 0..L {
+            self.0[l] &= o.0[l];
+        }
+        self
     }
 }
 
 impl<const L: usize> BitOr for LaneMask<L> {
     type Output = Self;
     #[inline(always)]
-    fn bitor(self, o: Self) -> Self {
-        LaneMask(std::array::from_fn(|l| self.0[l] | o.0[l]))
+    fn bitor(mut self, o: Self) -> Self {
+        for l in 0..L {
+            self.0[l] |= o.0[l];
+        }
+        self
     }
 }
 
 impl<const L: usize> Not for LaneMask<L> {
     type Output = Self;
     #[inline(always)]
-    fn not(self) -> Self {
-        LaneMask(self.0.map(|m| !m))
+    fn not(mut self) -> Self {
+        for l in 0..L {
+            self.0[l] = !self.0[l];
+        }
+        self
     }
 }
 
@@ -267,20 +292,32 @@ impl<const L: usize> Real for Lanes<L> {
         LaneMask(std::array::from_fn(f))
     }
     #[inline(always)]
-    fn sqrt(self) -> Self {
-        Lanes(self.0.map(f64::sqrt))
+    fn sqrt(mut self) -> Self {
+        for l in 0..L {
+            self.0[l] = self.0[l].sqrt();
+        }
+        self
     }
     #[inline(always)]
-    fn abs(self) -> Self {
-        Lanes(self.0.map(f64::abs))
+    fn abs(mut self) -> Self {
+        for l in 0..L {
+            self.0[l] = self.0[l].abs();
+        }
+        self
     }
     #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        Lanes(std::array::from_fn(|l| self.0[l].max(o.0[l])))
+    fn max(mut self, o: Self) -> Self {
+        for l in 0..L {
+            self.0[l] = self.0[l].max(o.0[l]);
+        }
+        self
     }
     #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        Lanes(std::array::from_fn(|l| self.0[l].min(o.0[l])))
+    fn min(mut self, o: Self) -> Self {
+        for l in 0..L {
+            self.0[l] = self.0[l].min(o.0[l]);
+        }
+        self
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
@@ -288,27 +325,50 @@ impl<const L: usize> Real for Lanes<L> {
     }
     #[inline(always)]
     fn lt(self, o: Self) -> LaneMask<L> {
-        LaneMask(std::array::from_fn(|l| self.0[l] < o.0[l]))
+        let mut m = [false; L];
+        for l in 0..L {
+            m[l] = self.0[l] < o.0[l];
+        }
+        LaneMask(m)
     }
     #[inline(always)]
     fn le(self, o: Self) -> LaneMask<L> {
-        LaneMask(std::array::from_fn(|l| self.0[l] <= o.0[l]))
+        let mut m = [false; L];
+        for l in 0..L {
+            m[l] = self.0[l] <= o.0[l];
+        }
+        LaneMask(m)
     }
     #[inline(always)]
     fn gt(self, o: Self) -> LaneMask<L> {
-        LaneMask(std::array::from_fn(|l| self.0[l] > o.0[l]))
+        let mut m = [false; L];
+        for l in 0..L {
+            m[l] = self.0[l] > o.0[l];
+        }
+        LaneMask(m)
     }
     #[inline(always)]
     fn ge(self, o: Self) -> LaneMask<L> {
-        LaneMask(std::array::from_fn(|l| self.0[l] >= o.0[l]))
+        let mut m = [false; L];
+        for l in 0..L {
+            m[l] = self.0[l] >= o.0[l];
+        }
+        LaneMask(m)
     }
     #[inline(always)]
     fn eq(self, o: Self) -> LaneMask<L> {
-        LaneMask(std::array::from_fn(|l| self.0[l] == o.0[l]))
+        let mut m = [false; L];
+        for l in 0..L {
+            m[l] = self.0[l] == o.0[l];
+        }
+        LaneMask(m)
     }
     #[inline(always)]
-    fn select(m: LaneMask<L>, a: Self, b: Self) -> Self {
-        Lanes(std::array::from_fn(|l| if m.0[l] { a.0[l] } else { b.0[l] }))
+    fn select(m: LaneMask<L>, mut a: Self, b: Self) -> Self {
+        for l in 0..L {
+            a.0[l] = if m.0[l] { a.0[l] } else { b.0[l] };
+        }
+        a
     }
     #[inline(always)]
     fn any(m: LaneMask<L>) -> bool {

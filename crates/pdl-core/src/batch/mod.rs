@@ -119,16 +119,58 @@ impl Study {
         let outcome = params
             .map_err(PdlError::from)
             .and_then(|p| self.scenario.run(&p, &self.metrics))
-            .map_err(|e| RunFailure {
-                kind: match &e {
-                    PdlError::Param(_) => INVALID_PARAMETERS.to_string(),
-                    PdlError::Solver(s) => s.kind().to_string(),
-                },
-                message: e.to_string(),
-            });
+            .map_err(run_failure);
         RunRecord { index, inputs, outcome }
     }
 }
+
+impl Study {
+    /// Runs `range`, each [`Study::run`] to the bit: a valve study whose method runs in lanes
+    /// ([`crate::solver::lanes::in_lanes`]) runs them several at a time in the lanes of the
+    /// vector unit (docs/model.md §13), any other one by one.
+    pub fn run_range(&self, range: std::ops::Range<u64>) -> Vec<RunRecord> {
+        if !self.scenario.is_valve() || !crate::solver::lanes::in_lanes(self.nominal.solver.method) {
+            return range.map(|i| self.run(i)).collect();
+        }
+        let drawn: Vec<(u64, Vec<f64>, Result<Params, ParamError>)> = range
+            .map(|i| {
+                let (inputs, params) = self.params_of(i);
+                (i, inputs, params)
+            })
+            .collect();
+        let valid: Vec<Params> = drawn.iter().filter_map(|d| d.2.as_ref().ok().cloned()).collect();
+        let mut simulated = self.scenario.run_valves(&valid, &self.metrics).into_iter();
+        drawn
+            .into_iter()
+            .map(|(index, inputs, params)| {
+                let outcome = match params {
+                    Ok(_) => simulated.next().expect("one result a valid run"),
+                    Err(e) => Err(PdlError::from(e)),
+                };
+                RunRecord {
+                    index,
+                    inputs,
+                    outcome: outcome.map_err(run_failure),
+                }
+            })
+            .collect()
+    }
+}
+
+/// A run's error as its record states it.
+fn run_failure(e: PdlError) -> RunFailure {
+    RunFailure {
+        kind: match &e {
+            PdlError::Param(_) => INVALID_PARAMETERS.to_string(),
+            PdlError::Solver(s) => s.kind().to_string(),
+        },
+        message: e.to_string(),
+    }
+}
+
+/// Runs a worker takes at a time from a study's chunk ([`Study::run_range`]): sixteen rounds
+/// of the study's lanes, so a piece's last runs leave its lanes idle for a few percent of it.
+const PIECE_RUNS: u64 = 16 * crate::batch::scenario::STUDY_LANES as u64;
 
 /// How [`execute`] ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -184,14 +226,14 @@ where
     while next < total {
         let end = (next + chunk).min(total);
         let t0 = Instant::now();
-        let one = |i: u64| {
+        let piece = |runs: std::ops::Range<u64>| {
             if cancel.load(Ordering::Relaxed) {
-                None
+                runs.map(|_| None).collect()
             } else {
-                Some(study.run(i))
+                study.run_range(runs).into_iter().map(Some).collect()
             }
         };
-        let results: Vec<Option<RunRecord>> = workers.map(next..end, one);
+        let results: Vec<Option<RunRecord>> = workers.map_pieces(next..end, PIECE_RUNS, piece);
         let done: Vec<RunRecord> = results.into_iter().map_while(|r| r).collect();
         failed += done.iter().filter(|r| r.outcome.is_err()).count() as u64;
         let n_done = done.len() as u64;

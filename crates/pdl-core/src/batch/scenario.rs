@@ -7,6 +7,7 @@ use crate::error::{ParamError, PdlError};
 use crate::metrics::keys::{self, Key};
 use crate::params::{Params, Profile};
 use crate::scenario::{self, BrakingScenario, ValveScenario, pedal_time_s, with_pedal};
+use crate::system::valve::ValveSystem;
 use crate::valve_run;
 
 use super::robustness;
@@ -208,18 +209,26 @@ impl StudyScenario {
         }
     }
 
+    /// Whether the scenario is one valve run ([`StudyScenario::run_valves`] runs many at once).
+    pub fn is_valve(&self) -> bool {
+        matches!(self, StudyScenario::Valve | StudyScenario::ValveCase { .. })
+    }
+
+    /// Simulate many parameter sets of a valve scenario at once, in the lanes of the vector unit
+    /// (docs/model.md §13), and return each one's named KPIs: each [`StudyScenario::run`]'s
+    /// result to the bit.
+    pub fn run_valves(&self, params: &[Params], metrics: &[String]) -> Vec<Result<Vec<f64>, PdlError>> {
+        debug_assert!(self.is_valve());
+        let systems: Vec<ValveSystem> = params.iter().map(ValveSystem::new).collect();
+        let runs: Vec<(&ValveSystem, &Params)> = systems.iter().zip(params).collect();
+        valve_run::simulate_many::<STUDY_LANES>(&runs, None)
+            .into_iter()
+            .map(|r| r.map(|run| pick(&valve_run::SUMMARY, &run, metrics)))
+            .collect()
+    }
+
     /// Simulate one parameter set and return the named KPIs, in order.
     pub fn run(&self, params: &Params, metrics: &[String]) -> Result<Vec<f64>, PdlError> {
-        fn pick<R>(table: &[Key<R>], run: &R, names: &[String]) -> Vec<f64> {
-            names
-                .iter()
-                .map(|n| {
-                    keys::find(table, n)
-                        .and_then(|k| (k.value)(run).number())
-                        .unwrap_or(f64::NAN)
-                })
-                .collect()
-        }
         if *self == StudyScenario::Table3 {
             robustness::run(params, metrics)
         } else if self.is_braking() {
@@ -230,6 +239,23 @@ impl StudyScenario {
             Ok(pick(&valve_run::SUMMARY, &run, metrics))
         }
     }
+}
+
+/// Lanes a valve study runs in: four, on every vector unit. `benches/lanes.rs` measured 4 and
+/// 8 within noise of each other on AVX-512, AVX2 and SSE2 (BENCHMARKS.md, "Lanes"), and every
+/// width is one more copy of the lane loop in the binary.
+pub const STUDY_LANES: usize = 4;
+
+/// The KPIs `names` of a run from its summary table.
+fn pick<R>(table: &[Key<R>], run: &R, names: &[String]) -> Vec<f64> {
+    names
+        .iter()
+        .map(|n| {
+            keys::find(table, n)
+                .and_then(|k| (k.value)(run).number())
+                .unwrap_or(f64::NAN)
+        })
+        .collect()
 }
 
 #[cfg(test)]

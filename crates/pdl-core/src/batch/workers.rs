@@ -40,6 +40,24 @@ impl Workers {
         self.jobs
     }
 
+    /// `f` of every piece of `range` cut into pieces of `size` (the last may be shorter),
+    /// computed in parallel, its results concatenated in index order: for work that is cheaper
+    /// many indices at a time (runs in SIMD lanes).
+    pub fn map_pieces<T, F>(&self, range: std::ops::Range<u64>, size: u64, f: F) -> Vec<T>
+    where
+        T: Send,
+        F: Fn(std::ops::Range<u64>) -> Vec<T> + Sync + Send,
+    {
+        let size = size.max(1);
+        let pieces = range.end.saturating_sub(range.start).div_ceil(size);
+        let piece = |k: u64| {
+            let start = range.start + k * size;
+            f(start..(start + size).min(range.end))
+        };
+        let parts: Vec<Vec<T>> = self.map(0..pieces, piece);
+        parts.into_iter().flatten().collect()
+    }
+
     /// `f` of every index in `range`, computed in parallel, returned in index order.
     pub fn map<T, F>(&self, range: std::ops::Range<u64>, f: F) -> Vec<T>
     where

@@ -1,7 +1,7 @@
 //! Several runs at once, one per lane of a vector register (docs/model.md §13).
 //!
 //! Each lane is an independent run with its own time, step size, error control, breakpoints,
-//! events and resets: its own [`Driver`], the scalar loop itself. Only the step attempt is made
+//! events and resets: its own `Driver`, the scalar loop itself. Only the step attempt is made
 //! for all lanes together, when it is an explicit Runge-Kutta attempt: the stage arithmetic and
 //! the system's right-hand side ([`LaneLaw`]) in [`Lanes`], which are the scalar operations lane
 //! by lane. So a run's result does not depend on which runs share its lanes, or on the lane
@@ -12,14 +12,9 @@
 //! queue runs dry (they then repeat a busy lane's attempt, whose result is dropped). Attempts
 //! that are not explicit (`auto` in its implicit phase) are made lane by lane.
 
-use super::bs3::Bs3Tableau;
-use super::dop853::Dop853Tableau;
 use super::dp5::Dp5Tableau;
 use super::erk::{Erk, Tableau};
-use super::tsit5::Tsit5Tableau;
-use super::{
-    Attempt, Auto, Bs3, Dop853, Dp5, Driver, Failure, Next, Pending, Recorder, Solution, Stats, Stepper, Tsit5,
-};
+use super::{Attempt, Auto, Dp5, Driver, Failure, Next, Pending, Recorder, Solution, Stats, Stepper};
 use crate::error::SolverError;
 use crate::lanes::{Isa, Lanes, Real, dispatch};
 use crate::params::{Method, SolverParams};
@@ -84,10 +79,12 @@ fn never<M>(_t: f64, _m: &M) -> bool {
     false
 }
 
-/// Whether `method` makes its attempts in lanes (the explicit pairs and `auto`'s explicit
-/// phase); the Rosenbrock methods run one by one.
+/// Whether `method` makes its attempts in lanes: DP5, the explicit pair the valve's
+/// work-precision data puts first at the study tolerance, and `auto`'s explicit phase (which is
+/// DP5). The other methods run one by one: each method in lanes is one more copy of the loop per
+/// vector unit in the binary, for methods no study takes by default.
 pub fn in_lanes(method: Method) -> bool {
-    !matches!(method, Method::Rodas4 | Method::Rosenbrock23)
+    matches!(method, Method::Dp5 | Method::Auto)
 }
 
 /// Integrate every run of `jobs` with `method` in `L` lanes (packed by `P`) on the widest
@@ -110,10 +107,7 @@ pub fn integrate_many<'a, S, R, P, const N: usize, const L: usize>(
     match method {
         Method::Dp5 => integrate_lanes::<S, R, Dp5<N>, P, Dp5Tableau, N, 7, 5, L>(isa, jobs, done),
         Method::Auto => integrate_lanes::<S, R, Auto<N>, P, Dp5Tableau, N, 7, 5, L>(isa, jobs, done),
-        Method::Tsit5 => integrate_lanes::<S, R, Tsit5<N>, P, Tsit5Tableau, N, 7, 0, L>(isa, jobs, done),
-        Method::Bs3 => integrate_lanes::<S, R, Bs3<N>, P, Bs3Tableau, N, 4, 0, L>(isa, jobs, done),
-        Method::Dop853 => integrate_lanes::<S, R, Dop853<N>, P, Dop853Tableau, N, 16, 7, L>(isa, jobs, done),
-        Method::Rodas4 | Method::Rosenbrock23 => {
+        Method::Tsit5 | Method::Bs3 | Method::Dop853 | Method::Rodas4 | Method::Rosenbrock23 => {
             for mut job in jobs {
                 let result = super::integrate(job.sys, job.t0, job.y0, job.t_end, job.opts, &mut job.recorder);
                 done(job.tag, job.recorder, result);
@@ -296,7 +290,7 @@ fn attempt<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, co
     let t = Lanes::from_fn(|l| run(l).lp.t);
     let h = Lanes::from_fn(|l| slots[from[l]].as_ref().expect("busy").pending.expect("waiting").h_try);
     let y: [Lanes<L>; N] = std::array::from_fn(|i| Lanes::from_fn(|l| run(l).lp.y[i]));
-    let modes = pack.modes(std::array::from_fn(|l| &run(l).lp.mode));
+    let step = pack.step(t.0, std::array::from_fn(|l| &run(l).lp.mode));
     let mut k = [[Lanes::<L>::splat(0.0); N]; K];
     for (l, &src) in from.iter().enumerate() {
         let busy = slots[src].as_mut().expect("busy");
@@ -305,7 +299,7 @@ fn attempt<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, co
             k[0][i].0[l] = k0[i];
         }
     }
-    let stages = erk_stages::<S, P, T, N, K, L>(pack, &modes, t, &y, h, &mut k);
+    let stages = erk_stages::<S, P, T, N, K, L>(pack, &step, t, &y, h, &mut k);
     for (l, slot) in slots.iter_mut().enumerate() {
         if !in_lanes[l] {
             continue;
@@ -373,7 +367,7 @@ fn add<const N: usize, const L: usize>(a: &[Lanes<L>; N], b: [Lanes<L>; N]) -> [
 #[inline(always)]
 fn erk_stages<'a, S, P, T, const N: usize, const K: usize, const L: usize>(
     pack: &P,
-    modes: &P::Modes,
+    step: &P::Step,
     t: Lanes<L>,
     y: &[Lanes<L>; N],
     h: Lanes<L>,
@@ -386,20 +380,18 @@ where
 {
     let last = T::STAGES - 1;
     let mut y_before_last = [Lanes::<L>::splat(0.0); N];
-    macro_rules! stages {
-        ($($i:literal)*) => {$(
-            if $i < last {
-                let yi = add(y, sum_h::<T, N, K, L>(k, T::A[$i], h));
-                if T::STIFFNESS_TEST && $i + 1 == last {
-                    y_before_last = yi;
-                }
-                k[$i] = pack.rhs(t + h * T::C[$i], &yi, modes);
-            }
-        )*};
+    // A loop over the stages, not the scalar stepper's unrolled ones: one copy of the inlined
+    // right-hand side instead of one per stage (the binary holds one per vector unit and width),
+    // and a stage of L lanes amortises the loop.
+    for i in 1..last {
+        let yi = add(y, sum_h::<T, N, K, L>(k, T::A[i], h));
+        if T::STIFFNESS_TEST && i + 1 == last {
+            y_before_last = yi;
+        }
+        k[i] = pack.rhs(t + h * T::C[i], &yi, step);
     }
-    stages!(1 2 3 4 5 6 7 8 9 10 11);
     let y1 = add(y, sum_h::<T, N, K, L>(k, T::A[last], h));
-    k[last] = pack.rhs(t + h, &y1, modes);
+    k[last] = pack.rhs(t + h, &y1, step);
     Stages {
         y1,
         y_before_last,

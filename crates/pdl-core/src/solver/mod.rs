@@ -704,7 +704,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
     /// The loop up to its next step attempt: breakpoints due now are applied, the limits checked
     /// and the step size chosen; or the run is done (or paused). A lane integrator
     /// ([`lanes`]) makes the attempt of several runs at once between this and [`Driver::finish`].
-    #[inline(always)]
+    #[inline]
     fn next<R, P>(&mut self, recorder: &mut R, pause: &mut P) -> Result<Next, Box<Failure<N, S::Mode>>>
     where
         R: Recorder<N, S::Mode>,
@@ -757,7 +757,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
     /// The rest of the loop after the attempt [`Driver::next`] asked for: accept or reject,
     /// locate events and apply them, and the breakpoint the step ended on. `Some` when the run
     /// paused there.
-    #[inline(always)]
+    #[inline]
     fn finish<R, P>(
         &mut self,
         pending: Pending,

@@ -25,19 +25,20 @@ pub type Guards = [f64; MAX_GUARDS];
 /// (docs/model.md §13): `L` systems packed, each lane in its own mode, computed by the same
 /// generic law as [`HybridSystem::rhs`], so each lane's value is that function's to the bit.
 pub trait LaneLaw<'a, S: HybridSystem<N> + 'a, const N: usize, const L: usize>: Sized {
-    /// The lanes' modes as the law takes them (built once an attempt).
-    type Modes;
+    /// What the law takes from one step of the lanes: their modes, and whatever the system
+    /// precomputes for a step from their times (built once an attempt).
+    type Step;
     /// `L` systems in lanes; `None` if their laws differ in structure (a choice parameter) so
     /// that they cannot share lanes.
     fn pack(systems: [&'a S; L]) -> Option<Self>;
-    /// The lanes' modes.
-    fn modes(&self, modes: [&S::Mode; L]) -> Self::Modes;
-    /// `f(t, y)` of every lane.
+    /// A step of the lanes from times `t` in `modes` (no step crosses a breakpoint).
+    fn step(&self, t: [f64; L], modes: [&S::Mode; L]) -> Self::Step;
+    /// `f(t, y)` of every lane, at a time within its step.
     fn rhs(
         &self,
         t: crate::lanes::Lanes<L>,
         y: &[crate::lanes::Lanes<L>; N],
-        modes: &Self::Modes,
+        step: &Self::Step,
     ) -> [crate::lanes::Lanes<L>; N];
 }
 

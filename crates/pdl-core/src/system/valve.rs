@@ -14,7 +14,7 @@
 use super::inlet::{CORE_EVENT_KINDS, CoreMask, G_CHECK, InletValve, ZoneMask};
 pub use super::inlet::{Core, Slide, Zone, event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
-use crate::input::Signal;
+use crate::input::{Signal, WindowLanes};
 use crate::lanes::{LaneMask, Lanes, Real};
 use crate::params::Params;
 use crate::physics::caliper::PvCurve;
@@ -150,16 +150,28 @@ impl Drive<f64> for ValveSystem {
     }
 }
 
-impl<const L: usize> Drive<Lanes<L>> for [&ValveSystem; L] {
+/// The lanes' inputs over one step: each signal's window around the step in lanes, and the
+/// signals themselves should a stage fall past it.
+pub struct DriveLanes<'a, const L: usize> {
+    pm: WindowLanes<L>,
+    current: WindowLanes<L>,
+    systems: &'a [&'a ValveSystem; L],
+}
+
+impl<const L: usize> Drive<Lanes<L>> for DriveLanes<'_, L> {
     #[inline(always)]
     fn pm(&self, t: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
-        let v: [(f64, f64); L] = std::array::from_fn(|l| self[l].pm.eval(t.0[l]));
-        (Lanes(v.map(|p| p.0)), Lanes(v.map(|p| p.1)))
+        self.pm.eval(t).unwrap_or_else(|| {
+            let v: [(f64, f64); L] = std::array::from_fn(|l| self.systems[l].pm.eval(t.0[l]));
+            (Lanes(v.map(|p| p.0)), Lanes(v.map(|p| p.1)))
+        })
     }
     #[inline(always)]
     fn current(&self, t: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
-        let v: [(f64, f64); L] = std::array::from_fn(|l| self[l].current.eval(t.0[l]));
-        (Lanes(v.map(|p| p.0)), Lanes(v.map(|p| p.1)))
+        self.current.eval(t).unwrap_or_else(|| {
+            let v: [(f64, f64); L] = std::array::from_fn(|l| self.systems[l].current.eval(t.0[l]));
+            (Lanes(v.map(|p| p.0)), Lanes(v.map(|p| p.1)))
+        })
     }
 }
 
@@ -482,8 +494,15 @@ pub struct ValveLanes<'a, const L: usize> {
     systems: [&'a ValveSystem; L],
 }
 
+/// One step's lanes: their modes, and their inputs' windows.
+pub struct ValveStepLanes<const L: usize> {
+    modes: ModeMask<Lanes<L>>,
+    pm: WindowLanes<L>,
+    current: WindowLanes<L>,
+}
+
 impl<'a, const L: usize> super::LaneLaw<'a, ValveSystem, 4, L> for ValveLanes<'a, L> {
-    type Modes = ModeMask<Lanes<L>>;
+    type Step = ValveStepLanes<L>;
 
     fn pack(systems: [&'a ValveSystem; L]) -> Option<Self> {
         Some(ValveLanes {
@@ -494,19 +513,27 @@ impl<'a, const L: usize> super::LaneLaw<'a, ValveSystem, 4, L> for ValveLanes<'a
     }
 
     #[inline(always)]
-    fn modes(&self, modes: [&ValveMode; L]) -> Self::Modes {
-        ModeMask::lanes(&std::array::from_fn(|l| {
-            ModeMask::of(&self.systems[l].caliper, modes[l])
-        }))
+    fn step(&self, t: [f64; L], modes: [&ValveMode; L]) -> Self::Step {
+        let s = &self.systems;
+        ValveStepLanes {
+            modes: ModeMask::lanes(&std::array::from_fn(|l| ModeMask::of(&s[l].caliper, modes[l]))),
+            pm: WindowLanes::new(&std::array::from_fn(|l| s[l].pm.window(t[l]))),
+            current: WindowLanes::new(&std::array::from_fn(|l| s[l].current.window(t[l]))),
+        }
     }
 
     #[inline(always)]
-    fn rhs(&self, t: Lanes<L>, y: &[Lanes<L>; 4], modes: &Self::Modes) -> [Lanes<L>; 4] {
+    fn rhs(&self, t: Lanes<L>, y: &[Lanes<L>; 4], step: &Self::Step) -> [Lanes<L>; 4] {
         let law_of_lanes = Law {
             inlet: &self.inlet,
             check: &self.check,
         };
-        law::<Lanes<L>, false>(&law_of_lanes, &self.systems, t, y, modes, false, None)
+        let drive = DriveLanes {
+            pm: step.pm,
+            current: step.current,
+            systems: &self.systems,
+        };
+        law::<Lanes<L>, false>(&law_of_lanes, &drive, t, y, &step.modes, false, None)
     }
 }
 
