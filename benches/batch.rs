@@ -17,35 +17,12 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use pdl_core::batch::design::{MonteCarlo, Tolerance};
+use pdl_benches::tolerance_study;
 use pdl_core::batch::scenario::STUDY_LANES;
-use pdl_core::batch::{Design, RunRecord, Sampling, Study, StudyScenario, execute};
+use pdl_core::batch::{RunRecord, Study, StudyScenario, execute};
 use pdl_core::params::{Method, Params};
 use pdl_core::system::valve::ValveSystem;
 use pdl_core::valve_run::{simulate_many, simulate_system};
-
-fn study(scenario: &str, samples: u64, method: Method) -> Study {
-    let scenario = StudyScenario::from_name(scenario).unwrap();
-    let mut base = Params::default();
-    base.solver.method = method;
-    let nominal = scenario.prepare(&base);
-    let tolerances = [
-        "valve.ks=norm:10%",
-        "valve.ki=norm:5%",
-        "valve.x0=norm:±0.05mm",
-        "valve.rv=norm:1%",
-    ]
-    .iter()
-    .map(|t| Tolerance::parse(t, &nominal).unwrap())
-    .collect();
-    let design = Design::MonteCarlo(MonteCarlo {
-        tolerances,
-        samples,
-        seed: 1,
-        sampling: Sampling::Random,
-    });
-    Study::new(&base, scenario, design, Vec::new()).unwrap()
-}
 
 /// Run the whole study, keeping only a checksum of the first KPI (constant memory).
 fn run(study: &Study, jobs: usize) -> f64 {
@@ -67,7 +44,7 @@ fn run(study: &Study, jobs: usize) -> f64 {
 }
 
 fn bench(c: &mut Criterion, group_name: &str, scenario: &str, samples: u64, secs: u64, method: Method) {
-    let s = study(scenario, samples, method);
+    let s = tolerance_study(scenario, samples, method);
     let mut group = c.benchmark_group(group_name);
     group.sample_size(10).measurement_time(Duration::from_secs(secs));
     group.throughput(Throughput::Elements(samples));

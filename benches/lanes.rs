@@ -19,30 +19,10 @@ use pdl_core::valve_run::{self, ValveRun};
 
 const RUNS: usize = 64;
 
-/// The study's first `RUNS` parameter sets: the same draws `pdl mc` makes for runs 0..64.
+/// The tolerance study's first `RUNS` parameter sets: the draws `pdl mc` makes for
+/// runs 0..64.
 fn fig7_runs(method: Method) -> Vec<Params> {
-    use pdl_core::batch::design::{MonteCarlo, Tolerance};
-    use pdl_core::batch::{Design, Sampling, Study, StudyScenario};
-    let scenario = StudyScenario::from_name("fig7").unwrap();
-    let mut base = Params::default();
-    base.solver.method = method;
-    let nominal = scenario.prepare(&base);
-    let tolerances = [
-        "valve.ks=norm:10%",
-        "valve.ki=norm:5%",
-        "valve.x0=norm:±0.05mm",
-        "valve.rv=norm:1%",
-    ]
-    .iter()
-    .map(|t| Tolerance::parse(t, &nominal).unwrap())
-    .collect();
-    let design = Design::MonteCarlo(MonteCarlo {
-        tolerances,
-        samples: RUNS as u64,
-        seed: 1,
-        sampling: Sampling::Random,
-    });
-    let study = Study::new(&base, scenario, design, Vec::new()).unwrap();
+    let study = pdl_benches::tolerance_study("fig7", RUNS as u64, method);
     (0..RUNS as u64).map(|i| study.params_of(i).1.unwrap()).collect()
 }
 

@@ -23,3 +23,31 @@ fn on_base(mut p: Params, method: Method, rtol: f64) -> Params {
     p.solver.atol = rtol;
     p
 }
+
+/// The issue-20 tolerance study (`valve.ks` ±10 %, `ki` ±5 %, `x0` ±0.05 mm, `rv` ±1 %, normal
+/// with 3σ at the tolerance, seed 1) of `samples` runs of `scenario` with `method`: the study
+/// `pdl mc` runs with those four `--tol`s, for the batch and lane benches.
+pub fn tolerance_study(scenario: &str, samples: u64, method: Method) -> pdl_core::batch::Study {
+    use pdl_core::batch::design::{MonteCarlo, Tolerance};
+    use pdl_core::batch::{Design, Sampling, Study, StudyScenario};
+    let scenario = StudyScenario::from_name(scenario).unwrap();
+    let mut base = Params::default();
+    base.solver.method = method;
+    let nominal = scenario.prepare(&base);
+    let tolerances = [
+        "valve.ks=norm:10%",
+        "valve.ki=norm:5%",
+        "valve.x0=norm:±0.05mm",
+        "valve.rv=norm:1%",
+    ]
+    .iter()
+    .map(|t| Tolerance::parse(t, &nominal).unwrap())
+    .collect();
+    let design = Design::MonteCarlo(MonteCarlo {
+        tolerances,
+        samples,
+        seed: 1,
+        sampling: Sampling::Random,
+    });
+    Study::new(&base, scenario, design, Vec::new()).unwrap()
+}
