@@ -30,69 +30,120 @@ pub struct Lu<const N: usize> {
     index: [usize; N],
     /// Number of active states.
     m: usize,
+    /// Row `i` of the permuted right-hand side is `b[source[i]]` (`index` after `perm`, for the
+    /// active rows), fused once per factorisation rather than looked up twice per solve.
+    source: [usize; N],
+    /// For each passive row, the active columns its coupling `C` is non-zero in (the first
+    /// `coupled[i]` entries of `coupling_cols[i]`): the braking system's energy integrals depend on
+    /// two or three states each, so a solve skips the other products, which are exact zeros.
+    coupling_cols: [[u8; N]; N],
+    coupled: [u8; N],
+}
+
+impl<const N: usize> Default for Lu<N> {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl<const N: usize> Lu<N> {
-    /// Factorise `m`; `None` if a pivot is zero or not finite (singular matrix).
-    #[inline]
-    pub fn factor(m: Matrix<N>) -> Option<Self> {
-        if N <= DENSE_UP_TO {
-            Self::factor_dense(m)
-        } else {
-            Self::factor_reduced(m)
-        }
-    }
-
-    fn factor_dense(m: Matrix<N>) -> Option<Self> {
-        let mut a = [[0.0; N]; N];
-        for (i, row) in a.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = m[(i, j)];
-            }
-        }
-        let mut perm = perm_identity();
-        let inv_diag = eliminate(&mut a, &mut perm, N)?;
-        Some(Lu {
-            lu: a,
-            inv_diag,
-            perm,
+    /// An unfactorised placeholder, for [`Lu::factor_shifted`] to overwrite.
+    pub fn new() -> Self {
+        Lu {
+            lu: [[0.0; N]; N],
+            inv_diag: [0.0; N],
+            perm: perm_identity(),
             index: perm_identity(),
             m: N,
-        })
+            source: perm_identity(),
+            coupling_cols: [[0; N]; N],
+            coupled: [0; N],
+        }
     }
 
-    fn factor_reduced(w: Matrix<N>) -> Option<Self> {
-        let active: [bool; N] = std::array::from_fn(|j| (0..N).any(|i| i != j && w[(i, j)] != 0.0));
-        let mut index = [0usize; N];
+    /// Factorise `m`; `None` if a pivot is zero or not finite (singular matrix).
+    pub fn factor(m: Matrix<N>) -> Option<Self> {
+        let mut lu = Self::new();
+        lu.refactor(|i, j| m[(i, j)]).then_some(lu)
+    }
+
+    /// Factorise the Rosenbrock iteration matrix `d I − J` in place, read straight from `J` (no
+    /// matrix is built or moved: for the braking system's 20 states each copy was 3.2 kB);
+    /// `false` if it is singular.
+    #[inline]
+    pub fn factor_shifted(&mut self, jac: &Matrix<N>, d: f64) -> bool {
+        // `d − J_ii` is the same double as `(−J_ii) + d`, the sum this replaced.
+        self.refactor(|i, j| if i == j { d - jac[(i, j)] } else { -jac[(i, j)] })
+    }
+
+    /// Factorise the matrix whose entries `at(i, j)` gives, in place; `false` if a pivot is zero
+    /// or not finite.
+    #[inline(always)]
+    fn refactor(&mut self, at: impl Fn(usize, usize) -> f64) -> bool {
+        if N <= DENSE_UP_TO {
+            self.refactor_dense(at)
+        } else {
+            self.refactor_reduced(at)
+        }
+    }
+
+    #[inline(always)]
+    fn refactor_dense(&mut self, at: impl Fn(usize, usize) -> f64) -> bool {
+        for (i, row) in self.lu.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = at(i, j);
+            }
+        }
+        self.perm = perm_identity();
+        self.index = perm_identity();
+        self.m = N;
+        let ok = eliminate(&mut self.lu, &mut self.perm, &mut self.inv_diag, N);
+        self.source = self.perm;
+        ok
+    }
+
+    #[allow(clippy::needless_range_loop)] // rows and columns by index read clearer here
+    fn refactor_reduced(&mut self, at: impl Fn(usize, usize) -> f64) -> bool {
+        const { assert!(N <= 256, "the coupling's column indices are u8") };
+        let active: [bool; N] = std::array::from_fn(|j| (0..N).any(|i| i != j && at(i, j) != 0.0));
         let n_active = active.iter().filter(|&&a| a).count();
         let (mut next_active, mut next_passive) = (0, n_active);
         for (j, &is_active) in active.iter().enumerate() {
             let slot = if is_active { &mut next_active } else { &mut next_passive };
-            index[*slot] = j;
+            self.index[*slot] = j;
             *slot += 1;
         }
-        let mut a = [[0.0; N]; N];
-        for (ci, row) in a.iter_mut().enumerate() {
+        let index = self.index;
+        for (ci, row) in self.lu.iter_mut().enumerate() {
             for (cj, v) in row.iter_mut().take(n_active).enumerate() {
-                *v = w[(index[ci], index[cj])];
+                *v = at(index[ci], index[cj]);
             }
         }
-        let mut perm = perm_identity();
-        let mut inv_diag = eliminate(&mut a, &mut perm, n_active)?;
+        self.perm = perm_identity();
+        self.m = n_active;
+        if !eliminate(&mut self.lu, &mut self.perm, &mut self.inv_diag, n_active) {
+            return false;
+        }
+        for i in 0..n_active {
+            self.source[i] = index[self.perm[i]];
+        }
         for ci in n_active..N {
-            let d = w[(index[ci], index[ci])];
+            let d = at(index[ci], index[ci]);
             if d == 0.0 || !d.is_finite() {
-                return None;
+                return false;
             }
-            inv_diag[ci] = 1.0 / d;
+            self.inv_diag[ci] = 1.0 / d;
+            self.source[ci] = index[ci];
+            let mut count = 0;
+            for cj in 0..n_active {
+                if self.lu[ci][cj] != 0.0 {
+                    self.coupling_cols[ci][count] = cj as u8;
+                    count += 1;
+                }
+            }
+            self.coupled[ci] = count as u8;
         }
-        Some(Lu {
-            lu: a,
-            inv_diag,
-            perm,
-            index,
-            m: n_active,
-        })
+        true
     }
 
     /// Solve `A x = b`.
@@ -108,13 +159,14 @@ impl<const N: usize> Lu<N> {
         } else {
             let m = self.m;
             let mut z = [0.0; N];
-            for (i, zi) in z.iter_mut().enumerate().take(m) {
-                *zi = b[self.index[self.perm[i]]];
+            for (zi, &src) in z.iter_mut().zip(&self.source).take(m) {
+                *zi = b[src];
             }
             substitute(&self.lu, &self.inv_diag, &mut z, m);
             for i in m..N {
-                let coupling: f64 = self.lu[i].iter().zip(&z).take(m).map(|(c, zj)| c * zj).sum();
-                z[i] = (b[self.index[i]] - coupling) * self.inv_diag[i];
+                let cols = &self.coupling_cols[i][..self.coupled[i] as usize];
+                let coupling: f64 = cols.iter().map(|&j| self.lu[i][j as usize] * z[j as usize]).sum();
+                z[i] = (b[self.source[i]] - coupling) * self.inv_diag[i];
             }
             let mut x = Vector::<N>::zeros();
             for (i, &zi) in z.iter().enumerate() {
@@ -134,10 +186,10 @@ fn perm_identity<const N: usize>() -> [usize; N] {
 }
 
 /// LU with partial pivoting of the leading `m × m` block of `a` in place (rows `m..`, the
-/// passive rows' coupling, are left as they are); `perm` records the row swaps. Returns `1/U_kk`.
+/// passive rows' coupling, are left as they are); `perm` records the row swaps, `inv_diag[..m]`
+/// receives `1/U_kk`. `false` if a pivot is zero or not finite.
 #[inline(always)]
-fn eliminate<const N: usize>(a: &mut [[f64; N]; N], perm: &mut [usize; N], m: usize) -> Option<[f64; N]> {
-    let mut inv_diag = [0.0; N];
+fn eliminate<const N: usize>(a: &mut [[f64; N]; N], perm: &mut [usize; N], inv_diag: &mut [f64; N], m: usize) -> bool {
     for k in 0..m {
         let mut p = k;
         let mut best = a[k][k].abs();
@@ -148,7 +200,7 @@ fn eliminate<const N: usize>(a: &mut [[f64; N]; N], perm: &mut [usize; N], m: us
             }
         }
         if best == 0.0 || !best.is_finite() {
-            return None;
+            return false;
         }
         if p != k {
             a.swap(p, k);
@@ -156,8 +208,10 @@ fn eliminate<const N: usize>(a: &mut [[f64; N]; N], perm: &mut [usize; N], m: us
         }
         let inv_pivot = 1.0 / a[k][k];
         inv_diag[k] = inv_pivot;
-        let pivot_row = a[k];
-        for row in a.iter_mut().take(m).skip(k + 1) {
+        // The pivot row is borrowed, not copied (a copy of a 20-wide row is a `memcpy` call).
+        let (upper, lower) = a.split_at_mut(k + 1);
+        let pivot_row = &upper[k];
+        for row in lower.iter_mut().take(m - k - 1) {
             let l = row[k] * inv_pivot;
             row[k] = l;
             for j in k + 1..m {
@@ -165,7 +219,7 @@ fn eliminate<const N: usize>(a: &mut [[f64; N]; N], perm: &mut [usize; N], m: us
             }
         }
     }
-    Some(inv_diag)
+    true
 }
 
 /// Forward and back substitution with the unit-lower / upper factors of the leading `m × m`
@@ -232,7 +286,9 @@ mod tests {
         assert_eq!(lu.m, M - passive.len());
         let solved = lu.solve(&b);
         assert!((solved - x).norm() < 1e-12 * x.norm(), "{:e}", (solved - x).norm());
-        let dense = Lu::factor_dense(a).unwrap().solve(&b);
+        let mut dense = Lu::new();
+        assert!(dense.refactor_dense(|i, j| a[(i, j)]));
+        let dense = dense.solve(&b);
         assert!((dense - solved).norm() < 1e-12 * x.norm());
 
         let mut zero_passive = a;

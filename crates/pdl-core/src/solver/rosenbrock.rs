@@ -62,6 +62,8 @@ pub(crate) struct Linearisation<const N: usize> {
     pub(crate) jac: Matrix<N>,
     dfdt: Vector<N>,
     fresh: bool,
+    /// The last factorisation of `I/(hγ) − J`, kept here so a step factorises in place.
+    lu: Lu<N>,
 }
 
 impl<const N: usize> Linearisation<N> {
@@ -71,6 +73,7 @@ impl<const N: usize> Linearisation<N> {
             jac: Matrix::zeros(),
             dfdt: Vector::zeros(),
             fresh: false,
+            lu: Lu::new(),
         }
     }
 
@@ -83,15 +86,14 @@ impl<const N: usize> Linearisation<N> {
         }
     }
 
-    /// LU of `I/(hγ) − J`.
-    fn factor(&self, h_gamma: f64, t: f64, stats: &mut Stats) -> Result<Lu<N>, SolverError> {
-        let mut w = -self.jac;
-        let diag = 1.0 / h_gamma;
-        for i in 0..N {
-            w[(i, i)] += diag;
-        }
+    /// LU of `I/(hγ) − J`, into the step's own factorisation.
+    fn factor(&mut self, h_gamma: f64, t: f64, stats: &mut Stats) -> Result<(), SolverError> {
         stats.lu_decomps += 1;
-        Lu::factor(w).ok_or(SolverError::SingularMatrix { t_s: t })
+        if self.lu.factor_shifted(&self.jac, 1.0 / h_gamma) {
+            Ok(())
+        } else {
+            Err(SolverError::SingularMatrix { t_s: t })
+        }
     }
 }
 
@@ -159,26 +161,27 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
     ) -> Result<Attempt<N>, SolverError> {
         use rodas4::*;
         self.lin.update(sys, mode, t, y, stats);
-        let lu = self.lin.factor(h * GAMMA, t, stats)?;
+        self.lin.factor(h * GAMMA, t, stats)?;
+        let lu = &self.lin.lu;
         let inv_h = 1.0 / h;
         let ft = self.lin.dfdt * h;
 
-        let k1 = solve(&lu, self.lin.f0 + ft * D1);
+        let k1 = solve(lu, self.lin.f0 + ft * D1);
         let u = y + k1 * A21;
         let f = sys.rhs(t + C2 * h, &u, mode);
-        let k2 = solve(&lu, f + ft * D2 + k1 * (C21 * inv_h));
+        let k2 = solve(lu, f + ft * D2 + k1 * (C21 * inv_h));
         let u = y + k1 * A31 + k2 * A32;
         let f = sys.rhs(t + C3 * h, &u, mode);
-        let k3 = solve(&lu, f + ft * D3 + (k1 * C31 + k2 * C32) * inv_h);
+        let k3 = solve(lu, f + ft * D3 + (k1 * C31 + k2 * C32) * inv_h);
         let u = y + k1 * A41 + k2 * A42 + k3 * A43;
         let f = sys.rhs(t + C4 * h, &u, mode);
-        let k4 = solve(&lu, f + ft * D4 + (k1 * C41 + k2 * C42 + k3 * C43) * inv_h);
+        let k4 = solve(lu, f + ft * D4 + (k1 * C41 + k2 * C42 + k3 * C43) * inv_h);
         let u = y + k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54;
         let f = sys.rhs(t + h, &u, mode);
-        let k5 = solve(&lu, f + (k1 * C51 + k2 * C52 + k3 * C53 + k4 * C54) * inv_h);
+        let k5 = solve(lu, f + (k1 * C51 + k2 * C52 + k3 * C53 + k4 * C54) * inv_h);
         let u = u + k5;
         let f = sys.rhs(t + h, &u, mode);
-        let k6 = solve(&lu, f + (k1 * C61 + k2 * C62 + k3 * C63 + k4 * C64 + k5 * C65) * inv_h);
+        let k6 = solve(lu, f + (k1 * C61 + k2 * C62 + k3 * C63 + k4 * C64 + k5 * C65) * inv_h);
         stats.rhs_evals += 5;
         let y1 = u + k6;
 
@@ -269,8 +272,9 @@ impl<const N: usize> Stepper<N> for Rosenbrock23<N> {
         self.lin.update(sys, mode, t, y, stats);
         // W = I − h d J, written as (I/(h d) − J) · (h d) so the factorisation is shared in form.
         let hd = h * R23_D;
-        let lu = self.lin.factor(hd, t, stats)?;
-        let w_solve = |b: Vector<N>| solve(&lu, b) / hd;
+        self.lin.factor(hd, t, stats)?;
+        let lu = &self.lin.lu;
+        let w_solve = |b: Vector<N>| solve(lu, b) / hd;
         let f0 = self.lin.f0;
         let ft = self.lin.dfdt * hd;
         let k1 = w_solve(f0 + ft);
