@@ -43,12 +43,6 @@ pub trait Real:
     fn splat(v: f64) -> Self;
     /// Lane `l` from `f(l)`.
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
-    /// Lane `l` (`l < LANES`).
-    fn lane(self, l: usize) -> f64;
-    /// Every lane `m`.
-    fn splat_mask(m: bool) -> Self::Mask;
-    /// Mask lane `l` from `f(l)`.
-    fn mask_from_fn(f: impl FnMut(usize) -> bool) -> Self::Mask;
     /// `√x`, correctly rounded (IEEE), lane by lane.
     fn sqrt(self) -> Self;
     /// `|x|`.
@@ -87,18 +81,6 @@ impl Real for f64 {
     }
     #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
-        f(0)
-    }
-    #[inline(always)]
-    fn lane(self, _l: usize) -> f64 {
-        self
-    }
-    #[inline(always)]
-    fn splat_mask(m: bool) -> bool {
-        m
-    }
-    #[inline(always)]
-    fn mask_from_fn(mut f: impl FnMut(usize) -> bool) -> bool {
         f(0)
     }
     #[inline(always)]
@@ -280,18 +262,6 @@ impl<const L: usize> Real for Lanes<L> {
         Lanes(std::array::from_fn(f))
     }
     #[inline(always)]
-    fn lane(self, l: usize) -> f64 {
-        self.0[l]
-    }
-    #[inline(always)]
-    fn splat_mask(m: bool) -> LaneMask<L> {
-        LaneMask([m; L])
-    }
-    #[inline(always)]
-    fn mask_from_fn(f: impl FnMut(usize) -> bool) -> LaneMask<L> {
-        LaneMask(std::array::from_fn(f))
-    }
-    #[inline(always)]
     fn sqrt(mut self) -> Self {
         for l in 0..L {
             self.0[l] = self.0[l].sqrt();
@@ -446,23 +416,23 @@ pub fn dispatch<Op: pulp::WithSimd>(force: Option<Isa>, op: Op) -> Op::Output {
     arch.dispatch(op)
 }
 
-/// [`dispatch`] of a closure, for code whose speed does not matter (a closure is not always
-/// inlined into the vector unit's function, so it may run on the baseline).
-pub fn dispatch_fn<T>(force: Option<Isa>, f: impl FnOnce() -> T) -> T {
-    struct Op<F>(F);
-    impl<T, F: FnOnce() -> T> pulp::WithSimd for Op<F> {
-        type Output = T;
-        #[inline(always)]
-        fn with_simd<S: pulp::Simd>(self, _simd: S) -> T {
-            (self.0)()
-        }
-    }
-    dispatch(force, Op(f))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`dispatch`] of a closure, for code whose speed does not matter (a closure is not always
+    /// inlined into the vector unit's function, so it may run on the baseline).
+    fn dispatch_fn<T>(force: Option<Isa>, f: impl FnOnce() -> T) -> T {
+        struct Op<F>(F);
+        impl<T, F: FnOnce() -> T> pulp::WithSimd for Op<F> {
+            type Output = T;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _simd: S) -> T {
+                (self.0)()
+            }
+        }
+        dispatch(force, Op(f))
+    }
 
     /// Lane arithmetic is the scalar arithmetic on each lane, to the bit, through the square
     /// root, division, `max` with a NaN and a select.

@@ -107,7 +107,8 @@ pub fn integrate_many<'a, S, R, P, const N: usize, const L: usize>(
     match method {
         Method::Dp5 => integrate_lanes::<S, R, Dp5<N>, P, Dp5Tableau, N, 7, 5, L>(isa, jobs, done),
         Method::Auto => integrate_lanes::<S, R, Auto<N>, P, Dp5Tableau, N, 7, 5, L>(isa, jobs, done),
-        Method::Tsit5 | Method::Bs3 | Method::Dop853 | Method::Rodas4 | Method::Rosenbrock23 => {
+        _ => {
+            debug_assert!(!in_lanes(method), "{method:?} is in lanes but has no lane loop");
             for mut job in jobs {
                 let result = super::integrate(job.sys, job.t0, job.y0, job.t_end, job.opts, &mut job.recorder);
                 done(job.tag, job.recorder, result);
@@ -177,13 +178,15 @@ fn lane_loop<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, 
 {
     let mut slots: [Option<Slot<'a, S, M, R, N>>; L] = std::array::from_fn(|_| None);
     let mut pack: Option<P> = None;
-    let mut packed: [*const S; L] = [std::ptr::null(); L];
+    // The lanes' systems changed (a run ended or started) since they were last packed.
+    let mut repack = true;
     loop {
         // Every lane to its next attempt, refilled from the queue as its runs end.
         for slot in slots.iter_mut() {
             loop {
                 if slot.is_none() {
                     *slot = start_next(jobs, done);
+                    repack |= slot.is_some();
                 }
                 let Some(busy) = slot.as_mut() else { break };
                 match busy.driver.next(&mut busy.recorder, &mut never) {
@@ -192,11 +195,13 @@ fn lane_loop<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, 
                         break;
                     }
                     Ok(Next::Done(_)) => {
+                        repack = true;
                         let ended = slot.take().expect("busy");
                         let solution = ended.driver.solution();
                         done(ended.tag, ended.recorder, Ok(solution));
                     }
                     Err(f) => {
+                        repack = true;
                         let ended = slot.take().expect("busy");
                         done(ended.tag, ended.recorder, Err(f));
                     }
@@ -209,10 +214,9 @@ fn lane_loop<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, 
         // An idle lane computes a copy of the first busy one.
         let source: [usize; L] = std::array::from_fn(|l| if slots[l].is_some() { l } else { first });
         let systems: [&'a S; L] = source.map(|l| slots[l].as_ref().expect("busy").driver.lp.sys);
-        let now = systems.map(|s| s as *const S);
-        if pack.is_none() || now != packed {
+        if repack {
             pack = P::pack(systems);
-            packed = now;
+            repack = false;
         }
         attempt::<S, R, M, P, T, N, K, F, L>(pack.as_ref(), &mut slots);
         // Every lane takes its attempt: accept or reject, events, the breakpoint.
@@ -221,6 +225,7 @@ fn lane_loop<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, 
             let pending = busy.pending.take().expect("attempted");
             let attempt = busy.attempt.take().expect("attempted");
             if let Err(f) = busy.driver.finish(pending, attempt, &mut busy.recorder, &mut never) {
+                repack = true;
                 let ended = slot.take().expect("busy");
                 done(ended.tag, ended.recorder, Err(f));
             }
