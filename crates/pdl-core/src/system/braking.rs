@@ -7,8 +7,10 @@
 //! are integrated as quadrature states so the energy balance can be checked, not assumed.
 //!
 //! The Jacobian is by forward differences over the columns that can be non-zero (the quadrature
-//! states feed nothing back): an analytic one for 20 states is future work, and the Rosenbrock
-//! methods tolerate the `√ε` error of a difference Jacobian at the tolerances used here.
+//! states feed nothing back), each column re-evaluating only the rows its state moves (the
+//! circuit's or the vehicle's, docs/model.md §10.1): an analytic one for 20 states is future
+//! work, and the Rosenbrock methods tolerate the `√ε` error of a difference Jacobian at the
+//! tolerances used here.
 
 use super::actuators::Actuators;
 use super::inlet::{CORE_EVENT_KINDS, Core, G_CHECK, InletState, InletValve, Slide, Zone, event as core_event};
@@ -73,6 +75,10 @@ pub mod ix {
     pub const T_COIL: usize = 19;
 }
 use ix::*;
+
+/// The Jacobian's columns that can be non-zero: the states that feed back into the dynamics (the
+/// energy integrals, the distance and the delivered volume feed nothing).
+const JACOBIAN_COLUMNS: [usize; 11] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC, T_COIL];
 
 /// Event kinds of the braking system (the first ones are the inlet valve's).
 pub mod event {
@@ -173,6 +179,17 @@ pub struct Snapshot {
 struct TyreMu {
     front: f64,
     rear: f64,
+}
+
+/// What the vehicle's rows of one right-hand side computed on the way, for the snapshot.
+struct VehicleForces {
+    t_bf: f64,
+    t_br: f64,
+    fx_f: f64,
+    fx_r: f64,
+    accel: f64,
+    p_mech: f64,
+    i_batt: f64,
 }
 
 /// The hydraulic part of one right-hand-side evaluation.
@@ -341,13 +358,30 @@ impl BrakingSystem {
     /// speeds only.
     #[inline]
     fn tyre_mu(&self, y: &Vector<N>) -> TyreMu {
+        TyreMu {
+            front: self.tyre_mu_of(y, OMEGA_F),
+            rear: self.tyre_mu_of(y, OMEGA_R),
+        }
+    }
+
+    /// The Magic Formula friction coefficient of the axle whose speed is state `omega` (`OMEGA_F`
+    /// or `OMEGA_R`), the same number [`Self::tyre_mu`] gives for it.
+    #[inline]
+    fn tyre_mu_of(&self, y: &Vector<N>, omega: usize) -> f64 {
         let t = &self.params.tyre;
         let speed = y[SPEED];
         let v_ref = tyre::slip_reference_m_s(speed, t.v_floor);
-        TyreMu {
-            front: tyre::magic_formula_mu(t, tyre::slip(y[OMEGA_F], t.radius, speed, v_ref)),
-            rear: tyre::magic_formula_mu(t, tyre::slip(y[OMEGA_R], t.radius, speed, v_ref)),
-        }
+        tyre::magic_formula_mu(t, tyre::slip(y[omega], t.radius, speed, v_ref))
+    }
+
+    /// The forward-difference step of the Jacobian's column `j`: `1e-7` of the state or of its
+    /// scale. Just off the seat the laminar slot flow grows as x², so a step of the stroke's
+    /// scale would be a large part of x: the core's column steps relative to x itself, down to a
+    /// thousandth of the stroke (a forward difference of x² errs by h/2x).
+    #[inline]
+    fn difference_step(&self, y: &Vector<N>, j: usize) -> f64 {
+        let floor = if j == X { 1e-3 * self.scales[j] } else { self.scales[j] };
+        1e-7 * y[j].abs().max(floor)
     }
 
     /// The hydraulic circuit at `(t, y, mode)`: pressures, outlet flow and the inlet core.
@@ -446,8 +480,8 @@ impl BrakingSystem {
         mode: &BrakingMode,
         known_mu: Option<TyreMu>,
     ) -> (Vector<N>, Snapshot) {
-        let p = &self.params;
-        let h = self.hydraulics(t, y, mode);
+        let mut f = Vector::<N>::zeros();
+        let h = self.circuit_rows(t, y, mode, &mut f);
         let Hydraulics {
             pm,
             pw,
@@ -457,11 +491,46 @@ impl BrakingSystem {
             inlet,
             ..
         } = h;
+        let mu = match self.params.tyre.model {
+            TyreModel::MagicFormula => Some(known_mu.unwrap_or_else(|| self.tyre_mu(y))),
+            TyreModel::NoSlip => None,
+        };
+        let v = self.vehicle_rows(y, pm, pw, mu, &mut f);
+        let snap = Snapshot {
+            pm_pa: pm,
+            pw_pa: pw,
+            p_lpa_pa: p_lpa,
+            q_in: inlet.q - q_back,
+            q_out,
+            t_brake_front_nm: v.t_bf,
+            t_brake_rear_nm: v.t_br,
+            fx_front_n: v.fx_f,
+            fx_rear_n: v.fx_r,
+            accel_m_s2: v.accel,
+            p_mech_w: v.p_mech,
+            i_battery_a: v.i_batt,
+        };
+        (f, snap)
+    }
 
-        let mut f = Vector::<N>::zeros();
-        self.command_rows(y, mode, &h, &mut f);
+    /// The circuit's rows of `f` (the core, the hydraulic volumes, the coil's current and
+    /// temperature, the motor torque): functions of `t` and of `X, V, V_w, V_lpa, I, T_coil, T_m`
+    /// only, never of the vehicle's states (the difference Jacobian relies on it).
+    #[inline(always)]
+    fn circuit_rows(&self, t: f64, y: &Vector<N>, mode: &BrakingMode, f: &mut Vector<N>) -> Hydraulics {
+        let h = self.hydraulics(t, y, mode);
+        self.command_rows(y, mode, &h, f);
+        f[T_COIL] = self.coil.heating_rate_k_s(y[COIL], y[T_COIL]);
+        h
+    }
 
-        // Vehicle.
+    /// The vehicle's rows of `f` (speed, distance, axle speeds, state of charge and the energy
+    /// integrals) at inlet and wheel pressures `pm`, `pw` (Pa), with the tyres' friction
+    /// coefficients `mu` (`None` for the no-slip model): functions of `p_m`, `p_w` and of
+    /// `v, ω_f, ω_r, T_m` only.
+    #[inline(always)]
+    fn vehicle_rows(&self, y: &Vector<N>, pm: f64, pw: f64, mu: Option<TyreMu>, f: &mut Vector<N>) -> VehicleForces {
+        let p = &self.params;
         let veh = &p.vehicle;
         let r = p.tyre.radius;
         let speed = y[SPEED];
@@ -475,12 +544,11 @@ impl BrakingSystem {
         let t_br = self.blending.rear_torque_per_pa() * pm.max(0.0) * sign_r;
         let ratio = self.blending.ratio;
         let t_motor_axle = y[TORQUE] * ratio * sign_f;
-        let (fx_f, fx_r, accel, omega_f_dot, omega_r_dot) = match p.tyre.model {
-            TyreModel::MagicFormula => {
-                let TyreMu {
-                    front: mu_f,
-                    rear: mu_r,
-                } = known_mu.unwrap_or_else(|| self.tyre_mu(y));
+        let (fx_f, fx_r, accel, omega_f_dot, omega_r_dot) = match mu {
+            Some(TyreMu {
+                front: mu_f,
+                rear: mu_r,
+            }) => {
                 let fz_f = vehicle::front_load_n(veh, mu_f, mu_r, f_res);
                 let fz_r = weight - fz_f;
                 let (fx_f, fx_r) = (mu_f * fz_f, mu_r * fz_r);
@@ -489,7 +557,7 @@ impl BrakingSystem {
                 let wr = (-t_br - fx_r * r) / self.j_rear;
                 (fx_f, fx_r, accel, wf, wr)
             }
-            TyreModel::NoSlip => {
+            None => {
                 let m_eff = veh.mass + (self.j_front + self.j_rear) / (r * r);
                 let accel = (-(t_bf + t_br + t_motor_axle) / r - f_res) / m_eff;
                 // The tyre forces that make the wheels decelerate with the vehicle.
@@ -516,23 +584,15 @@ impl BrakingSystem {
         f[E_MOTOR_LOSS] = p_mech - p_elec;
         f[E_BATTERY_LOSS] = i_batt * i_batt * b.r_int;
         f[E_BATTERY] = b.v_oc * i_batt;
-        f[T_COIL] = self.coil.heating_rate_k_s(y[COIL], y[T_COIL]);
-
-        let snap = Snapshot {
-            pm_pa: pm,
-            pw_pa: pw,
-            p_lpa_pa: p_lpa,
-            q_in: inlet.q - q_back,
-            q_out,
-            t_brake_front_nm: t_bf,
-            t_brake_rear_nm: t_br,
-            fx_front_n: fx_f,
-            fx_rear_n: fx_r,
-            accel_m_s2: accel,
-            p_mech_w: p_mech,
-            i_battery_a: i_batt,
-        };
-        (f, snap)
+        VehicleForces {
+            t_bf,
+            t_br,
+            fx_f,
+            fx_r,
+            accel,
+            p_mech,
+            i_batt,
+        }
     }
 
     /// The solver's resolution of the accumulator's guard (m³): its scale times `atol`.
@@ -685,21 +745,41 @@ impl HybridSystem<N> for BrakingSystem {
         let mu = matches!(self.params.tyre.model, TyreModel::MagicFormula).then(|| self.tyre_mu(y));
         let f0 = self.evaluate_with(t, y, mode, mu).0;
         jac.fill(0.0);
-        // Columns of states that feed back into the dynamics; the energy integrals, the distance
-        // and the delivered volume feed nothing.
-        const COLUMNS: [usize; 11] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC, T_COIL];
-        for &j in &COLUMNS {
-            // Just off the seat the laminar slot flow grows as x², so a step of the stroke's
-            // scale would be a large part of x: the core's column steps relative to x itself,
-            // down to a thousandth of the stroke (a forward difference of x² errs by h/2x).
-            let floor = if j == X { 1e-3 * self.scales[j] } else { self.scales[j] };
-            let h = 1e-7 * y[j].abs().max(floor);
+        let (pm, pw) = (self.pm.eval(t).0, self.caliper.pressure(y[VW], mode.segment).0);
+        for &j in &JACOBIAN_COLUMNS {
+            let h = self.difference_step(y, j);
             let mut yp = *y;
             yp[j] += h;
-            // Only the speeds move the tyres; every other column reuses their friction
-            // coefficients (the same numbers the full evaluation would compute).
-            let moves_tyres = matches!(j, SPEED | OMEGA_F | OMEGA_R);
-            let fp = self.evaluate_with(t, &yp, mode, if moves_tyres { None } else { mu }).0;
+            // Each column re-evaluates only the rows its state can move (`circuit_rows`,
+            // `vehicle_rows`); the others keep `f0`'s values, so their differences are the exact
+            // zeros a full evaluation gives (tested to the bit against one).
+            let fp = match j {
+                X | V | VLPA | COIL | T_COIL => {
+                    let mut fp = f0;
+                    self.circuit_rows(t, &yp, mode, &mut fp);
+                    fp
+                }
+                SPEED | OMEGA_F | OMEGA_R | SOC => {
+                    // A wheel's speed moves its own tyre only; the vehicle's moves both.
+                    let mu = mu.map(|base| match j {
+                        OMEGA_F => TyreMu {
+                            front: self.tyre_mu_of(&yp, OMEGA_F),
+                            ..base
+                        },
+                        OMEGA_R => TyreMu {
+                            rear: self.tyre_mu_of(&yp, OMEGA_R),
+                            ..base
+                        },
+                        SPEED => self.tyre_mu(&yp),
+                        _ => base,
+                    });
+                    let mut fp = f0;
+                    self.vehicle_rows(&yp, pm, pw, mu, &mut fp);
+                    fp
+                }
+                // V_w (through p_w) and T_m move both.
+                _ => self.evaluate_with(t, &yp, mode, mu).0,
+            };
             for i in 0..N {
                 jac[(i, j)] = (fp[i] - f0[i]) / h;
             }
@@ -913,5 +993,94 @@ impl HybridSystem<N> for BrakingSystem {
 
     fn is_terminal(&self, kind: usize) -> bool {
         kind == event::VEHICLE_STOP
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ControllerKind;
+    use crate::scenario::BrakingScenario;
+    use crate::solver::{DenseOutput, Recorder, integrate};
+
+    impl BrakingSystem {
+        /// The difference Jacobian as it was before the columns were split by the rows they
+        /// move: every column a full evaluation, the tyres recomputed.
+        fn full_difference_jacobian(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Matrix<N> {
+            let f0 = self.evaluate(t, y, mode).0;
+            let mut jac = Matrix::<N>::zeros();
+            for &j in &JACOBIAN_COLUMNS {
+                let h = self.difference_step(y, j);
+                let mut yp = *y;
+                yp[j] += h;
+                let fp = self.evaluate(t, &yp, mode).0;
+                for i in 0..N {
+                    jac[(i, j)] = (fp[i] - f0[i]) / h;
+                }
+            }
+            jac
+        }
+    }
+
+    /// At the end and the middle of every step of a braking run, the Jacobian whose columns
+    /// re-evaluate only the rows their state can move equals the full difference Jacobian bit
+    /// for bit: a row a column's state does reach, left out, would differ. Both controllers, both
+    /// tyre models, the run through its caliper phases, accumulator and stop.
+    #[test]
+    fn the_split_difference_jacobian_is_the_full_one_to_the_bit() {
+        struct Check<'a> {
+            sys: &'a BrakingSystem,
+            checked: usize,
+            nonzero: usize,
+        }
+        impl Recorder<N, BrakingMode> for Check<'_> {
+            fn on_step(&mut self, mode: &BrakingMode, dense: &dyn DenseOutput<N>) {
+                for t in [dense.t1(), 0.5 * (dense.t0() + dense.t1())] {
+                    let y = dense.eval(t);
+                    let (mut jac, mut dfdt) = (Matrix::<N>::zeros(), Vector::<N>::zeros());
+                    let f = self.sys.rhs_jac(t, &y, mode, &mut jac, &mut dfdt);
+                    assert_eq!(f, self.sys.evaluate(t, &y, mode).0);
+                    let full = self.sys.full_difference_jacobian(t, &y, mode);
+                    for i in 0..N {
+                        for j in 0..N {
+                            assert_eq!(
+                                jac[(i, j)].to_bits(),
+                                full[(i, j)].to_bits(),
+                                "∂f{i}/∂y{j} at t = {t} s ({:?}, segment {}): {} vs {}",
+                                mode.core,
+                                mode.segment,
+                                jac[(i, j)],
+                                full[(i, j)]
+                            );
+                        }
+                    }
+                    self.nonzero += jac.iter().filter(|v| **v != 0.0).count();
+                    self.checked += 1;
+                }
+            }
+        }
+        for (controller, tyre) in [
+            (ControllerKind::Pdl, TyreModel::MagicFormula),
+            (ControllerKind::Pwm, TyreModel::MagicFormula),
+            (ControllerKind::Pdl, TyreModel::NoSlip),
+        ] {
+            let mut p = BrakingScenario::Medium.params(&Params::default());
+            p.control.controller = controller;
+            p.tyre.model = tyre;
+            let sys = BrakingSystem::new(&p);
+            let mut check = Check {
+                sys: &sys,
+                checked: 0,
+                nonzero: 0,
+            };
+            integrate(&sys, 0.0, sys.initial_state(), p.inputs.t_end_s, &p.solver, &mut check).expect("run");
+            assert!(
+                check.checked > 10_000,
+                "{controller:?}: {} states checked",
+                check.checked
+            );
+            // Not a Jacobian of zeros: about 30 entries a state are non-zero.
+            assert!(check.nonzero > 20 * check.checked, "{} non-zero", check.nonzero);
+        }
     }
 }
