@@ -488,3 +488,84 @@ fn the_estimate_s_hydraulics_are_the_ecu_s_own_too() {
     };
     assert_eq!(pwm(&|_| {}), pwm(&|p| p.ecu.caliper.kwp *= 1.3));
 }
+
+/// At the end and the middle of every step of a braking run, the difference Jacobian, whose
+/// columns re-evaluate only the rows their state can move (docs/model.md §10.1), equals the
+/// full difference Jacobian (every column a whole right-hand side, with the same steps) bit for
+/// bit: a row a column's state does reach, left out, would differ. Both controllers, both tyre
+/// models, the dynamic scenario (press, release, press again) to the stop.
+#[test]
+fn the_split_difference_jacobian_is_the_full_one_to_the_bit() {
+    use pdl_core::solver::{DenseOutput, integrate};
+    use pdl_core::system::braking::{BrakingSystem, JACOBIAN_COLUMNS};
+    use pdl_core::system::{HybridSystem, Matrix};
+
+    fn full_difference_jacobian(sys: &BrakingSystem, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Matrix<N> {
+        let f0 = sys.rhs(t, y, mode);
+        let mut jac = Matrix::<N>::zeros();
+        for &j in &JACOBIAN_COLUMNS {
+            let h = sys.difference_step(y, j);
+            let mut yp = *y;
+            yp[j] += h;
+            let fp = sys.rhs(t, &yp, mode);
+            for i in 0..N {
+                jac[(i, j)] = (fp[i] - f0[i]) / h;
+            }
+        }
+        jac
+    }
+    struct Check<'a> {
+        sys: &'a BrakingSystem,
+        checked: usize,
+        nonzero: usize,
+    }
+    impl Recorder<N, BrakingMode> for Check<'_> {
+        fn on_step(&mut self, mode: &BrakingMode, dense: &dyn DenseOutput<N>) {
+            for t in [dense.t1(), 0.5 * (dense.t0() + dense.t1())] {
+                let y = dense.eval(t);
+                let (mut jac, mut dfdt) = (Matrix::<N>::zeros(), Vector::zeros());
+                let f = self.sys.rhs_jac(t, &y, mode, &mut jac, &mut dfdt);
+                assert_eq!(f, self.sys.rhs(t, &y, mode));
+                let full = full_difference_jacobian(self.sys, t, &y, mode);
+                for i in 0..N {
+                    for j in 0..N {
+                        assert_eq!(
+                            jac[(i, j)].to_bits(),
+                            full[(i, j)].to_bits(),
+                            "∂f{i}/∂y{j} at t = {t} s ({:?}, segment {}): {} vs {}",
+                            mode.core,
+                            mode.segment,
+                            jac[(i, j)],
+                            full[(i, j)]
+                        );
+                    }
+                }
+                self.nonzero += jac.iter().filter(|v| **v != 0.0).count();
+                self.checked += 1;
+            }
+        }
+    }
+    for (controller, tyre) in [
+        (ControllerKind::Pdl, TyreModel::MagicFormula),
+        (ControllerKind::Pwm, TyreModel::MagicFormula),
+        (ControllerKind::Pdl, TyreModel::NoSlip),
+    ] {
+        let mut p = BrakingScenario::Dynamic.params(&Params::default());
+        p.control.controller = controller;
+        p.tyre.model = tyre;
+        let sys = BrakingSystem::new(&p);
+        let mut check = Check {
+            sys: &sys,
+            checked: 0,
+            nonzero: 0,
+        };
+        integrate(&sys, 0.0, sys.initial_state(), p.inputs.t_end_s, &p.solver, &mut check).expect("run");
+        assert!(
+            check.checked > 10_000,
+            "{controller:?}: {} states checked",
+            check.checked
+        );
+        // Not a Jacobian of zeros: about 30 entries a state are non-zero.
+        assert!(check.nonzero > 20 * check.checked, "{} non-zero", check.nonzero);
+    }
+}

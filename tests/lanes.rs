@@ -75,6 +75,16 @@ fn dp5_in_lanes_is_the_scalar_path_to_the_bit_at_every_width_and_unit() {
     }
 }
 
+/// Rodas4 in lanes: the Jacobian, each lane's own pivoting in the LU and the six stages.
+#[test]
+fn rodas4_in_lanes_is_the_scalar_path_to_the_bit_at_every_width_and_unit() {
+    for isa in [None, Some(Isa::Avx2), Some(Isa::Baseline)] {
+        check::<1>(Method::Rodas4, isa);
+        check::<4>(Method::Rodas4, isa);
+        check::<8>(Method::Rodas4, isa);
+    }
+}
+
 #[test]
 fn every_lane_method_is_the_scalar_path_to_the_bit() {
     for method in [Method::Auto, Method::Tsit5, Method::Rodas4] {

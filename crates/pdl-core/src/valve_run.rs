@@ -264,9 +264,9 @@ pub fn simulate_system<R: Recorder<4, ValveMode>>(
 }
 
 /// Simulate many valves at once, `L` to a vector register: each run's [`simulate_system`],
-/// to the bit (docs/model.md §13), in the order given. The explicit methods and `auto` run in
-/// lanes on the vector unit `isa` (default: the widest the CPU has); the Rosenbrock methods one
-/// by one. A run's `wall_s` is its share of the batch's wall time.
+/// to the bit (docs/model.md §13), in the order given. `dp5`, `auto` and `rodas4` run in lanes
+/// on the vector unit `isa` (default: the widest the CPU has; a wider one than the CPU has means
+/// its widest), the other methods one by one. A run's `wall_s` is its share of the batch's wall time.
 pub fn simulate_many<const L: usize>(
     runs: &[(&ValveSystem, &Params)],
     isa: Option<crate::lanes::Isa>,

@@ -221,7 +221,7 @@ impl StudyScenario {
         debug_assert!(self.is_valve());
         let systems: Vec<ValveSystem> = params.iter().map(ValveSystem::new).collect();
         let runs: Vec<(&ValveSystem, &Params)> = systems.iter().zip(params).collect();
-        valve_run::simulate_many::<STUDY_LANES>(&runs, None)
+        valve_run::simulate_many::<STUDY_LANES>(&runs, Some(STUDY_ISA))
             .into_iter()
             .map(|r| r.map(|run| pick(&valve_run::SUMMARY, &run, metrics)))
             .collect()
@@ -245,6 +245,12 @@ impl StudyScenario {
 /// 8 within noise of each other on AVX-512, AVX2 and SSE2 (BENCHMARKS.md, "Lanes"), and every
 /// width is one more copy of the lane loop in the binary.
 pub const STUDY_LANES: usize = 4;
+
+/// The widest vector unit a valve study's lanes use: AVX2 (or the CPU's widest, if narrower).
+/// Four lanes fill an AVX2 register; on the AVX-512 machine measured the AVX-512 build of the
+/// lane loop was no faster for DP5 (11.2 against 11.4 ms for 64 runs) and 21 % slower for Rodas4
+/// (29.9 against 24.6 ms; BENCHMARKS.md, "Lanes"). Results do not depend on it (§13).
+pub const STUDY_ISA: crate::lanes::Isa = crate::lanes::Isa::Avx2;
 
 /// The KPIs `names` of a run from its summary table.
 fn pick<R>(table: &[Key<R>], run: &R, names: &[String]) -> Vec<f64> {

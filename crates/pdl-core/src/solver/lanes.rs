@@ -2,18 +2,22 @@
 //!
 //! Each lane is an independent run with its own time, step size, error control, breakpoints,
 //! events and resets: its own `Driver`, the scalar loop itself. Only the step attempt is made
-//! for all lanes together, when it is an explicit Runge-Kutta attempt: the stage arithmetic and
-//! the system's right-hand side ([`LaneLaw`]) in [`Lanes`], which are the scalar operations lane
-//! by lane. So a run's result does not depend on which runs share its lanes, or on the lane
+//! for all lanes together (`LaneKernel`): an explicit Runge-Kutta attempt's stages, or a Rodas4
+//! attempt's Jacobian, LU and stages (`rodas4`), with the system's right-hand side ([`LaneLaw`])
+//! in [`Lanes`], which are the scalar operations lane by lane. So a run's result does not depend on which runs share its lanes, or on the lane
 //! width: it is the scalar path's to the bit, with the same events in the same order
 //! (`tests/lanes.rs`).
 //!
 //! A lane whose run ends takes the next run from the queue at once, so lanes idle only when the
-//! queue runs dry (they then repeat a busy lane's attempt, whose result is dropped). Attempts
-//! that are not explicit (`auto` in its implicit phase) are made lane by lane.
+//! queue runs dry (they then repeat a busy lane's attempt, whose result is dropped). `auto`'s
+//! implicit attempts are made lane by lane.
 
 use super::dp5::Dp5Tableau;
 use super::erk::{Erk, Tableau};
+mod rodas4;
+
+use super::lu::DENSE_UP_TO;
+use super::rosenbrock::Rodas4;
 use super::{Attempt, Auto, Dp5, Driver, Failure, Next, Pending, Recorder, Solution, Stats, Stepper};
 use crate::error::SolverError;
 use crate::lanes::{Isa, Lanes, Real, dispatch};
@@ -43,6 +47,59 @@ impl<T: Tableau, const N: usize, const K: usize, const F: usize> LaneStepper<T, 
     }
 }
 
+/// A stepper whose attempts the lane loop makes for all its lanes at once: DP5 and `auto`
+/// ([`LaneStepper`]), and Rodas4 for systems factorised densely.
+pub(crate) trait LaneKernel<const N: usize>: Stepper<N> + Sized {
+    /// Every busy lane's pending attempt, into its slot: those that can be made in lanes
+    /// together (with `pack`), the others one by one.
+    fn attempt_lanes<'a, S, R, P, const L: usize>(pack: Option<&P>, slots: &mut [Option<Slot<'a, S, Self, R, N>>; L])
+    where
+        S: HybridSystem<N> + 'a,
+        P: LaneLaw<'a, S, N, L>;
+}
+
+impl<const N: usize> LaneKernel<N> for Dp5<N> {
+    #[inline(always)]
+    fn attempt_lanes<'a, S, R, P, const L: usize>(pack: Option<&P>, slots: &mut [Option<Slot<'a, S, Self, R, N>>; L])
+    where
+        S: HybridSystem<N> + 'a,
+        P: LaneLaw<'a, S, N, L>,
+    {
+        attempt::<S, R, Self, P, Dp5Tableau, N, 7, 5, L>(pack, slots);
+    }
+}
+
+impl<const N: usize> LaneKernel<N> for Auto<N> {
+    #[inline(always)]
+    fn attempt_lanes<'a, S, R, P, const L: usize>(pack: Option<&P>, slots: &mut [Option<Slot<'a, S, Self, R, N>>; L])
+    where
+        S: HybridSystem<N> + 'a,
+        P: LaneLaw<'a, S, N, L>,
+    {
+        attempt::<S, R, Self, P, Dp5Tableau, N, 7, 5, L>(pack, slots);
+    }
+}
+
+impl<const N: usize> LaneKernel<N> for Rodas4<N> {
+    #[inline(always)]
+    fn attempt_lanes<'a, S, R, P, const L: usize>(pack: Option<&P>, slots: &mut [Option<Slot<'a, S, Self, R, N>>; L])
+    where
+        S: HybridSystem<N> + 'a,
+        P: LaneLaw<'a, S, N, L>,
+    {
+        match pack {
+            Some(pack) if N <= DENSE_UP_TO => rodas4::rodas4_lanes::<S, R, P, N, L>(pack, slots),
+            _ => {
+                for busy in slots.iter_mut().flatten() {
+                    let Driver { lp, stepper, .. } = &mut busy.driver;
+                    let h = busy.pending.expect("waiting").h_try;
+                    busy.attempt = Some(stepper.attempt(lp.sys, &lp.mode, lp.t, &lp.y, h, &mut lp.stats));
+                }
+            }
+        }
+    }
+}
+
 /// One run for the lanes: its system, settings, start and end, and recorder; `tag` names it to
 /// the caller when it is done.
 pub struct LaneJob<'a, S, R, const N: usize> {
@@ -66,7 +123,7 @@ pub struct LaneJob<'a, S, R, const N: usize> {
 pub type LaneResult<const N: usize, M> = Result<Solution<N, M>, Box<Failure<N, M>>>;
 
 /// A run in a lane, with the attempt it waits for and the attempt made.
-struct Slot<'a, S: HybridSystem<N>, M: Stepper<N>, R, const N: usize> {
+pub(crate) struct Slot<'a, S: HybridSystem<N>, M: Stepper<N>, R, const N: usize> {
     driver: Driver<'a, S, M, N>,
     recorder: R,
     tag: usize,
@@ -79,12 +136,12 @@ fn never<M>(_t: f64, _m: &M) -> bool {
     false
 }
 
-/// Whether `method` makes its attempts in lanes: DP5, the explicit pair the valve's
-/// work-precision data puts first at the study tolerance, and `auto`'s explicit phase (which is
-/// DP5). The other methods run one by one: each method in lanes is one more copy of the loop per
-/// vector unit in the binary, for methods no study takes by default.
+/// Whether `method` makes its attempts in lanes: Rodas4, the default; DP5, the explicit pair the
+/// valve's work-precision data puts first at the study tolerance; and `auto`'s explicit phase
+/// (which is DP5). The other methods run one by one: each method in lanes is one more copy of
+/// the loop per vector unit in the binary, for methods no study takes by default.
 pub fn in_lanes(method: Method) -> bool {
-    matches!(method, Method::Dp5 | Method::Auto)
+    matches!(method, Method::Dp5 | Method::Auto | Method::Rodas4)
 }
 
 /// Integrate every run of `jobs` with `method` in `L` lanes (packed by `P`) on the widest
@@ -105,8 +162,9 @@ pub fn integrate_many<'a, S, R, P, const N: usize, const L: usize>(
     let mut checked = jobs.inspect(|j| assert_eq!(j.opts.method, method, "a lane job of another method"));
     let jobs: &mut dyn Iterator<Item = LaneJob<'a, S, R, N>> = &mut checked;
     match method {
-        Method::Dp5 => integrate_lanes::<S, R, Dp5<N>, P, Dp5Tableau, N, 7, 5, L>(isa, jobs, done),
-        Method::Auto => integrate_lanes::<S, R, Auto<N>, P, Dp5Tableau, N, 7, 5, L>(isa, jobs, done),
+        Method::Dp5 => integrate_lanes::<S, R, Dp5<N>, P, N, L>(isa, jobs, done),
+        Method::Auto => integrate_lanes::<S, R, Auto<N>, P, N, L>(isa, jobs, done),
+        Method::Rodas4 => integrate_lanes::<S, R, Rodas4<N>, P, N, L>(isa, jobs, done),
         _ => {
             debug_assert!(!in_lanes(method), "{method:?} is in lanes but has no lane loop");
             for mut job in jobs {
@@ -121,41 +179,38 @@ pub fn integrate_many<'a, S, R, P, const N: usize, const L: usize>(
 /// has (or `isa`), handing each to `done` with its recorder as it ends: in the order the runs
 /// end, not the order of `jobs`. Lanes whose systems cannot be packed together
 /// ([`LaneLaw::pack`] is `None`) make their attempts one by one until they can.
-pub(crate) fn integrate_lanes<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, const L: usize>(
+pub(crate) fn integrate_lanes<'a, S, R, M, P, const N: usize, const L: usize>(
     isa: Option<Isa>,
     jobs: &mut dyn Iterator<Item = LaneJob<'a, S, R, N>>,
     done: &mut dyn FnMut(usize, R, LaneResult<N, S::Mode>),
 ) where
     S: HybridSystem<N> + 'a,
     R: Recorder<N, S::Mode>,
-    M: LaneStepper<T, N, K, F>,
+    M: LaneKernel<N>,
     P: LaneLaw<'a, S, N, L>,
-    T: Tableau,
 {
     /// The loop as the operation `dispatch` compiles for the vector unit.
-    struct Op<'x, 'a, S: HybridSystem<N>, R, M, P, T, const N: usize, const K: usize, const F: usize, const L: usize> {
+    struct Op<'x, 'a, S: HybridSystem<N>, R, M, P, const N: usize, const L: usize> {
         jobs: &'x mut dyn Iterator<Item = LaneJob<'a, S, R, N>>,
         done: &'x mut dyn FnMut(usize, R, LaneResult<N, S::Mode>),
-        types: std::marker::PhantomData<(M, P, T)>,
+        types: std::marker::PhantomData<(M, P)>,
     }
-    impl<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, const L: usize> pulp::WithSimd
-        for Op<'_, 'a, S, R, M, P, T, N, K, F, L>
+    impl<'a, S, R, M, P, const N: usize, const L: usize> pulp::WithSimd for Op<'_, 'a, S, R, M, P, N, L>
     where
         S: HybridSystem<N> + 'a,
         R: Recorder<N, S::Mode>,
-        M: LaneStepper<T, N, K, F>,
+        M: LaneKernel<N>,
         P: LaneLaw<'a, S, N, L>,
-        T: Tableau,
     {
         type Output = ();
         #[inline(always)]
         fn with_simd<Simd: pulp::Simd>(self, _simd: Simd) {
-            lane_loop::<S, R, M, P, T, N, K, F, L>(self.jobs, self.done);
+            lane_loop::<S, R, M, P, N, L>(self.jobs, self.done);
         }
     }
     dispatch(
         isa,
-        Op::<S, R, M, P, T, N, K, F, L> {
+        Op::<S, R, M, P, N, L> {
             jobs,
             done,
             types: std::marker::PhantomData,
@@ -166,15 +221,14 @@ pub(crate) fn integrate_lanes<'a, S, R, M, P, T, const N: usize, const K: usize,
 /// [`integrate_lanes`] on the vector unit `dispatch` chose: everything down to the lane
 /// arithmetic is inlined into it.
 #[inline(always)]
-fn lane_loop<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, const L: usize>(
+fn lane_loop<'a, S, R, M, P, const N: usize, const L: usize>(
     jobs: &mut dyn Iterator<Item = LaneJob<'a, S, R, N>>,
     done: &mut dyn FnMut(usize, R, LaneResult<N, S::Mode>),
 ) where
     S: HybridSystem<N> + 'a,
     R: Recorder<N, S::Mode>,
-    M: LaneStepper<T, N, K, F>,
+    M: LaneKernel<N>,
     P: LaneLaw<'a, S, N, L>,
-    T: Tableau,
 {
     let mut slots: [Option<Slot<'a, S, M, R, N>>; L] = std::array::from_fn(|_| None);
     let mut pack: Option<P> = None;
@@ -218,7 +272,7 @@ fn lane_loop<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, 
             pack = P::pack(systems);
             repack = false;
         }
-        attempt::<S, R, M, P, T, N, K, F, L>(pack.as_ref(), &mut slots);
+        M::attempt_lanes::<S, R, P, L>(pack.as_ref(), &mut slots);
         // Every lane takes its attempt: accept or reject, events, the breakpoint.
         for slot in slots.iter_mut() {
             let Some(busy) = slot.as_mut() else { continue };

@@ -10,7 +10,7 @@ use crate::system::{HybridSystem, Matrix, Vector};
 /// Rodas4 coefficients (Hairer & Wanner, *Solving ODEs II*, §VI.4; the `h` dense-output
 /// coefficients are Hairer's RODAS code's), in the implementation form of eq (7.25):
 /// `(I/(hγ) − J) k_i = f(t + c_i h, y + Σ a_ij k_j) + Σ (c_ij/h) k_j + d_i h f_t`.
-mod rodas4 {
+pub(crate) mod rodas4 {
     pub const GAMMA: f64 = 0.25;
     pub const A21: f64 = 1.544;
     pub const A31: f64 = 0.946_678_528_081_582_6;
@@ -58,10 +58,11 @@ mod rodas4 {
 
 /// Function value, Jacobian and time derivative at the start of a step, reused after a rejection.
 pub(crate) struct Linearisation<const N: usize> {
-    f0: Vector<N>,
+    pub(crate) f0: Vector<N>,
     pub(crate) jac: Matrix<N>,
-    dfdt: Vector<N>,
-    fresh: bool,
+    pub(crate) dfdt: Vector<N>,
+    /// `f0`, `jac` and `dfdt` are those of the step's start (a retry after a rejection).
+    pub(crate) fresh: bool,
     /// The last factorisation of `I/(hγ) − J`, kept here so a step factorises in place.
     lu: Lu<N>,
 }
@@ -130,6 +131,19 @@ impl<const N: usize> DenseOutput<N> for Rodas4<N> {
     }
 }
 
+impl<const N: usize> Rodas4<N> {
+    /// Store an attempt from `(t, y0)` over `h` made elsewhere (in lanes, `solver::lanes`) as
+    /// [`Stepper::attempt`] stores its own: its end and dense-output vectors.
+    pub(crate) fn store_attempt(&mut self, t: f64, h: f64, y0: Vector<N>, y1: Vector<N>, dense: [Vector<N>; 2]) {
+        self.t0 = t;
+        self.t1 = t + h;
+        self.h = h;
+        self.y0 = y0;
+        self.y1 = y1;
+        [self.dense1, self.dense2] = dense;
+    }
+}
+
 impl<const N: usize> Stepper<N> for Rodas4<N> {
     #[inline(always)]
     fn error_exponent(&self) -> u32 {
@@ -184,14 +198,11 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
         let k6 = solve(lu, f + (k1 * C61 + k2 * C62 + k3 * C63 + k4 * C64 + k5 * C65) * inv_h);
         stats.rhs_evals += 5;
         let y1 = u + k6;
-
-        self.t0 = t;
-        self.t1 = t + h;
-        self.h = h;
-        self.y0 = *y;
-        self.y1 = y1;
-        self.dense1 = k1 * H21 + k2 * H22 + k3 * H23 + k4 * H24 + k5 * H25;
-        self.dense2 = k1 * H31 + k2 * H32 + k3 * H33 + k4 * H34 + k5 * H35;
+        let dense = [
+            k1 * H21 + k2 * H22 + k3 * H23 + k4 * H24 + k5 * H25,
+            k1 * H31 + k2 * H32 + k3 * H33 + k4 * H34 + k5 * H35,
+        ];
+        self.store_attempt(t, h, *y, y1, dense);
         Ok(Attempt { y1, err: k6 })
     }
 

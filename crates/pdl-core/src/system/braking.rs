@@ -78,7 +78,7 @@ use ix::*;
 
 /// The Jacobian's columns that can be non-zero: the states that feed back into the dynamics (the
 /// energy integrals, the distance and the delivered volume feed nothing).
-const JACOBIAN_COLUMNS: [usize; 11] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC, T_COIL];
+pub const JACOBIAN_COLUMNS: [usize; 11] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC, T_COIL];
 
 /// Event kinds of the braking system (the first ones are the inlet valve's).
 pub mod event {
@@ -379,7 +379,7 @@ impl BrakingSystem {
     /// scale would be a large part of x: the core's column steps relative to x itself, down to a
     /// thousandth of the stroke (a forward difference of x² errs by h/2x).
     #[inline]
-    fn difference_step(&self, y: &Vector<N>, j: usize) -> f64 {
+    pub fn difference_step(&self, y: &Vector<N>, j: usize) -> f64 {
         let floor = if j == X { 1e-3 * self.scales[j] } else { self.scales[j] };
         1e-7 * y[j].abs().max(floor)
     }
@@ -993,94 +993,5 @@ impl HybridSystem<N> for BrakingSystem {
 
     fn is_terminal(&self, kind: usize) -> bool {
         kind == event::VEHICLE_STOP
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::params::ControllerKind;
-    use crate::scenario::BrakingScenario;
-    use crate::solver::{DenseOutput, Recorder, integrate};
-
-    impl BrakingSystem {
-        /// The difference Jacobian as it was before the columns were split by the rows they
-        /// move: every column a full evaluation, the tyres recomputed.
-        fn full_difference_jacobian(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> Matrix<N> {
-            let f0 = self.evaluate(t, y, mode).0;
-            let mut jac = Matrix::<N>::zeros();
-            for &j in &JACOBIAN_COLUMNS {
-                let h = self.difference_step(y, j);
-                let mut yp = *y;
-                yp[j] += h;
-                let fp = self.evaluate(t, &yp, mode).0;
-                for i in 0..N {
-                    jac[(i, j)] = (fp[i] - f0[i]) / h;
-                }
-            }
-            jac
-        }
-    }
-
-    /// At the end and the middle of every step of a braking run, the Jacobian whose columns
-    /// re-evaluate only the rows their state can move equals the full difference Jacobian bit
-    /// for bit: a row a column's state does reach, left out, would differ. Both controllers, both
-    /// tyre models, the run through its caliper phases, accumulator and stop.
-    #[test]
-    fn the_split_difference_jacobian_is_the_full_one_to_the_bit() {
-        struct Check<'a> {
-            sys: &'a BrakingSystem,
-            checked: usize,
-            nonzero: usize,
-        }
-        impl Recorder<N, BrakingMode> for Check<'_> {
-            fn on_step(&mut self, mode: &BrakingMode, dense: &dyn DenseOutput<N>) {
-                for t in [dense.t1(), 0.5 * (dense.t0() + dense.t1())] {
-                    let y = dense.eval(t);
-                    let (mut jac, mut dfdt) = (Matrix::<N>::zeros(), Vector::<N>::zeros());
-                    let f = self.sys.rhs_jac(t, &y, mode, &mut jac, &mut dfdt);
-                    assert_eq!(f, self.sys.evaluate(t, &y, mode).0);
-                    let full = self.sys.full_difference_jacobian(t, &y, mode);
-                    for i in 0..N {
-                        for j in 0..N {
-                            assert_eq!(
-                                jac[(i, j)].to_bits(),
-                                full[(i, j)].to_bits(),
-                                "∂f{i}/∂y{j} at t = {t} s ({:?}, segment {}): {} vs {}",
-                                mode.core,
-                                mode.segment,
-                                jac[(i, j)],
-                                full[(i, j)]
-                            );
-                        }
-                    }
-                    self.nonzero += jac.iter().filter(|v| **v != 0.0).count();
-                    self.checked += 1;
-                }
-            }
-        }
-        for (controller, tyre) in [
-            (ControllerKind::Pdl, TyreModel::MagicFormula),
-            (ControllerKind::Pwm, TyreModel::MagicFormula),
-            (ControllerKind::Pdl, TyreModel::NoSlip),
-        ] {
-            let mut p = BrakingScenario::Medium.params(&Params::default());
-            p.control.controller = controller;
-            p.tyre.model = tyre;
-            let sys = BrakingSystem::new(&p);
-            let mut check = Check {
-                sys: &sys,
-                checked: 0,
-                nonzero: 0,
-            };
-            integrate(&sys, 0.0, sys.initial_state(), p.inputs.t_end_s, &p.solver, &mut check).expect("run");
-            assert!(
-                check.checked > 10_000,
-                "{controller:?}: {} states checked",
-                check.checked
-            );
-            // Not a Jacobian of zeros: about 30 entries a state are non-zero.
-            assert!(check.nonzero > 20 * check.checked, "{} non-zero", check.nonzero);
-        }
     }
 }

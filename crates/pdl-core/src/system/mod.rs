@@ -40,6 +40,16 @@ pub trait LaneLaw<'a, S: HybridSystem<N> + 'a, const N: usize, const L: usize>: 
         y: &[crate::lanes::Lanes<L>; N],
         step: &Self::Step,
     ) -> [crate::lanes::Lanes<L>; N];
+    /// [`LaneLaw::rhs`] with the Jacobian (`jac[i][j] = ∂f_i/∂y_j`) and `∂f/∂t` of every lane,
+    /// the numbers [`HybridSystem::rhs_jac`] gives each lane.
+    fn rhs_jac(
+        &self,
+        t: crate::lanes::Lanes<L>,
+        y: &[crate::lanes::Lanes<L>; N],
+        step: &Self::Step,
+        jac: &mut [[crate::lanes::Lanes<L>; N]; N],
+        dfdt: &mut [crate::lanes::Lanes<L>; N],
+    ) -> [crate::lanes::Lanes<L>; N];
 }
 
 /// A hybrid system: smooth dynamics within a discrete mode, guards that end a mode, and resets.

@@ -524,16 +524,48 @@ impl<'a, const L: usize> super::LaneLaw<'a, ValveSystem, 4, L> for ValveLanes<'a
 
     #[inline(always)]
     fn rhs(&self, t: Lanes<L>, y: &[Lanes<L>; 4], step: &Self::Step) -> [Lanes<L>; 4] {
-        let law_of_lanes = Law {
+        law::<Lanes<L>, false>(&self.law(), &self.drive(step), t, y, &step.modes, false, None)
+    }
+
+    #[inline(always)]
+    fn rhs_jac(
+        &self,
+        t: Lanes<L>,
+        y: &[Lanes<L>; 4],
+        step: &Self::Step,
+        jac: &mut [[Lanes<L>; 4]; 4],
+        dfdt: &mut [Lanes<L>; 4],
+    ) -> [Lanes<L>; 4] {
+        law::<Lanes<L>, true>(
+            &self.law(),
+            &self.drive(step),
+            t,
+            y,
+            &step.modes,
+            false,
+            Some((jac, dfdt)),
+        )
+    }
+}
+
+impl<'a, const L: usize> ValveLanes<'a, L> {
+    /// The packed valves' law.
+    #[inline(always)]
+    fn law(&self) -> Law<'_, Lanes<L>> {
+        Law {
             inlet: &self.inlet,
             check: &self.check,
-        };
-        let drive = DriveLanes {
+        }
+    }
+
+    /// The lanes' inputs over `step`.
+    #[inline(always)]
+    fn drive<'s>(&'s self, step: &ValveStepLanes<L>) -> DriveLanes<'s, L> {
+        DriveLanes {
             pm: step.pm,
             current: step.current,
             systems: &self.systems,
-        };
-        law::<Lanes<L>, false>(&law_of_lanes, &drive, t, y, &step.modes, false, None)
+        }
     }
 }
 
