@@ -5,9 +5,9 @@
 //! 1-thread rate). Group `batch_ceiling_fig7` is the machine's own ceiling in the same run: the
 //! same number of nominal fig7 runs split over 1 or 2 plain threads that share nothing (no
 //! rayon, no study, no results), so a VM whose two vCPUs do not give twice the work shows it
-//! there and not as the batch engine's loss. `batch_fig7_dp5_lanes` and
-//! `batch_ceiling_fig7_dp5_lanes` are the same with DP5, which valve studies run in SIMD lanes
-//! (docs/model.md §13), the ceiling's threads running their share in lanes too.
+//! there and not as the batch engine's loss. Valve studies run in SIMD lanes (docs/model.md §13),
+//! so the ceiling's threads run their share in the engine's lanes too (`STUDY_LANES` on
+//! `STUDY_ISA`). `batch_fig7_dp5_lanes` and `batch_ceiling_fig7_dp5_lanes` are the same with DP5.
 
 // criterion_group! generates undocumented functions.
 #![allow(missing_docs)]
@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pdl_benches::tolerance_study;
-use pdl_core::batch::scenario::STUDY_LANES;
+use pdl_core::batch::scenario::{STUDY_ISA, STUDY_LANES};
 use pdl_core::batch::{RunRecord, Study, StudyScenario, execute};
 use pdl_core::params::{Method, Params};
 use pdl_core::system::valve::ValveSystem;
@@ -70,7 +70,7 @@ fn independent(runs: u64, threads: u64, method: Method, lanes: bool) -> f64 {
                     let sys = ValveSystem::new(p);
                     if lanes {
                         let share: Vec<(&ValveSystem, &Params)> = (0..runs / threads).map(|_| (&sys, p)).collect();
-                        return simulate_many::<STUDY_LANES>(&share, None)
+                        return simulate_many::<STUDY_LANES>(&share, Some(STUDY_ISA))
                             .into_iter()
                             .map(|r| r.unwrap().kpis.dp_final_pa)
                             .sum::<f64>();
@@ -100,9 +100,8 @@ fn ceiling(c: &mut Criterion, group_name: &str, method: Method, lanes: bool) {
 fn batch(c: &mut Criterion) {
     bench(c, "batch_fig7", "fig7", 2000, 8, Method::Rodas4);
     bench(c, "batch_mild", "mild", 8, 10, Method::Rodas4);
-    ceiling(c, "batch_ceiling_fig7", Method::Rodas4, false);
-    // DP5 in the study engine's lanes (issue 20), beside its own ceiling: independent threads
-    // each running their share in lanes.
+    ceiling(c, "batch_ceiling_fig7", Method::Rodas4, true);
+    // DP5 beside its own ceiling.
     bench(c, "batch_fig7_dp5_lanes", "fig7", 2000, 8, Method::Dp5);
     ceiling(c, "batch_ceiling_fig7_dp5_lanes", Method::Dp5, true);
 }
