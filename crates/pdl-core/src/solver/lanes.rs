@@ -406,21 +406,38 @@ fn sum_h<T: Tableau, const N: usize, const K: usize, const L: usize>(
 ) -> [Lanes<L>; N] {
     let (&(j0, a0), rest) = row.split_first().expect("a tableau row has an entry");
     if rest.is_empty() && T::ONE_TERM_H_FIRST {
-        let ah = h * a0;
-        return k[j0].map(|v| v * ah);
+        return scale(&k[j0], h * a0);
     }
-    let mut s = k[j0].map(|v| v * a0);
+    let mut s = scale(&k[j0], Lanes::splat(a0));
     for &(j, a) in rest {
         for i in 0..N {
             s[i] += k[j][i] * a;
         }
     }
-    s.map(|v| v * h)
+    scale(&s, h)
 }
 
+// The vector helpers are loops, not `std::array::from_fn` or `map`: the closure forms were left
+// as out-of-line `try_from_fn` calls in the vector unit's loop (8 % of a Rodas4 study's profile).
+
+/// `a + b` component by component.
 #[inline(always)]
-fn add<const N: usize, const L: usize>(a: &[Lanes<L>; N], b: [Lanes<L>; N]) -> [Lanes<L>; N] {
-    std::array::from_fn(|i| a[i] + b[i])
+fn add<const N: usize, const L: usize>(a: &[Lanes<L>; N], b: &[Lanes<L>; N]) -> [Lanes<L>; N] {
+    let mut out = *a;
+    for (s, b) in out.iter_mut().zip(b) {
+        *s += *b;
+    }
+    out
+}
+
+/// `a c` component by component.
+#[inline(always)]
+fn scale<const N: usize, const L: usize>(a: &[Lanes<L>; N], c: Lanes<L>) -> [Lanes<L>; N] {
+    let mut out = *a;
+    for s in &mut out {
+        *s *= c;
+    }
+    out
 }
 
 #[inline(always)]
@@ -443,13 +460,13 @@ where
     // right-hand side instead of one per stage (the binary holds one per vector unit and width),
     // and a stage of L lanes amortises the loop.
     for i in 1..last {
-        let yi = add(y, sum_h::<T, N, K, L>(k, T::A[i], h));
+        let yi = add(y, &sum_h::<T, N, K, L>(k, T::A[i], h));
         if T::STIFFNESS_TEST && i + 1 == last {
             y_before_last = yi;
         }
         k[i] = pack.rhs(t + h * T::C[i], &yi, step);
     }
-    let y1 = add(y, sum_h::<T, N, K, L>(k, T::A[last], h));
+    let y1 = add(y, &sum_h::<T, N, K, L>(k, T::A[last], h));
     k[last] = pack.rhs(t + h, &y1, step);
     Stages {
         y1,

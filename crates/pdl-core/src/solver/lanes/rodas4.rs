@@ -8,7 +8,7 @@
 use super::super::rosenbrock::Rodas4;
 use super::super::rosenbrock::rodas4::*;
 use super::super::{Attempt, Driver};
-use super::Slot;
+use super::{Slot, add, scale};
 use crate::error::SolverError;
 use crate::lanes::{Lanes, Real};
 use crate::system::{HybridSystem, LaneLaw, Matrix, Vector};
@@ -30,8 +30,12 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
     /// the same row exchanges, the same arithmetic.
     #[inline(always)]
     fn factor_shifted(jac: &[[Lanes<L>; N]; N], d: Lanes<L>) -> Self {
-        let mut a: [[Lanes<L>; N]; N] =
-            std::array::from_fn(|i| std::array::from_fn(|j| if i == j { d - jac[i][j] } else { -jac[i][j] }));
+        let mut a = [[Lanes::<L>::splat(0.0); N]; N];
+        for i in 0..N {
+            for j in 0..N {
+                a[i][j] = if i == j { d - jac[i][j] } else { -jac[i][j] };
+            }
+        }
         let mut perm = [std::array::from_fn(|i| i); L];
         let mut singular = [false; L];
         let mut inv_diag = [Lanes::splat(0.0); N];
@@ -80,7 +84,12 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
     /// `Lu::solve` of every lane.
     #[inline(always)]
     fn solve(&self, b: &[Lanes<L>; N]) -> [Lanes<L>; N] {
-        let mut x: [Lanes<L>; N] = std::array::from_fn(|i| Lanes::from_fn(|l| b[self.perm[l][i]].0[l]));
+        let mut x = [Lanes::<L>::splat(0.0); N];
+        for (l, perm) in self.perm.iter().enumerate() {
+            for i in 0..N {
+                x[i].0[l] = b[perm[i]].0[l];
+            }
+        }
         for i in 0..N {
             let mut s = x[i];
             for j in 0..i {
@@ -99,16 +108,19 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
     }
 }
 
+// Loops, not `std::array::from_fn`, as the parent's `add` and `scale`.
+
 /// `Σ_j v_j c_j` component by component, left to right as nalgebra sums `v₁ * c₁ + v₂ * c₂ + …`.
 #[inline(always)]
 fn combine<const N: usize, const L: usize, const M: usize>(terms: [(&[Lanes<L>; N], f64); M]) -> [Lanes<L>; N] {
-    std::array::from_fn(|i| {
-        let mut s = terms[0].0[i] * terms[0].1;
+    let mut out = [Lanes::<L>::splat(0.0); N];
+    for (i, s) in out.iter_mut().enumerate() {
+        *s = terms[0].0[i] * terms[0].1;
         for (v, c) in &terms[1..] {
-            s += v[i] * *c;
+            *s += v[i] * *c;
         }
-        s
-    })
+    }
+    out
 }
 
 /// `y + v₁ c₁ + v₂ c₂ + …` component by component, left to right as nalgebra evaluates it.
@@ -117,23 +129,13 @@ fn plus<const N: usize, const L: usize, const M: usize>(
     y: &[Lanes<L>; N],
     terms: [(&[Lanes<L>; N], f64); M],
 ) -> [Lanes<L>; N] {
-    std::array::from_fn(|i| {
-        let mut s = y[i];
+    let mut out = *y;
+    for (i, s) in out.iter_mut().enumerate() {
         for (v, c) in &terms {
-            s += v[i] * *c;
+            *s += v[i] * *c;
         }
-        s
-    })
-}
-
-#[inline(always)]
-fn add<const N: usize, const L: usize>(a: &[Lanes<L>; N], b: &[Lanes<L>; N]) -> [Lanes<L>; N] {
-    std::array::from_fn(|i| a[i] + b[i])
-}
-
-#[inline(always)]
-fn scale<const N: usize, const L: usize>(a: &[Lanes<L>; N], c: Lanes<L>) -> [Lanes<L>; N] {
-    std::array::from_fn(|i| a[i] * c)
+    }
+    out
 }
 
 /// Every busy lane's Rodas4 attempt, in lanes: `Rodas4::attempt`'s arithmetic, its statistics
