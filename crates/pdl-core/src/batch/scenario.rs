@@ -248,8 +248,9 @@ pub const STUDY_LANES: usize = 4;
 
 /// The widest vector unit a valve study's lanes use: AVX2 (or the CPU's widest, if narrower).
 /// Four lanes fill an AVX2 register; on the AVX-512 machine measured the AVX-512 build of the
-/// lane loop was no faster for DP5 (11.2 against 11.4 ms for 64 runs) and 21 % slower for Rodas4
-/// (29.9 against 24.6 ms; BENCHMARKS.md, "Lanes"). Results do not depend on it (§13).
+/// lane loop was slower for both methods in lanes (64 fig7 runs: Rodas4 28.4 against 22.0 ms,
+/// DP5 11.5 against 9.2 ms; BENCHMARKS.md, "Lanes"). Results do not depend on it
+/// (docs/model.md §13).
 pub const STUDY_ISA: crate::lanes::Isa = crate::lanes::Isa::Avx2;
 
 /// The KPIs `names` of a run from its summary table.
