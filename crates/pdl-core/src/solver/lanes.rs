@@ -58,18 +58,8 @@ pub(crate) trait LaneKernel<const N: usize>: Stepper<N> + Sized {
         P: LaneLaw<'a, S, N, L>;
 }
 
-impl<const N: usize> LaneKernel<N> for Dp5<N> {
-    #[inline(always)]
-    fn attempt_lanes<'a, S, R, P, const L: usize>(pack: Option<&P>, slots: &mut [Option<Slot<'a, S, Self, R, N>>; L])
-    where
-        S: HybridSystem<N> + 'a,
-        P: LaneLaw<'a, S, N, L>,
-    {
-        attempt::<S, R, Self, P, Dp5Tableau, N, 7, 5, L>(pack, slots);
-    }
-}
-
-impl<const N: usize> LaneKernel<N> for Auto<N> {
+/// DP5 and `auto`: their explicit attempts in lanes, `auto`'s implicit ones one by one.
+impl<M: LaneStepper<Dp5Tableau, N, 7, 5>, const N: usize> LaneKernel<N> for M {
     #[inline(always)]
     fn attempt_lanes<'a, S, R, P, const L: usize>(pack: Option<&P>, slots: &mut [Option<Slot<'a, S, Self, R, N>>; L])
     where
