@@ -64,8 +64,10 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
             }
             let inv_pivot = Lanes::splat(1.0) / a[k][k];
             inv_diag[k] = inv_pivot;
-            let pivot_row = a[k];
-            for row in a.iter_mut().skip(k + 1) {
+            // The pivot row borrowed, not copied, as `Lu`'s elimination does.
+            let (upper, lower) = a.split_at_mut(k + 1);
+            let pivot_row = &upper[k];
+            for row in lower.iter_mut() {
                 let m = row[k] * inv_pivot;
                 row[k] = m;
                 for j in k + 1..N {
@@ -236,10 +238,11 @@ pub(super) fn rodas4_lanes<'a, S, R, P, const N: usize, const L: usize>(
         }
         let lane = |v: &[Lanes<L>; N]| Vector::<N>::from_fn(|i, _| v[i].0[l]);
         let h_l = run.pending.expect("waiting").h_try;
-        stepper.store_attempt(lp.t, h_l, lp.y, lane(&y1), [lane(&dense1), lane(&dense2)]);
+        let y1_l = lane(&y1);
+        stepper.store_attempt(lp.t, h_l, lp.y, y1_l, [lane(&dense1), lane(&dense2)]);
         lp.stats.rhs_evals += 5;
         run.attempt = Some(Ok(Attempt {
-            y1: lane(&y1),
+            y1: y1_l,
             err: lane(&k6),
         }));
     }
