@@ -3,7 +3,8 @@
 //! on the unit the run-time dispatch chose (printed first) and on the narrower ones. The same
 //! 64 runs of the tolerance study each time (`valve.ks` ±10 %, `ki` ±5 %, `x0`
 //! ±0.05 mm, `rv` ±1 %, normal with 3σ at the tolerance), built once; criterion's elements/s
-//! are trajectories/s. `PDL_BENCH_METHOD` picks the method (default dp5).
+//! are trajectories/s. `PDL_BENCH_METHOD` picks the method (default dp5); `--features avx512`
+//! adds the AVX-512 rows on a CPU that has it.
 
 // criterion_group! generates undocumented functions.
 #![allow(missing_docs)]

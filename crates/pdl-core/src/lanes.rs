@@ -11,7 +11,7 @@
 //! path keeps its early return and lanes pay only when a lane needs it.
 //!
 //! `Lanes<L>` is a plain array whose operations are loops over the lanes: inlined into a function
-//! compiled for AVX-512 or AVX2 ([`dispatch`]), they become one vector instruction each.
+//! compiled for AVX2 or AVX-512 ([`dispatch`]), they become one vector instruction each.
 
 // Lane by lane, an index loop over several arrays is the clearest form of each operation, and
 // it is what the vectoriser turns into one instruction.
@@ -353,7 +353,8 @@ impl<const L: usize> Real for Lanes<L> {
 /// The vector unit [`dispatch`] runs lane code on, widest first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
-    /// AVX-512 (F, VL, DQ, BW, CD): eight `f64` lanes in a register.
+    /// AVX-512 (F, VL, DQ, BW, CD): eight `f64` lanes in a register. Dispatched to only in a
+    /// build with the `avx512` feature (docs/model.md §13).
     Avx512,
     /// AVX2 with FMA: four `f64` lanes (FMA is not used: it would round differently from the
     /// scalar path).
@@ -388,32 +389,46 @@ impl Isa {
     }
 }
 
-/// The widest vector unit this CPU has, detected at run time (once; `pulp` caches it).
+/// The widest vector unit [`dispatch`] runs lane code on for this CPU and this build, detected
+/// at run time (the standard library caches the CPU's features). AVX-512 is a candidate only in
+/// a build with the `avx512` feature (docs/model.md §13).
 pub fn detected_isa() -> Isa {
-    match pulp::Arch::new() {
-        #[cfg(target_arch = "x86_64")]
-        pulp::Arch::V4(_) => Isa::Avx512,
-        #[cfg(target_arch = "x86_64")]
-        pulp::Arch::V3(_) => Isa::Avx2,
-        _ => Isa::Baseline,
+    #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+    if pulp::x86::V4::try_new().is_some() {
+        return Isa::Avx512;
     }
+    #[cfg(target_arch = "x86_64")]
+    if pulp::x86::V3::try_new().is_some() {
+        return Isa::Avx2;
+    }
+    Isa::Baseline
 }
 
 /// Run `op` compiled for the widest vector unit the CPU has: a binary built for the baseline
-/// target (a wheel, `cargo install`) still runs its lane code on AVX-512 or AVX2. Only code
-/// that `op`'s `with_simd` inlines (`#[inline(always)]` down to the lane arithmetic) is
-/// compiled that way. `force` picks a narrower unit, for benches and tests; one wider than the
-/// CPU has is not taken, the detected one is.
+/// target (a wheel, `cargo install`) still runs its lane code on AVX2 (or AVX-512, with the
+/// `avx512` feature). Only code that `op`'s `with_simd` inlines (`#[inline(always)]` down to the
+/// lane arithmetic) is compiled that way, once per unit this function can pick, so a unit left
+/// out of the build costs no compile time. `force` picks a narrower unit, for benches and tests;
+/// one wider than the CPU or the build has is not taken, the detected one is.
+///
+/// Written out rather than through `pulp::Arch::dispatch`, which compiles `op` for every unit
+/// `pulp`'s features name, and another crate in a build may turn on `pulp`'s AVX-512.
 #[inline(always)]
 pub fn dispatch<Op: pulp::WithSimd>(force: Option<Isa>, op: Op) -> Op::Output {
-    let arch = pulp::Arch::new();
-    let arch = match (force, arch) {
-        #[cfg(target_arch = "x86_64")]
-        (Some(Isa::Avx2), pulp::Arch::V4(_)) => pulp::x86::V3::try_new().map_or(arch, pulp::Arch::V3),
-        (Some(Isa::Baseline), _) => pulp::Arch::Scalar,
-        _ => arch,
-    };
-    arch.dispatch(op)
+    use pulp::Simd;
+    #[cfg(all(target_arch = "x86_64", feature = "avx512"))]
+    if matches!(force, None | Some(Isa::Avx512)) {
+        if let Some(simd) = pulp::x86::V4::try_new() {
+            return Simd::vectorize(simd, op);
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if force != Some(Isa::Baseline) {
+        if let Some(simd) = pulp::x86::V3::try_new() {
+            return Simd::vectorize(simd, op);
+        }
+    }
+    Simd::vectorize(pulp::Scalar::new(), op)
 }
 
 #[cfg(test)]

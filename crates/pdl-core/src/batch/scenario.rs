@@ -241,9 +241,10 @@ impl StudyScenario {
     }
 }
 
-/// Lanes a valve study runs in: four, on every vector unit. `benches/lanes.rs` measured 4 and
-/// 8 within noise of each other on AVX-512, AVX2 and SSE2 (BENCHMARKS.md, "Lanes"), and every
-/// width is one more copy of the lane loop in the binary.
+/// Lanes a valve study runs in: four, on every vector unit. Four fill one AVX2 register and were
+/// the fastest width for both methods in `benches/lanes.rs` (64 fig7 runs on AVX2, widths
+/// 1/2/4/8: Rodas4 37.8/29.1/22.0/34.3 ms, DP5 13.9/12.0/9.2/9.5 ms; BENCHMARKS.md, "Lanes"),
+/// and every width is one more copy of the lane loop in the binary.
 pub const STUDY_LANES: usize = 4;
 
 /// The widest vector unit a valve study's lanes use: AVX2 (or the CPU's widest, if narrower).
