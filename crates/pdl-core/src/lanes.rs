@@ -259,7 +259,7 @@ impl<const L: usize> Real for Lanes<L> {
     }
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-        Lanes(std::array::from_fn(f))
+        Lanes(each_lane(f))
     }
     #[inline(always)]
     fn sqrt(mut self) -> Self {
@@ -290,8 +290,11 @@ impl<const L: usize> Real for Lanes<L> {
         self
     }
     #[inline(always)]
-    fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        Lanes(self.0.map(f))
+    fn map(mut self, f: impl Fn(f64) -> f64) -> Self {
+        for l in 0..L {
+            self.0[l] = f(self.0[l]);
+        }
+        self
     }
     #[inline(always)]
     fn lt(self, o: Self) -> LaneMask<L> {
@@ -348,6 +351,19 @@ impl<const L: usize> Real for Lanes<L> {
     fn all(m: LaneMask<L>) -> bool {
         m.0.iter().all(|&b| b)
     }
+}
+
+/// `[f(0), f(1), …, f(L − 1)]`, one value per lane, as a loop: `std::array::from_fn` was left
+/// as an out-of-line `core::array::try_from_fn` call inside the vector unit's loop (gathering
+/// each lane's mode and input windows every attempt was 1.8 % of a Rodas4 study that way).
+#[inline(always)]
+pub(crate) fn each_lane<T: Copy, const L: usize>(mut f: impl FnMut(usize) -> T) -> [T; L] {
+    const { assert!(L > 0, "lanes come one or more at a time") };
+    let mut out = [f(0); L];
+    for l in 1..L {
+        out[l] = f(l);
+    }
+    out
 }
 
 /// The vector unit [`dispatch`] runs lane code on, widest first.

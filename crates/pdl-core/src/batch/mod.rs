@@ -132,20 +132,29 @@ impl Study {
         if !self.scenario.is_valve() || !crate::solver::lanes::in_lanes(self.nominal.solver.method) {
             return range.map(|i| self.run(i)).collect();
         }
-        let drawn: Vec<(u64, Vec<f64>, Result<Params, ParamError>)> = range
+        // Each run's draw, with its parameter error if it has one; the valid sets, in order, go
+        // to the lanes.
+        let mut valid: Vec<Params> = Vec::with_capacity((range.end - range.start) as usize);
+        let drawn: Vec<(u64, Vec<f64>, Option<ParamError>)> = range
             .map(|i| {
                 let (inputs, params) = self.params_of(i);
-                (i, inputs, params)
+                let invalid = match params {
+                    Ok(p) => {
+                        valid.push(p);
+                        None
+                    }
+                    Err(e) => Some(e),
+                };
+                (i, inputs, invalid)
             })
             .collect();
-        let valid: Vec<Params> = drawn.iter().filter_map(|d| d.2.as_ref().ok().cloned()).collect();
         let mut simulated = self.scenario.run_valves(&valid, &self.metrics).into_iter();
         drawn
             .into_iter()
-            .map(|(index, inputs, params)| {
-                let outcome = match params {
-                    Ok(_) => simulated.next().expect("one result a valid run"),
-                    Err(e) => Err(PdlError::from(e)),
+            .map(|(index, inputs, invalid)| {
+                let outcome = match invalid {
+                    None => simulated.next().expect("one result a valid run"),
+                    Some(e) => Err(PdlError::from(e)),
                 };
                 RunRecord {
                     index,

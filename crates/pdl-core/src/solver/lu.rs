@@ -152,7 +152,7 @@ impl<const N: usize> Lu<N> {
         if N <= DENSE_UP_TO {
             let mut x = [0.0; N];
             for (i, xi) in x.iter_mut().enumerate() {
-                *xi = b[self.perm[i]];
+                *xi = b[self.source[i]];
             }
             substitute(&self.lu, &self.inv_diag, &mut x, N);
             Vector::<N>::from(x)

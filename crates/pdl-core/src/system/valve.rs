@@ -15,7 +15,7 @@ use super::inlet::{CORE_EVENT_KINDS, CoreMask, G_CHECK, InletValve, ZoneMask};
 pub use super::inlet::{Core, Slide, Zone, event};
 use super::{Guards, HybridSystem, MAX_GUARDS, Matrix, Vector};
 use crate::input::{Signal, WindowLanes};
-use crate::lanes::{LaneMask, Lanes, Real};
+use crate::lanes::{LaneMask, Lanes, Real, each_lane};
 use crate::params::Params;
 use crate::physics::caliper::PvCurve;
 use crate::physics::check_valve::CheckValve;
@@ -110,7 +110,7 @@ impl<const L: usize> ModeMask<Lanes<L>> {
     /// The modes of `L` trajectories, one per lane.
     #[inline(always)]
     fn lanes(each: &[ModeMask<f64>; L]) -> Self {
-        let m = |f: fn(&ModeMask<f64>) -> bool| LaneMask(std::array::from_fn(|l| f(&each[l])));
+        let m = |f: fn(&ModeMask<f64>) -> bool| LaneMask(each_lane(|l| f(&each[l])));
         ModeMask {
             core: CoreMask {
                 seated: m(|e| e.core.seated),
@@ -516,9 +516,9 @@ impl<'a, const L: usize> super::LaneLaw<'a, ValveSystem, 4, L> for ValveLanes<'a
     fn step(&self, t: [f64; L], modes: [&ValveMode; L]) -> Self::Step {
         let s = &self.systems;
         ValveStepLanes {
-            modes: ModeMask::lanes(&std::array::from_fn(|l| ModeMask::of(&s[l].caliper, modes[l]))),
-            pm: WindowLanes::new(&std::array::from_fn(|l| s[l].pm.window(t[l]))),
-            current: WindowLanes::new(&std::array::from_fn(|l| s[l].current.window(t[l]))),
+            modes: ModeMask::lanes(&each_lane(|l| ModeMask::of(&s[l].caliper, modes[l]))),
+            pm: WindowLanes::new(&each_lane(|l| s[l].pm.window(t[l]))),
+            current: WindowLanes::new(&each_lane(|l| s[l].current.window(t[l]))),
         }
     }
 
