@@ -242,16 +242,13 @@ impl StudyScenario {
 }
 
 /// Lanes a valve study runs in: four, on every vector unit. Four fill one AVX2 register and were
-/// the fastest width for both methods in `benches/lanes.rs` (64 fig7 runs on AVX2, widths
-/// 1/2/4/8: Rodas4 37.8/29.1/22.0/34.3 ms, DP5 13.9/12.0/9.2/9.5 ms; BENCHMARKS.md, "Lanes"),
-/// and every width is one more copy of the lane loop in the binary.
+/// the fastest width for both methods (docs/model.md §13; BENCHMARKS.md, "Lanes"), and every
+/// width is one more copy of the lane loop in the binary.
 pub const STUDY_LANES: usize = 4;
 
-/// The widest vector unit a valve study's lanes use: AVX2 (or the CPU's widest, if narrower).
-/// Four lanes fill an AVX2 register; on the AVX-512 machine measured the AVX-512 build of the
-/// lane loop was slower for both methods in lanes (64 fig7 runs: Rodas4 28.4 against 22.0 ms,
-/// DP5 11.5 against 9.2 ms; BENCHMARKS.md, "Lanes"). Results do not depend on it
-/// (docs/model.md §13).
+/// The widest vector unit a valve study's lanes use: AVX2, which matters only in a build with
+/// the `avx512` feature, whose AVX-512 loop was slower for both methods (docs/model.md §13;
+/// BENCHMARKS.md, "Lanes"). Results do not depend on it.
 pub const STUDY_ISA: crate::lanes::Isa = crate::lanes::Isa::Avx2;
 
 /// The KPIs `names` of a run from its summary table.
