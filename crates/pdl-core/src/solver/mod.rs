@@ -377,6 +377,29 @@ where
 const SAFETY: f64 = 0.9;
 const FAC_MIN: f64 = 0.2;
 const FAC_MAX: f64 = 6.0;
+/// Floor of the remembered error of the last accepted step in the predictive controller, so a
+/// step that was exact (a held core) does not make the next prediction blow up (Hairer's RODAS).
+const ERR_ACC_MIN: f64 = 1e-2;
+
+/// The factor on an accepted step `h` of error `err` (docs/model.md §8): the classical
+/// `0.9·err^(-1/k)`, or Gustafsson's predictive `0.9·(h/h_acc)·(err_acc/err²)^(1/k)` if that is
+/// smaller (Gustafsson 1994; Hairer & Wanner II, §IV.8, eq. 8.21: RODAS's default), where
+/// `(h_acc, err_acc)` is the step accepted before it since the last event or breakpoint. When
+/// the step the dynamics need shrinks from step to step (a core closing on its seat), the
+/// classical rule keeps proposing the step just accepted and every other attempt fails; the
+/// ratio of the two errors sees the trend. Both clamped to `[0.2, fac_max]`.
+#[inline]
+fn predictive_factor(err: f64, h: f64, last_accepted: Option<(f64, f64)>, k: u32, fac_max: f64) -> f64 {
+    let err = err.max(1e-10);
+    let classical = (SAFETY * inverse_root(err, k)).clamp(FAC_MIN, fac_max);
+    match last_accepted {
+        Some((h_acc, err_acc)) => {
+            let predicted = (SAFETY * (h / h_acc) * inverse_root(err * err / err_acc, k)).clamp(FAC_MIN, fac_max);
+            classical.min(predicted)
+        }
+        None => classical,
+    }
+}
 /// Most events that may fire at one instant before the run is declared an event storm.
 const MAX_CASCADE: usize = 16;
 
@@ -579,6 +602,9 @@ struct Driver<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> {
     h: f64,
     g0: Guards,
     last_rejected: bool,
+    /// The last accepted step `(h, max(err, 1e-2))` since the last event or breakpoint, for
+    /// the predictive step-size controller ([`predictive_factor`]).
+    last_accepted: Option<(f64, f64)>,
     held: Option<Held>,
 }
 
@@ -647,6 +673,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
             h,
             g0,
             last_rejected: false,
+            last_accepted: None,
             held: None,
         })
     }
@@ -658,6 +685,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         recorder: &mut R,
     ) -> Result<(), Box<Failure<N, S::Mode>>> {
         let lp = &mut self.lp;
+        self.last_accepted = None;
         match held {
             Held::Now => {
                 self.stepper.invalidate();
@@ -823,7 +851,9 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         lp.stats.accepted += 1;
         let fac_max = if self.last_rejected { 1.0 } else { FAC_MAX };
         self.last_rejected = false;
-        let factor = (SAFETY * inverse_root(err_norm.max(1e-10), stepper.error_exponent())).clamp(FAC_MIN, fac_max);
+        let k = stepper.error_exponent();
+        let factor = predictive_factor(err_norm, h_try, self.last_accepted, k, fac_max);
+        self.last_accepted = Some((h_try, err_norm.max(ERR_ACC_MIN)));
         self.h = h_try * factor;
 
         let t1 = if hits_stop { t_stop } else { lp.t + h_try };
@@ -831,6 +861,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         let g1 = sys.guards(t1, &y1, &lp.mode);
         match events::first_crossing(sys, &lp.mode, &*stepper, &self.g0, &g1, &lp.floor, opts.event_tol_s) {
             Some((t_event, guard)) => {
+                self.last_accepted = None;
                 stepper.truncate(t_event);
                 recorder.on_step(&lp.mode, &*stepper);
                 lp.t = t_event;
@@ -906,7 +937,7 @@ where
 
 #[cfg(test)]
 mod tests {
-    use super::inverse_root;
+    use super::{FAC_MAX, FAC_MIN, inverse_root, predictive_factor};
 
     /// The step-size factor for every method's exponent matches `powf` over the whole range the
     /// controller sees (errors from 1e-10 to 1e10 of the tolerance): exactly for the square and
@@ -923,5 +954,24 @@ mod tests {
             let bound = if k == 5 { 1e-2 } else { 1e-12 };
             assert!(worst < bound, "k = {k}: worst relative error {worst:e}");
         }
+    }
+
+    /// Gustafsson's predictor shortens the step when the error grows from one accepted step to
+    /// the next at the same `h` (a core closing on its seat), leaves the classical factor when
+    /// it falls, and without a previous step is the classical factor itself.
+    #[test]
+    fn predictive_factor_sees_a_growing_error() {
+        let classical = |err: f64| (0.9 * err.powf(-0.25)).clamp(FAC_MIN, FAC_MAX);
+        // Error 0.5 then 0.8 at the same step: the classical rule would keep h (0.951),
+        // the prediction 0.9·(0.5/0.64)^(1/4) = 0.846 shortens it.
+        let growing = predictive_factor(0.8, 1e-4, Some((1e-4, 0.5)), 4, FAC_MAX);
+        assert!((growing - 0.9 * (0.5f64 / 0.64).powf(0.25)).abs() < 1e-12, "{growing}");
+        assert!(growing < classical(0.8) - 0.1);
+        // Falling error: the classical factor, which is the smaller one then.
+        let falling = predictive_factor(0.3, 1e-4, Some((1e-4, 0.6)), 4, FAC_MAX);
+        assert_eq!(falling, classical(0.3));
+        assert_eq!(predictive_factor(0.8, 1e-4, None, 4, FAC_MAX), classical(0.8));
+        // No growth right after a rejection, whatever the prediction.
+        assert!(predictive_factor(1e-6, 1e-4, Some((1e-4, 0.5)), 4, 1.0) <= 1.0);
     }
 }
