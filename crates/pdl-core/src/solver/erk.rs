@@ -164,7 +164,7 @@ impl<T: Tableau, const N: usize, const K: usize, const F: usize> Erk<T, N, K, F>
         self.t1 = t + h;
         self.h = h;
         T::after_attempt(self);
-        Attempt { y1, err }
+        Attempt { y1, err, norm: None }
     }
 }
 

@@ -18,7 +18,7 @@ mod rodas4;
 
 use super::lu::DENSE_UP_TO;
 use super::rosenbrock::Rodas4;
-use super::{Attempt, Auto, Dp5, Driver, Failure, Next, Pending, Recorder, Solution, Stats, Stepper};
+use super::{Attempt, Auto, Dp5, Driver, Failure, Next, Pending, Recorder, Solution, Stats, Stepper, weighted_rms};
 use crate::error::SolverError;
 use crate::lanes::{Isa, Lanes, Real, dispatch};
 use crate::params::{Method, SolverParams};
@@ -339,6 +339,7 @@ fn attempt<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, co
     let t = Lanes::from_fn(|l| run(l).lp.t);
     let h = Lanes::from_fn(|l| slots[from[l]].as_ref().expect("busy").pending.expect("waiting").h_try);
     let y: [Lanes<L>; N] = std::array::from_fn(|i| Lanes::from_fn(|l| run(l).lp.y[i]));
+    let tol = tolerances(|l| &run(l).lp);
     let step = pack.step(t.0, std::array::from_fn(|l| &run(l).lp.mode));
     let mut k = [[Lanes::<L>::splat(0.0); N]; K];
     for (l, &src) in from.iter().enumerate() {
@@ -349,6 +350,7 @@ fn attempt<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, co
         }
     }
     let stages = erk_stages::<S, P, T, N, K, L>(pack, &step, t, &y, h, &mut k);
+    let norms = error_norms(&tol, &y, &stages.y1, &stages.err);
     for (l, slot) in slots.iter_mut().enumerate() {
         if !in_lanes[l] {
             continue;
@@ -373,8 +375,33 @@ fn attempt<'a, S, R, M, P, T, const N: usize, const K: usize, const F: usize, co
             &mut lp.stats,
         );
         stepper.explicit_done();
-        busy.attempt = Some(Ok(a));
+        busy.attempt = Some(Ok(Attempt {
+            norm: Some(norms.0[l]),
+            ..a
+        }));
     }
+}
+
+/// Every lane's `atol · scale` and `rtol`, for [`error_norms`].
+#[inline(always)]
+fn tolerances<'a, S: HybridSystem<N> + 'a, const N: usize, const L: usize>(
+    run: impl Fn(usize) -> &'a super::Loop<'a, S, N>,
+) -> ([Lanes<L>; N], Lanes<L>) {
+    let atol = std::array::from_fn(|i| Lanes::from_fn(|l| run(l).atol[i]));
+    (atol, Lanes::from_fn(|l| run(l).opts.rtol))
+}
+
+/// Every lane's error norm ([`weighted_rms`], `Loop::error_norm` of its own run, with its
+/// [`tolerances`]): the divisions and the square root of all lanes in one vector operation each,
+/// where the lanes' drivers would take them one after another.
+#[inline(always)]
+fn error_norms<const N: usize, const L: usize>(
+    (atol, rtol): &([Lanes<L>; N], Lanes<L>),
+    y: &[Lanes<L>; N],
+    y1: &[Lanes<L>; N],
+    err: &[Lanes<L>; N],
+) -> Lanes<L> {
+    weighted_rms::<Lanes<L>, N>(|i| atol[i], *rtol, |i| y[i], |i| y1[i], |i| err[i])
 }
 
 /// The stages `1..STAGES` of an explicit attempt in lanes, into `k` (stage 0 given), with the

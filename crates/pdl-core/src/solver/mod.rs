@@ -19,6 +19,7 @@ mod rosenbrock;
 mod tsit5;
 
 use crate::error::SolverError;
+use crate::lanes::Real;
 use crate::params::{Method, SolverParams};
 use crate::system::{Guards, HybridSystem, MAX_EVENT_KINDS, MAX_GUARDS, Vector};
 
@@ -178,6 +179,9 @@ pub struct Failure<const N: usize, M> {
 pub(crate) struct Attempt<const N: usize> {
     pub y1: Vector<N>,
     pub err: Vector<N>,
+    /// The weighted norm of `err`, when the attempt computed it already ([`Loop::error_norm`]'s
+    /// arithmetic in lanes, so the same number): the lane loops do, for all their lanes at once.
+    pub norm: Option<f64>,
 }
 
 /// An embedded one-step method with dense output of its last attempted step.
@@ -400,6 +404,27 @@ fn predictive_factor(err: f64, h: f64, last_accepted: Option<(f64, f64)>, k: u32
         None => classical,
     }
 }
+
+/// Weighted RMS norm of an error estimate, Hairer's `sc_i = atol_i + rtol·max(|y_i|, |y1_i|)`,
+/// `√(Σ (err_i/sc_i)² / N)`: of one run (`f64`), or of several in lanes ([`lanes`]) with the
+/// same operations in the same order, so each lane's is the scalar norm to the bit.
+#[inline(always)]
+pub(crate) fn weighted_rms<R: Real, const N: usize>(
+    atol: impl Fn(usize) -> R,
+    rtol: R,
+    y: impl Fn(usize) -> R,
+    y1: impl Fn(usize) -> R,
+    err: impl Fn(usize) -> R,
+) -> R {
+    let mut sum = R::splat(0.0);
+    for i in 0..N {
+        let sc = atol(i) + rtol * y(i).abs().max(y1(i).abs());
+        let e = err(i) / sc;
+        sum += e * e;
+    }
+    (sum / R::splat(N as f64)).sqrt()
+}
+
 /// Most events that may fire at one instant before the run is declared an event storm.
 const MAX_CASCADE: usize = 16;
 
@@ -433,16 +458,10 @@ impl<S: HybridSystem<N>, const N: usize> Loop<'_, S, N> {
         })
     }
 
-    /// Weighted RMS norm of an error estimate (Hairer's `sc_i = atol_i + rtol·max|y_i|`).
+    /// Weighted RMS norm of an error estimate ([`weighted_rms`]).
     #[inline]
     fn error_norm(&self, err: &Vector<N>, y1: &Vector<N>) -> f64 {
-        let mut sum = 0.0;
-        for i in 0..N {
-            let sc = self.atol[i] + self.opts.rtol * self.y[i].abs().max(y1[i].abs());
-            let e = err[i] / sc;
-            sum += e * e;
-        }
-        (sum / N as f64).sqrt()
+        weighted_rms::<f64, N>(|i| self.atol[i], self.opts.rtol, |i| self.y[i], |i| y1[i], |i| err[i])
     }
 
     /// Fire every guard already violated at the current state (after a reset or a jump in the
@@ -807,7 +826,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         let stepper = &mut self.stepper;
         let (y1, err_norm) = match attempt {
             Ok(a) => {
-                let mut e = lp.error_norm(&a.err, &a.y1);
+                let mut e = a.norm.unwrap_or_else(|| lp.error_norm(&a.err, &a.y1));
                 if let Some(second) = stepper.second_error() {
                     e = stepper.combine_error_norms(e, lp.error_norm(second, &a.y1));
                 }

@@ -203,7 +203,11 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
             k1 * H31 + k2 * H32 + k3 * H33 + k4 * H34 + k5 * H35,
         ];
         self.store_attempt(t, h, *y, y1, dense);
-        Ok(Attempt { y1, err: k6 })
+        Ok(Attempt {
+            y1,
+            err: k6,
+            norm: None,
+        })
     }
 
     fn accepted(&mut self) {
@@ -303,7 +307,7 @@ impl<const N: usize> Stepper<N> for Rosenbrock23<N> {
         self.y0 = *y;
         self.k1 = k1;
         self.k2 = k2;
-        Ok(Attempt { y1, err })
+        Ok(Attempt { y1, err, norm: None })
     }
 
     fn accepted(&mut self) {

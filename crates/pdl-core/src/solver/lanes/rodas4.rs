@@ -8,7 +8,7 @@
 use super::super::rosenbrock::Rodas4;
 use super::super::rosenbrock::rodas4::*;
 use super::super::{Attempt, Driver};
-use super::{Slot, add, scale};
+use super::{Slot, add, error_norms, scale, tolerances};
 use crate::error::SolverError;
 use crate::lanes::{Lanes, Real};
 use crate::system::{HybridSystem, LaneLaw, Matrix, Vector};
@@ -159,6 +159,7 @@ pub(super) fn rodas4_lanes<'a, S, R, P, const N: usize, const L: usize>(
     let t = Lanes::from_fn(|l| busy(l).driver.lp.t);
     let h = Lanes::from_fn(|l| busy(l).pending.expect("waiting").h_try);
     let y: [Lanes<L>; N] = std::array::from_fn(|i| Lanes::from_fn(|l| busy(l).driver.lp.y[i]));
+    let tol = tolerances(|l| &busy(l).driver.lp);
     let step = pack.step(t.0, std::array::from_fn(|l| &busy(l).driver.lp.mode));
 
     // The linearisation at the step's start; a lane retrying after a rejection has it already
@@ -228,6 +229,7 @@ pub(super) fn rodas4_lanes<'a, S, R, P, const N: usize, const L: usize>(
     let y1 = add(&u, &k6);
     let dense1 = combine([(&k1, H21), (&k2, H22), (&k3, H23), (&k4, H24), (&k5, H25)]);
     let dense2 = combine([(&k1, H31), (&k2, H32), (&k3, H33), (&k4, H34), (&k5, H35)]);
+    let norms = error_norms(&tol, &y, &y1, &k6);
 
     for (l, slot) in slots.iter_mut().enumerate() {
         let Some(run) = slot.as_mut() else { continue };
@@ -244,6 +246,7 @@ pub(super) fn rodas4_lanes<'a, S, R, P, const N: usize, const L: usize>(
         run.attempt = Some(Ok(Attempt {
             y1: y1_l,
             err: lane(&k6),
+            norm: Some(norms.0[l]),
         }));
     }
 }
