@@ -226,3 +226,103 @@ fn chatter_ends_in_a_typed_error_from_the_rate_or_count_guard() {
         );
     }
 }
+
+/// A mass held at rest until `t = 1 s` (every derivative 0, as the core held at its seat), then
+/// released into an oscillation of 10 Hz: `y = [position, velocity]`.
+struct HeldThenReleased;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Hold {
+    Held,
+    Free,
+}
+
+const OMEGA: f64 = 2.0 * std::f64::consts::PI * 10.0;
+
+impl HybridSystem<2> for HeldThenReleased {
+    type Mode = Hold;
+    const EVENT_KINDS: &'static [&'static str] = &["release", "breakpoint"];
+    const BREAKPOINT_KIND: usize = 1;
+    fn rhs(&self, _: f64, y: &Vector<2>, m: &Hold) -> Vector<2> {
+        match m {
+            Hold::Held => Vector::<2>::zeros(),
+            Hold::Free => Vector::<2>::new(y[1], -OMEGA * OMEGA * y[0]),
+        }
+    }
+    fn rhs_jac(&self, t: f64, y: &Vector<2>, m: &Hold, jac: &mut Matrix<2>, dfdt: &mut Vector<2>) -> Vector<2> {
+        *jac = match m {
+            Hold::Held => Matrix::<2>::zeros(),
+            Hold::Free => Matrix::<2>::new(0.0, 1.0, -OMEGA * OMEGA, 0.0),
+        };
+        dfdt.fill(0.0);
+        self.rhs(t, y, m)
+    }
+    fn guards(&self, t: f64, _: &Vector<2>, m: &Hold) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        if *m == Hold::Held {
+            g[0] = 1.0 - t;
+        }
+        g
+    }
+    fn on_event(&self, _: f64, y: &mut Vector<2>, m: &mut Hold, _: usize) -> usize {
+        *m = Hold::Free;
+        y[1] = 1.0;
+        0
+    }
+    fn initial_mode(&self, _: f64, _: &mut Vector<2>) -> Hold {
+        Hold::Held
+    }
+    fn next_breakpoint(&self, _: f64, _: &Hold) -> f64 {
+        f64::INFINITY
+    }
+    fn scales(&self) -> Vector<2> {
+        Vector::<2>::new(1.0 / OMEGA, 1.0)
+    }
+}
+
+/// Steps taken while held, and the attempts rejected after the release.
+#[derive(Default)]
+struct HeldSteps {
+    held: usize,
+    released: bool,
+}
+
+impl Recorder<2, Hold> for HeldSteps {
+    fn on_step(&mut self, mode: &Hold, _: &dyn pdl_core::solver::DenseOutput<2>) {
+        if *mode == Hold::Held {
+            self.held += 1;
+        }
+    }
+    fn on_event(&mut self, _: f64, kind: usize, _: &Vector<2>, _: &Vector<2>, _: &Hold) {
+        self.released |= kind == 0;
+    }
+}
+
+/// docs/model.md §8, exact steps: a held phase (an error estimate of exactly 0) goes on at
+/// `h_max_s` rather than growing six-fold a step from the start's tiny step, and the release
+/// located in it restarts the step size from the motion's own scale, so the first steps of the
+/// oscillation are not attempted with the held phase's 0.1 s and rejected one after another.
+#[test]
+fn a_held_phase_runs_at_the_longest_step_and_its_release_restarts_the_step_size() {
+    for method in Method::ALL {
+        let opts = SolverParams {
+            method,
+            ..SolverParams::default()
+        };
+        let mut rec = HeldSteps::default();
+        // Half a period of the oscillation after the release.
+        let sol = integrate(&HeldThenReleased, 0.0, Vector::<2>::zeros(), 1.05, &opts, &mut rec).unwrap();
+        assert!(rec.released, "{}", method.name());
+        // The start's step, then 0.1 s steps to the release at 1 s (the last one holds it).
+        assert!(rec.held <= 12, "{}: {} steps while held", method.name(), rec.held);
+        assert!(
+            sol.stats.rejected <= 1,
+            "{}: {} attempts rejected after the release",
+            method.name(),
+            sol.stats.rejected
+        );
+        // The oscillation itself is integrated: x(1.05) = sin(ω·0.05)/ω = 0 at half a period,
+        // to 0.1 % of its amplitude 1/ω = 16 mm (Rosenbrock23, of order 2: 2.2e-6 m).
+        assert!(sol.y[0].abs() < 1e-3 / OMEGA, "{}: x = {:e}", method.name(), sol.y[0]);
+    }
+}

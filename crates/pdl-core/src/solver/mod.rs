@@ -873,7 +873,15 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         let k = stepper.error_exponent();
         let factor = predictive_factor(err_norm, h_try, self.last_accepted, k, fac_max);
         self.last_accepted = Some((h_try, err_norm.max(ERR_ACC_MIN)));
-        self.h = h_try * factor;
+        // An exact step (an error estimate of 0: nothing moved, as while the core is held at a
+        // stop) says nothing about how long the next may be; the run goes on at `h_max_s`, which
+        // the breakpoints and guards still cut (docs/model.md §8).
+        let exact = err_norm == 0.0;
+        self.h = if exact && fac_max > 1.0 {
+            opts.h_max_s
+        } else {
+            h_try * factor
+        };
 
         let t1 = if hits_stop { t_stop } else { lp.t + h_try };
         stepper.prepare_dense(sys, &lp.mode, &mut lp.stats);
@@ -888,6 +896,11 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
                 lp.fire(guard, recorder)?;
                 stepper.invalidate();
                 self.g0 = lp.settle(recorder)?;
+                if exact && lp.t < t_end {
+                    // The event ended a held phase, whose step is no measure of the motion it
+                    // starts: start that as a run starts (Hairer's estimate), if that is shorter.
+                    self.h = self.h.min(lp.initial_step(k, t_end - lp.t));
+                }
             }
             None => {
                 recorder.on_step(&lp.mode, &*stepper);
