@@ -896,7 +896,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
                 lp.fire(guard, recorder)?;
                 stepper.invalidate();
                 self.g0 = lp.settle(recorder)?;
-                if exact && lp.t < t_end {
+                if exact && !fixed && lp.t < t_end {
                     // The event ended a held phase, whose step is no measure of the motion it
                     // starts: start that as a run starts (Hairer's estimate), if that is shorter.
                     self.h = self.h.min(lp.initial_step(k, t_end - lp.t));
