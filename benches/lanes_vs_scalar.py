@@ -18,35 +18,35 @@ import csv
 import math
 import sys
 from multiprocessing import Pool
-from typing import Dict, List
+from typing import Dict, List, Tuple
 
 import pdl
 
-KPIS = ["dp_final_mpa", "pw_final_mpa", "dp_lim_static_mpa", "settle_time_s", "overshoot_mpa",
-        "openings", "seat_contacts", "modulation_period_s", "peak_opening_mm", "full_open_time_s",
-        "throttle_time_s", "last_seat_s", "x_min_mm", "x_max_mm"]
-COUNTERS = ["steps", "rejected", "rhs_evals"]
-DRAWN = ["valve.ks", "valve.ki", "valve.x0", "valve.rv"]
+# The names come from the core: every valve summary key the CSV has (the run's wall time aside,
+# which is not a result), and every parameter path the CSV has (the drawn ones).
+KEYS = [name for name, _unit, _meaning in pdl.keys("valve") if name != "wall_s"]
+PATHS = {path for path, _unit in pdl.Params.paths()}
 
 
-def _number(text: object) -> float:
-    return math.nan if text is None or text == "" else float(text)  # type: ignore[arg-type]
+def _same(a: str, b: object) -> Tuple[bool, float]:
+    """Whether the CSV cell `a` and the scalar run's value `b` agree, and by how much they
+    differ if both are numbers."""
+    try:
+        x, y = float(a) if a != "" else math.nan, math.nan if b is None else float(b)
+    except (TypeError, ValueError):
+        return str(a) == str(b), math.nan
+    if x == y or (math.isnan(x) and math.isnan(y)):
+        return True, 0.0
+    return False, abs(x - y)
 
 
-def differences(row: Dict[str, str]) -> Dict[str, float]:
-    """|lanes − scalar| of every KPI and counter the row has (0 where both are NaN)."""
+def differences(row: Dict[str, str]) -> Dict[str, Tuple[bool, float]]:
+    """For every summary key the row has: whether lanes and scalar agree, and |lanes − scalar|."""
     params = pdl.Params()
-    params.update({k: float(row[k]) for k in DRAWN if k in row})
+    params.update({k: float(v) for k, v in row.items() if k in PATHS})
     # One output sample: the KPIs are computed on the steps and events, not on the samples.
-    run = pdl.simulate_valve(params, dt_out_s=1.5)
-    scalar = {**run.summary, **run.stats}
-    out = {}
-    for key in KPIS + COUNTERS:
-        if key not in row:
-            continue
-        a, b = _number(row[key]), _number(scalar.get(key))
-        out[key] = 0.0 if a == b or (math.isnan(a) and math.isnan(b)) else abs(a - b)
-    return out
+    scalar = pdl.simulate_valve(params, dt_out_s=1.5).summary
+    return {key: _same(row[key], scalar.get(key)) for key in KEYS if key in row}
 
 
 def main(argv: List[str]) -> None:
@@ -55,11 +55,13 @@ def main(argv: List[str]) -> None:
     with Pool(processes) as pool:
         results = pool.map(differences, rows, chunksize=500)
     print(f"{len(rows)} runs")
-    for key in KPIS + COUNTERS:
-        diffs = [r[key] for r in results if key in r]
-        if diffs:
-            print(f"{key:22s} max |lanes - scalar| = {max(diffs):.3g}, runs differing: "
-                  f"{sum(d != 0 for d in diffs)}")
+    for key in KEYS:
+        cells = [r[key] for r in results if key in r]
+        if cells:
+            numeric = [d for _, d in cells if not math.isnan(d)]
+            largest = f"{max(numeric):.3g}" if numeric else "-"
+            print(f"{key:22s} max |lanes - scalar| = {largest}, runs differing: "
+                  f"{sum(not same for same, _ in cells)}")
 
 
 if __name__ == "__main__":

@@ -871,8 +871,6 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         let fac_max = if self.last_rejected { 1.0 } else { FAC_MAX };
         self.last_rejected = false;
         let k = stepper.error_exponent();
-        let factor = predictive_factor(err_norm, h_try, self.last_accepted, k, fac_max);
-        self.last_accepted = Some((h_try, err_norm.max(ERR_ACC_MIN)));
         // An exact step (an error estimate of 0: nothing moved, as while the core is held at a
         // stop) says nothing about how long the next may be; the run goes on at `h_max_s`, which
         // the breakpoints and guards still cut (docs/model.md §8).
@@ -880,8 +878,9 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         self.h = if exact && fac_max > 1.0 {
             opts.h_max_s
         } else {
-            h_try * factor
+            h_try * predictive_factor(err_norm, h_try, self.last_accepted, k, fac_max)
         };
+        self.last_accepted = Some((h_try, err_norm.max(ERR_ACC_MIN)));
 
         let t1 = if hits_stop { t_stop } else { lp.t + h_try };
         stepper.prepare_dense(sys, &lp.mode, &mut lp.stats);
