@@ -326,3 +326,75 @@ fn a_held_phase_runs_at_the_longest_step_and_its_release_restarts_the_step_size(
         assert!(sol.y[0].abs() < 1e-3 / OMEGA, "{}: x = {:e}", method.name(), sol.y[0]);
     }
 }
+
+/// A state decaying towards −1 mm (`x' = −r (x + 1 mm)`) through a wall at `x = 0` beyond which
+/// its law stiffens without bound (`− K x²` for `x < 0`, as the valve's squeeze film does past its
+/// seat): an attempt that passes the wall by much fails its error test. The contact is terminal.
+struct Wall;
+
+const WALL_RATE: f64 = 100.0;
+const WALL_STIFFNESS: f64 = 1e9;
+
+impl HybridSystem<1> for Wall {
+    type Mode = ();
+    const EVENT_KINDS: &'static [&'static str] = &["contact", "breakpoint"];
+    const BREAKPOINT_KIND: usize = 1;
+    fn rhs(&self, _: f64, y: &Vector<1>, _: &()) -> Vector<1> {
+        let beyond = y[0].min(0.0);
+        Vector::<1>::new(-WALL_RATE * (y[0] + 1e-3) - WALL_STIFFNESS * beyond * beyond)
+    }
+    fn rhs_jac(&self, t: f64, y: &Vector<1>, m: &(), jac: &mut Matrix<1>, dfdt: &mut Vector<1>) -> Vector<1> {
+        let beyond = y[0].min(0.0);
+        jac[(0, 0)] = -WALL_RATE - 2.0 * WALL_STIFFNESS * beyond;
+        dfdt.fill(0.0);
+        self.rhs(t, y, m)
+    }
+    fn guards(&self, _: f64, y: &Vector<1>, _: &()) -> Guards {
+        let mut g = [f64::INFINITY; MAX_GUARDS];
+        g[0] = y[0];
+        g
+    }
+    fn on_event(&self, _: f64, _: &mut Vector<1>, _: &mut (), _: usize) -> usize {
+        0
+    }
+    fn initial_mode(&self, _: f64, _: &mut Vector<1>) {}
+    fn next_breakpoint(&self, _: f64, _: &()) -> f64 {
+        f64::INFINITY
+    }
+    fn scales(&self) -> Vector<1> {
+        Vector::<1>::new(1e-3)
+    }
+    fn is_terminal(&self, kind: usize) -> bool {
+        kind == 0
+    }
+}
+
+/// docs/model.md §8, crossings: an attempt rejected with its end past a guard's crossing aims
+/// its retry just past the crossing the guard's line predicts, and the step accepted short of it
+/// aims the next one there, so the wall is met in a step or two instead of by a string of failed
+/// attempts at a step shrinking by the error's factor alone.
+#[test]
+fn an_attempt_failed_past_a_crossing_retries_just_past_it() {
+    for method in Method::ALL {
+        let opts = SolverParams {
+            method,
+            ..SolverParams::default()
+        };
+        // From 1 mm: x = 2 mm e^(−r t) − 1 mm meets the wall at t = ln 2 / r.
+        let y0 = Vector::<1>::new(1e-3);
+        let sol = integrate(&Wall, 0.0, y0, 1.0, &opts, &mut ()).unwrap();
+        let t_wall = std::f64::consts::LN_2 / WALL_RATE;
+        assert_eq!(sol.reason, StopReason::Terminal { kind: 0 }, "{}", method.name());
+        assert!(
+            (sol.t - t_wall).abs() < 1e-4 * t_wall,
+            "{}: t = {} s against {t_wall} s",
+            method.name(),
+            sol.t
+        );
+        // Rodas4, the default: one attempt fails past the wall and its retry meets it (five
+        // failed without the rule, each retry shrunk by the error's factor alone).
+        if method == Method::Rodas4 {
+            assert!(sol.stats.rejected <= 2, "{} attempts rejected", sol.stats.rejected);
+        }
+    }
+}

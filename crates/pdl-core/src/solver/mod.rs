@@ -384,6 +384,36 @@ const FAC_MAX: f64 = 6.0;
 /// Floor of the remembered error of the last accepted step in the predictive controller, so a
 /// step that was exact (a held core) does not make the next prediction blow up (Hairer's RODAS).
 const ERR_ACC_MIN: f64 = 1e-2;
+/// How far past a predicted guard crossing the step after a rejection aims (a fraction of the
+/// predicted time to it), so the step that meets the crossing passes it by little
+/// ([`crossing_time`], docs/model.md §8).
+const CROSSING_MARGIN: f64 = 1.0 / 32.0;
+
+/// The time from a step's start at which the first guard crosses below its floor (`shift`
+/// added, as [`events::first_crossing`] counts it), by linear interpolation between the guards
+/// `g0` at the start and `g1` a time `h` later, and that guard; `None` if none crosses. For a
+/// rejected attempt `g1` is at its end state; for the step accepted after it, the same line
+/// extrapolated past its end.
+#[inline]
+fn crossing_time(g0: &Guards, g1: &Guards, floor: &Guards, h: f64, only: Option<usize>) -> Option<(f64, usize)> {
+    let mut best: Option<(f64, usize)> = None;
+    for i in 0..MAX_GUARDS {
+        if only.is_some_and(|j| j != i) {
+            continue;
+        }
+        let shift = if floor[i].is_finite() { floor[i] } else { 0.0 };
+        let (s0, s1) = (g0[i] + shift, g1[i] + shift);
+        // Falling towards the floor from above it (a NaN compares false and counts as neither).
+        if !(s0 >= 0.0 && s1 < s0 && s1.is_finite()) {
+            continue;
+        }
+        let tau = h * s0 / (s0 - s1);
+        if tau.is_finite() && best.is_none_or(|(t, _)| tau < t) {
+            best = Some((tau, i));
+        }
+    }
+    best
+}
 
 /// The factor on an accepted step `h` of error `err` (docs/model.md §8): the classical
 /// `0.9·err^(-1/k)`, or Gustafsson's predictive `0.9·(h/h_acc)·(err_acc/err²)^(1/k)` if that is
@@ -624,6 +654,9 @@ struct Driver<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> {
     /// The last accepted step `(h, max(err, 1e-2))` since the last event or breakpoint, for
     /// the predictive step-size controller ([`predictive_factor`]).
     last_accepted: Option<(f64, f64)>,
+    /// The guard the last rejected attempt crossed (its end state below the guard's floor), if
+    /// the step after it was then accepted short of the crossing: that step's end aims at it.
+    crossing: Option<usize>,
     held: Option<Held>,
 }
 
@@ -693,6 +726,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
             g0,
             last_rejected: false,
             last_accepted: None,
+            crossing: None,
             held: None,
         })
     }
@@ -705,6 +739,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
     ) -> Result<(), Box<Failure<N, S::Mode>>> {
         let lp = &mut self.lp;
         self.last_accepted = None;
+        self.crossing = None;
         match held {
             Held::Now => {
                 self.stepper.invalidate();
@@ -853,7 +888,22 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
             } else {
                 0.25
             };
-            let h = h_try * factor;
+            let mut h = h_try * factor;
+            // An attempt that failed past a guard crossing (a core reaching its seat, where the
+            // squeeze film stiffens without bound): aim the retry just past the crossing the
+            // guards' line predicts, if that is shorter, so the step that meets it overshoots
+            // by little instead of failing again and again at a shrinking step.
+            if err_norm.is_finite() {
+                let g1 = sys.guards(lp.t + h_try, &y1, &lp.mode);
+                let crossed = crossing_time(&self.g0, &g1, &lp.floor, h_try, None)
+                    .filter(|&(_, i)| events::violated(g1[i], lp.floor[i]));
+                if let Some((tau, i)) = crossed {
+                    // No shorter than the error's own floor: an end state far past the crossing
+                    // is itself far off, and so is a line through it.
+                    h = h.min(tau * (1.0 + CROSSING_MARGIN)).max(h_try * FAC_MIN);
+                    self.crossing = Some(i);
+                }
+            }
             self.h = h;
             self.last_rejected = true;
             if h < opts.h_min_s {
@@ -888,6 +938,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
         match events::first_crossing(sys, &lp.mode, &*stepper, &self.g0, &g1, &lp.floor, opts.event_tol_s) {
             Some((t_event, guard)) => {
                 self.last_accepted = None;
+                self.crossing = None;
                 stepper.truncate(t_event);
                 recorder.on_step(&lp.mode, &*stepper);
                 lp.t = t_event;
@@ -902,6 +953,16 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
                 }
             }
             None => {
+                // The step after a rejection past a crossing ended short of it: the next one
+                // aims just past where the guard's line from this step meets the floor.
+                if let Some(i) = self.crossing.take() {
+                    if let Some((tau, _)) = crossing_time(&self.g0, &g1, &lp.floor, h_try, Some(i)) {
+                        let ahead = tau - h_try;
+                        if ahead > 0.0 {
+                            self.h = self.h.min(ahead * (1.0 + CROSSING_MARGIN));
+                        }
+                    }
+                }
                 recorder.on_step(&lp.mode, &*stepper);
                 lp.t = t1;
                 lp.y = y1;
