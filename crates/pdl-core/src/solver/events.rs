@@ -36,7 +36,7 @@ where
     let mut best: Option<(f64, usize)> = None;
     for i in 0..MAX_GUARDS {
         let checks_mid = floor[i].is_finite();
-        let shift = if checks_mid { floor[i] } else { 0.0 };
+        let shift = shift(floor[i]);
         let (s0, s_mid, s1) = (g0[i] + shift, g_mid[i] + shift, g1[i] + shift);
         // A NaN or below-floor start value brackets nothing.
         if s0.is_nan() || s0 < 0.0 {
@@ -80,7 +80,7 @@ where
     let (t_best, i_best) = best?;
     let g_best = sys.guards(t_best, &dense.eval(t_best), mode);
     for i in 0..MAX_GUARDS {
-        let shift = if floor[i].is_finite() { floor[i] } else { 0.0 };
+        let shift = shift(floor[i]);
         let (s0, sb) = (g0[i] + shift, g_best[i] + shift);
         if i == i_best || s0.is_nan() || s0 < 0.0 || sb.is_nan() || sb >= 0.0 {
             continue;
@@ -97,7 +97,46 @@ where
 /// Whether guard value `g` is below its `floor` (see [`first_crossing`]).
 #[inline]
 pub(super) fn violated(g: f64, floor: f64) -> bool {
-    g < if floor.is_finite() { -floor } else { 0.0 }
+    g + shift(floor) < 0.0
+}
+
+/// What a guard's value is shifted by before its sign is read: its floor, or 0 for a guard with
+/// an infinite floor (one that fires at `g < 0`, on step ends only).
+#[inline]
+fn shift(floor: f64) -> f64 {
+    if floor.is_finite() { floor } else { 0.0 }
+}
+
+/// The time from a step's start at which the first guard crosses below its floor (its floor
+/// added, as [`first_crossing`] counts it), by linear interpolation between the guards
+/// `g0` at the start and `g1` a time `h` later, and that guard; `None` if none crosses. For a
+/// rejected attempt `g1` is at its end state; for the step accepted after it, the same line
+/// extrapolated past its end.
+#[inline]
+pub(super) fn crossing_time(
+    g0: &Guards,
+    g1: &Guards,
+    floor: &Guards,
+    h: f64,
+    only: Option<usize>,
+) -> Option<(f64, usize)> {
+    let mut best: Option<(f64, usize)> = None;
+    for i in 0..MAX_GUARDS {
+        if only.is_some_and(|j| j != i) {
+            continue;
+        }
+        let shift = shift(floor[i]);
+        let (s0, s1) = (g0[i] + shift, g1[i] + shift);
+        // Falling towards the floor from above it (a NaN compares false and counts as neither).
+        if !(s0 >= 0.0 && s1 < s0 && s1.is_finite()) {
+            continue;
+        }
+        let tau = h * s0 / (s0 - s1);
+        if tau.is_finite() && best.is_none_or(|(t, _)| tau < t) {
+            best = Some((tau, i));
+        }
+    }
+    best
 }
 
 /// Illinois root finder on a bracket with `g(a) ≥ 0 > g(b)`; returns the end with `g < 0`.

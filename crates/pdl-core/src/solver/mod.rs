@@ -386,34 +386,8 @@ const FAC_MAX: f64 = 6.0;
 const ERR_ACC_MIN: f64 = 1e-2;
 /// How far past a predicted guard crossing the step after a rejection aims (a fraction of the
 /// predicted time to it), so the step that meets the crossing passes it by little
-/// ([`crossing_time`], docs/model.md §8).
+/// ([`events::crossing_time`], docs/model.md §8).
 const CROSSING_MARGIN: f64 = 1.0 / 32.0;
-
-/// The time from a step's start at which the first guard crosses below its floor (`shift`
-/// added, as [`events::first_crossing`] counts it), by linear interpolation between the guards
-/// `g0` at the start and `g1` a time `h` later, and that guard; `None` if none crosses. For a
-/// rejected attempt `g1` is at its end state; for the step accepted after it, the same line
-/// extrapolated past its end.
-#[inline]
-fn crossing_time(g0: &Guards, g1: &Guards, floor: &Guards, h: f64, only: Option<usize>) -> Option<(f64, usize)> {
-    let mut best: Option<(f64, usize)> = None;
-    for i in 0..MAX_GUARDS {
-        if only.is_some_and(|j| j != i) {
-            continue;
-        }
-        let shift = if floor[i].is_finite() { floor[i] } else { 0.0 };
-        let (s0, s1) = (g0[i] + shift, g1[i] + shift);
-        // Falling towards the floor from above it (a NaN compares false and counts as neither).
-        if !(s0 >= 0.0 && s1 < s0 && s1.is_finite()) {
-            continue;
-        }
-        let tau = h * s0 / (s0 - s1);
-        if tau.is_finite() && best.is_none_or(|(t, _)| tau < t) {
-            best = Some((tau, i));
-        }
-    }
-    best
-}
 
 /// The factor on an accepted step `h` of error `err` (docs/model.md §8): the classical
 /// `0.9·err^(-1/k)`, or Gustafsson's predictive `0.9·(h/h_acc)·(err_acc/err²)^(1/k)` if that is
@@ -895,7 +869,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
             // by little instead of failing again and again at a shrinking step.
             if err_norm.is_finite() {
                 let g1 = sys.guards(lp.t + h_try, &y1, &lp.mode);
-                let crossed = crossing_time(&self.g0, &g1, &lp.floor, h_try, None)
+                let crossed = events::crossing_time(&self.g0, &g1, &lp.floor, h_try, None)
                     .filter(|&(_, i)| events::violated(g1[i], lp.floor[i]));
                 if let Some((tau, i)) = crossed {
                     // No shorter than the error's own floor: an end state far past the crossing
@@ -956,7 +930,7 @@ impl<'a, S: HybridSystem<N>, M: Stepper<N>, const N: usize> Driver<'a, S, M, N> 
                 // The step after a rejection past a crossing ended short of it: the next one
                 // aims just past where the guard's line from this step meets the floor.
                 if let Some(i) = self.crossing.take() {
-                    if let Some((tau, _)) = crossing_time(&self.g0, &g1, &lp.floor, h_try, Some(i)) {
+                    if let Some((tau, _)) = events::crossing_time(&self.g0, &g1, &lp.floor, h_try, Some(i)) {
                         let ahead = tau - h_try;
                         if ahead > 0.0 {
                             self.h = self.h.min(ahead * (1.0 + CROSSING_MARGIN));
