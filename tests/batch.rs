@@ -130,6 +130,82 @@ fn results_are_bit_identical_for_any_thread_count_and_sampling_is_index_pure() {
     }
 }
 
+/// With two threads a chunk is sunk while the next one computes. A cancel raised from the sink
+/// (as Ctrl-C lands while a table is written) still ends the study with every run before the
+/// first undone one sunk, once, in order, and the last progress at that run; a sink that fails
+/// ends it with that error and nothing sunk after it.
+#[test]
+fn a_study_sunk_while_the_next_chunk_computes_stops_cleanly_on_cancel_and_on_a_failed_sink() {
+    // Large enough that the second chunk is a full quarter second of work.
+    let study = fig7_mc(4000, Sampling::Random, &["ks=norm:10%"]);
+    let as_alone = |sunk: &[RunRecord]| {
+        for (i, r) in sunk.iter().enumerate() {
+            assert_eq!(r.index, i as u64, "sunk once each, in order");
+        }
+        for i in (0..sunk.len()).step_by(37).chain(sunk.len().checked_sub(1)) {
+            assert_eq!(sunk[i], study.run(i as u64), "run {i} as it runs alone");
+        }
+    };
+
+    let cancel = AtomicBool::new(false);
+    let (mut sunk, mut calls, mut last_done) = (Vec::<RunRecord>::new(), 0, 0);
+    let done = execute::<pdl_core::batch::ThreadsError>(
+        &study,
+        0..study.len(),
+        2,
+        &cancel,
+        &mut |r: &[RunRecord]| {
+            sunk.extend_from_slice(r);
+            calls += 1;
+            // The first chunk is a handful of runs; the second, sized for a quarter second,
+            // is computing now.
+            if calls == 1 {
+                cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+            Ok(())
+        },
+        &mut |p| {
+            assert!(p.done >= last_done, "progress went back");
+            last_done = p.done;
+        },
+    )
+    .unwrap();
+    let Completion::Cancelled { next } = done else {
+        panic!("the cancel raised from the sink was not seen: {done:?}");
+    };
+    assert!(next < study.len(), "cancelled at {next} of {}", study.len());
+    assert_eq!(sunk.len() as u64, next);
+    assert_eq!(last_done, next);
+    as_alone(&sunk);
+
+    #[derive(Debug, PartialEq)]
+    struct DiskFull;
+    impl From<pdl_core::batch::ThreadsError> for DiskFull {
+        fn from(_: pdl_core::batch::ThreadsError) -> Self {
+            DiskFull
+        }
+    }
+    let (mut sunk, mut calls) = (Vec::<RunRecord>::new(), 0);
+    let failed = execute::<DiskFull>(
+        &study,
+        0..study.len(),
+        2,
+        &AtomicBool::new(false),
+        &mut |r: &[RunRecord]| {
+            calls += 1;
+            if calls == 2 {
+                return Err(DiskFull);
+            }
+            sunk.extend_from_slice(r);
+            Ok(())
+        },
+        &mut |_| {},
+    );
+    assert_eq!(failed, Err(DiskFull));
+    assert_eq!(calls, 2, "nothing is sunk after a failed sink");
+    as_alone(&sunk);
+}
+
 #[test]
 fn failed_runs_are_recorded_with_their_kind_and_the_study_goes_on() {
     // A stroke toleranced so wide that some samples are negative.

@@ -214,6 +214,9 @@ const CHUNK_TARGET_S: f64 = 0.25;
 /// thread, through the same code), handing each chunk's records, in index order, to `sink`;
 /// `progress` after each chunk. Raising `cancel` stops between runs; the runs before the first
 /// undone one are still sunk. A range is what a resumed study or one task of a cluster runs.
+///
+/// With more than one thread, a chunk is sunk on this thread while the workers compute the
+/// next one, so writing a table never leaves them idle.
 pub fn execute<E>(
     study: &Study,
     runs: std::ops::Range<u64>,
@@ -232,6 +235,18 @@ where
     let mut next = runs.start;
     let mut chunk = (2 * jobs) as u64;
     let mut failed = 0;
+    // The chunk computed last and not yet sunk, with the progress to report once it is.
+    let mut behind: Option<(Vec<RunRecord>, Progress)> = None;
+    let mut sink_behind = |behind: Option<(Vec<RunRecord>, Progress)>| -> Result<(), E> {
+        if let Some((records, done)) = behind {
+            sink(&records)?;
+            progress(Progress {
+                elapsed_s: began.elapsed().as_secs_f64(),
+                ..done
+            });
+        }
+        Ok(())
+    };
     while next < total {
         let end = (next + chunk).min(total);
         let t0 = Instant::now();
@@ -242,25 +257,42 @@ where
                 study.run_range(runs).into_iter().map(Some).collect()
             }
         };
-        let results: Vec<Option<RunRecord>> = workers.map_pieces(next..end, PIECE_RUNS, piece);
+        let compute = || {
+            let results: Vec<Option<RunRecord>> = workers.map_pieces(next..end, PIECE_RUNS, piece);
+            (results, t0.elapsed())
+        };
+        let previous = behind.take();
+        let ((results, compute_time), sunk) = if jobs > 1 && previous.is_some() {
+            std::thread::scope(|scope| {
+                let computing = scope.spawn(compute);
+                let sunk = sink_behind(previous);
+                (computing.join().expect("the study's chunk panicked"), sunk)
+            })
+        } else {
+            let sunk = sink_behind(previous);
+            (compute(), sunk)
+        };
+        sunk?;
         let done: Vec<RunRecord> = results.into_iter().map_while(|r| r).collect();
         failed += done.iter().filter(|r| r.outcome.is_err()).count() as u64;
         let n_done = done.len() as u64;
-        sink(&done)?;
         next += n_done;
-        progress(Progress {
+        let report = Progress {
             done: next,
             total,
             failed,
-            elapsed_s: began.elapsed().as_secs_f64(),
-        });
+            elapsed_s: 0.0,
+        };
         if next < end {
+            sink_behind(Some((done, report)))?;
             return Ok(Completion::Cancelled { next });
         }
+        behind = Some((done, report));
         // Size the next chunk for about CHUNK_TARGET_S of work, in whole rounds of the threads.
-        let rate = n_done as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+        let rate = n_done as f64 / compute_time.as_secs_f64().max(1e-9);
         let want = (rate * CHUNK_TARGET_S).clamp(jobs as f64, 65_536.0) as u64;
         chunk = want.div_ceil(jobs as u64) * jobs as u64;
     }
+    sink_behind(behind)?;
     Ok(Completion::Finished)
 }
