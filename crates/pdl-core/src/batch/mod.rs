@@ -235,14 +235,16 @@ where
     let mut next = runs.start;
     let mut chunk = (2 * jobs) as u64;
     let mut failed = 0;
-    // The chunk computed last and not yet sunk, with the progress to report once it is.
-    let mut behind: Option<(Vec<RunRecord>, Progress)> = None;
-    let mut sink_behind = |behind: Option<(Vec<RunRecord>, Progress)>| -> Result<(), E> {
-        if let Some((records, done)) = behind {
+    // The chunk computed last and not yet sunk, with the runs done and failed once it is.
+    let mut behind: Option<(Vec<RunRecord>, u64, u64)> = None;
+    let mut sink_behind = |behind: Option<(Vec<RunRecord>, u64, u64)>| -> Result<(), E> {
+        if let Some((records, done, failed)) = behind {
             sink(&records)?;
             progress(Progress {
+                done,
+                total,
+                failed,
                 elapsed_s: began.elapsed().as_secs_f64(),
-                ..done
             });
         }
         Ok(())
@@ -266,7 +268,11 @@ where
             std::thread::scope(|scope| {
                 let computing = scope.spawn(compute);
                 let sunk = sink_behind(previous);
-                (computing.join().expect("the study's chunk panicked"), sunk)
+                // A worker's panic goes on as itself, as it did through the pool alone.
+                let computed = computing
+                    .join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+                (computed, sunk)
             })
         } else {
             let sunk = sink_behind(previous);
@@ -277,17 +283,11 @@ where
         failed += done.iter().filter(|r| r.outcome.is_err()).count() as u64;
         let n_done = done.len() as u64;
         next += n_done;
-        let report = Progress {
-            done: next,
-            total,
-            failed,
-            elapsed_s: 0.0,
-        };
         if next < end {
-            sink_behind(Some((done, report)))?;
+            sink_behind(Some((done, next, failed)))?;
             return Ok(Completion::Cancelled { next });
         }
-        behind = Some((done, report));
+        behind = Some((done, next, failed));
         // Size the next chunk for about CHUNK_TARGET_S of work, in whole rounds of the threads.
         let rate = n_done as f64 / compute_time.as_secs_f64().max(1e-9);
         let want = (rate * CHUNK_TARGET_S).clamp(jobs as f64, 65_536.0) as u64;
