@@ -233,6 +233,18 @@ fn throw(addr: std::net::SocketAddr, n: u64, template: &[u8], seed: u64) -> [u64
     [malformed, stray]
 }
 
+/// UDP datagrams this machine's kernel has dropped on receipt since boot (`InErrors` of
+/// `/proc/net/snmp`: a full receive buffer, mostly), or `None` where that table is not readable.
+/// Loopback drops a datagram when the receiver is descheduled longer than its buffer lasts,
+/// which a loaded 2-core machine does; the count says how many the plant never saw.
+fn udp_receive_drops() -> Option<u64> {
+    let table = std::fs::read_to_string("/proc/net/snmp").ok()?;
+    let mut rows = table.lines().filter(|l| l.starts_with("Udp:"));
+    let (names, values) = (rows.next()?, rows.next()?);
+    let at = names.split_whitespace().position(|n| n == "InErrors")?;
+    values.split_whitespace().nth(at)?.parse().ok()
+}
+
 #[test]
 fn a_hundred_thousand_bad_datagrams_are_counted_and_cost_no_step() {
     use std::sync::atomic::{AtomicU64, Ordering};
@@ -250,6 +262,7 @@ fn a_hundred_thousand_bad_datagrams_are_counted_and_cost_no_step() {
         ..ServeOptions::default()
     };
     let start = std::time::Instant::now();
+    let drops_before = udp_receive_drops();
     let (report, _) = serve_with(&p, options, move |addr| {
         let mut link = PlantLink::new(addr).unwrap();
         let mut memory = pdl_core::control::ControllerState::default();
@@ -309,10 +322,13 @@ fn a_hundred_thousand_bad_datagrams_are_counted_and_cost_no_step() {
         }
     });
     let c = report.counters;
+    // Dropped by the kernel on this machine while the test ran (other sockets' drops too, which
+    // only loosen the bound below).
+    let dropped = drops_before.zip(udp_receive_drops()).map(|(a, b)| b.saturating_sub(a));
     let [malformed, stray] = [thrown[0].load(Ordering::SeqCst), thrown[1].load(Ordering::SeqCst)];
     let (late_sent, ahead_sent) = (REPLAYED - REPLAYED / 4, REPLAYED / 4);
     println!(
-        "{THROWN} thrown ({malformed} malformed, {stray} strays) and {REPLAYED} replayed ({late_sent} old, {ahead_sent} ahead) in {:.2} s: counters {c:?}",
+        "{THROWN} thrown ({malformed} malformed, {stray} strays) and {REPLAYED} replayed ({late_sent} old, {ahead_sent} ahead) in {:.2} s, {dropped:?} dropped by the kernel: counters {c:?}",
         start.elapsed().as_secs_f64()
     );
     // Every step the reference run took, the same run: nothing the datagrams held reached it.
@@ -325,9 +341,14 @@ fn a_hundred_thousand_bad_datagrams_are_counted_and_cost_no_step() {
     // the plant sent again while it waited: the late ones are at most the old replays.
     assert!(c.late <= late_sent, "{c:?}");
     let counted = c.malformed + c.stray + c.late + c.duplicate + c.out_of_order;
-    assert!(
-        counted as f64 >= 0.95 * (THROWN + REPLAYED) as f64,
-        "{counted} of {} counted",
-        THROWN + REPLAYED
-    );
+    let sent = THROWN + REPLAYED;
+    match dropped {
+        // Every datagram the kernel delivered is counted: none vanishes inside the plant.
+        Some(dropped) => assert!(
+            counted + dropped >= sent && counted > 0,
+            "{counted} of {sent} counted, {dropped} dropped by the kernel"
+        ),
+        // Without the kernel's count, loopback's losses on an idle machine are a few percent.
+        None => assert!(counted as f64 >= 0.95 * sent as f64, "{counted} of {sent} counted"),
+    }
 }
