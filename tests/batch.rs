@@ -130,6 +130,43 @@ fn results_are_bit_identical_for_any_thread_count_and_sampling_is_index_pure() {
     }
 }
 
+/// A worker takes many runs at a time only where they share its lanes: a braking run (tens of
+/// milliseconds) or a run of a method not in lanes is a job of its own, so a chunk's handful of
+/// braking runs spreads over the threads (issue 20's pieces of 64 had put each such chunk on one
+/// thread: `pdl mc --scenario mild --jobs 2` took its `--jobs 1` time).
+#[test]
+fn only_studies_in_lanes_give_a_worker_several_runs_at_once() {
+    let mc = |scenario: &str, method: &str| {
+        let scenario = StudyScenario::from_name(scenario).unwrap();
+        let mut base = Params::default();
+        base.solver.method = method.parse().unwrap();
+        let nominal = scenario.prepare(&base);
+        let design = Design::MonteCarlo(MonteCarlo {
+            tolerances: vec![Tolerance::parse("ks=norm:10%", &nominal).unwrap()],
+            samples: 8,
+            seed: 1,
+            sampling: Sampling::Random,
+        });
+        let metric = if scenario.is_braking() {
+            "rmse_mpa"
+        } else {
+            "dp_final_mpa"
+        };
+        Study::new(&base, scenario, design, vec![metric.into()]).unwrap()
+    };
+    for (scenario, method, in_lanes) in [
+        ("fig7", "rodas4", true),
+        ("fig7", "dp5", true),
+        ("fig7", "tsit5", false),
+        ("mild", "rodas4", false),
+        ("dynamic", "dp5", false),
+    ] {
+        let study = mc(scenario, method);
+        assert_eq!(study.runs_in_lanes(), in_lanes, "{scenario} with {method}");
+        assert_eq!(study.piece_runs() > 1, in_lanes, "{scenario} with {method}");
+    }
+}
+
 /// With two threads a chunk is sunk while the next one computes. A cancel raised from the sink
 /// (as Ctrl-C lands while a table is written) still ends the study with every run before the
 /// first undone one sunk, once, in order, and the last progress at that run; a sink that fails

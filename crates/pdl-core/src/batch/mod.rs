@@ -125,11 +125,24 @@ impl Study {
 }
 
 impl Study {
-    /// Runs `range`, each [`Study::run`] to the bit: a valve study whose method runs in lanes
-    /// ([`crate::solver::lanes::in_lanes`]) runs them several at a time in the lanes of the
-    /// vector unit (docs/model.md §13), any other one by one.
+    /// Whether [`Study::run_range`] runs several runs at a time in lanes: a valve study whose
+    /// method runs in lanes ([`crate::solver::lanes::in_lanes`]).
+    pub fn runs_in_lanes(&self) -> bool {
+        self.scenario.is_valve() && crate::solver::lanes::in_lanes(self.nominal.solver.method)
+    }
+
+    /// Runs a worker takes at a time from a chunk: [`PIECE_RUNS`] for a study in lanes, one for
+    /// any other (a braking run is tens of milliseconds, so a piece of 64 would give a chunk of
+    /// a few runs to one thread).
+    pub fn piece_runs(&self) -> u64 {
+        if self.runs_in_lanes() { PIECE_RUNS } else { 1 }
+    }
+
+    /// Runs `range`, each [`Study::run`] to the bit: a study in lanes ([`Study::runs_in_lanes`])
+    /// runs them several at a time in the lanes of the vector unit (docs/model.md §13), any
+    /// other one by one.
     pub fn run_range(&self, range: std::ops::Range<u64>) -> Vec<RunRecord> {
-        if !self.scenario.is_valve() || !crate::solver::lanes::in_lanes(self.nominal.solver.method) {
+        if !self.runs_in_lanes() {
             return range.map(|i| self.run(i)).collect();
         }
         // Each run's draw, with its parameter error if it has one; the valid sets, in order, go
@@ -177,8 +190,9 @@ fn run_failure(e: PdlError) -> RunFailure {
     }
 }
 
-/// Runs a worker takes at a time from a study's chunk ([`Study::run_range`]): sixteen rounds
-/// of the study's lanes, so a piece's last runs leave its lanes idle for a few percent of it.
+/// Runs a worker takes at a time from the chunk of a study in lanes ([`Study::piece_runs`]):
+/// sixteen rounds of the study's lanes, so a piece's last runs leave its lanes idle for a few
+/// percent of it.
 const PIECE_RUNS: u64 = 16 * crate::batch::scenario::STUDY_LANES as u64;
 
 /// How [`execute`] ended.
@@ -260,7 +274,7 @@ where
             }
         };
         let compute = || {
-            let results: Vec<Option<RunRecord>> = workers.map_pieces(next..end, PIECE_RUNS, piece);
+            let results: Vec<Option<RunRecord>> = workers.map_pieces(next..end, study.piece_runs(), piece);
             (results, t0.elapsed())
         };
         let previous = behind.take();

@@ -68,7 +68,7 @@ impl Workers {
             // One index per job: rayon's adaptive splitting stops halving after about
             // log2(threads) splits, so a chunk's last job could be a quarter of it and the
             // other threads idled for it (50-100 ms of every 250 ms chunk on 2 threads,
-            // BENCHMARKS.md "Chunk tails"); an index here is a piece of 64 runs, milliseconds.
+            // BENCHMARKS.md "Chunk tails"); an index here is a piece of a study's runs, milliseconds.
             Some(pool) => {
                 let (start, n) = (range.start, range.end.saturating_sub(range.start));
                 let n = usize::try_from(n).expect("a range of indices that fits in memory");
