@@ -131,9 +131,9 @@ impl Study {
         self.scenario.is_valve() && crate::solver::lanes::in_lanes(self.nominal.solver.method)
     }
 
-    /// Runs a worker takes at a time from a chunk: [`PIECE_RUNS`] for a study in lanes, one for
-    /// any other (a braking run is tens of milliseconds, so a piece of 64 would give a chunk of
-    /// a few runs to one thread).
+    /// Runs a worker takes at a time from a chunk: sixteen rounds of the lanes (64) for a study
+    /// in lanes, one for any other (a braking run is tens of milliseconds, so a piece of 64
+    /// would give a chunk of a few runs to one thread).
     pub fn piece_runs(&self) -> u64 {
         if self.runs_in_lanes() { PIECE_RUNS } else { 1 }
     }
