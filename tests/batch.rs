@@ -28,9 +28,10 @@ fn run_all(study: &Study, jobs: usize) -> Vec<RunRecord> {
     out
 }
 
-fn fig7_mc(samples: u64, sampling: Sampling, tols: &[&str]) -> Study {
-    let scenario = StudyScenario::from_name("fig7").unwrap();
-    let nominal = scenario.prepare(&Params::default());
+/// A Monte Carlo of `scenario` over `base`, seed 2026, reporting `metrics`.
+fn mc_study(scenario: &str, base: &Params, samples: u64, sampling: Sampling, tols: &[&str], metrics: &[&str]) -> Study {
+    let scenario = StudyScenario::from_name(scenario).unwrap();
+    let nominal = scenario.prepare(base);
     let tolerances = tols.iter().map(|t| Tolerance::parse(t, &nominal).unwrap()).collect();
     let design = Design::MonteCarlo(MonteCarlo {
         tolerances,
@@ -38,13 +39,12 @@ fn fig7_mc(samples: u64, sampling: Sampling, tols: &[&str]) -> Study {
         seed: 2026,
         sampling,
     });
-    Study::new(
-        &Params::default(),
-        scenario,
-        design,
-        vec!["dp_final_mpa".into(), "dp_lim_static_mpa".into()],
-    )
-    .unwrap()
+    Study::new(base, scenario, design, metrics.iter().map(|m| m.to_string()).collect()).unwrap()
+}
+
+fn fig7_mc(samples: u64, sampling: Sampling, tols: &[&str]) -> Study {
+    let metrics = ["dp_final_mpa", "dp_lim_static_mpa"];
+    mc_study("fig7", &Params::default(), samples, sampling, tols, &metrics)
 }
 
 #[test]
@@ -136,32 +136,16 @@ fn results_are_bit_identical_for_any_thread_count_and_sampling_is_index_pure() {
 /// thread: `pdl mc --scenario mild --jobs 2` took its `--jobs 1` time).
 #[test]
 fn only_studies_in_lanes_give_a_worker_several_runs_at_once() {
-    let mc = |scenario: &str, method: &str| {
-        let scenario = StudyScenario::from_name(scenario).unwrap();
+    for (scenario, method, metric, in_lanes) in [
+        ("fig7", "rodas4", "dp_final_mpa", true),
+        ("fig7", "dp5", "dp_final_mpa", true),
+        ("fig7", "tsit5", "dp_final_mpa", false),
+        ("mild", "rodas4", "rmse_mpa", false),
+        ("dynamic", "dp5", "rmse_mpa", false),
+    ] {
         let mut base = Params::default();
         base.solver.method = method.parse().unwrap();
-        let nominal = scenario.prepare(&base);
-        let design = Design::MonteCarlo(MonteCarlo {
-            tolerances: vec![Tolerance::parse("ks=norm:10%", &nominal).unwrap()],
-            samples: 8,
-            seed: 1,
-            sampling: Sampling::Random,
-        });
-        let metric = if scenario.is_braking() {
-            "rmse_mpa"
-        } else {
-            "dp_final_mpa"
-        };
-        Study::new(&base, scenario, design, vec![metric.into()]).unwrap()
-    };
-    for (scenario, method, in_lanes) in [
-        ("fig7", "rodas4", true),
-        ("fig7", "dp5", true),
-        ("fig7", "tsit5", false),
-        ("mild", "rodas4", false),
-        ("dynamic", "dp5", false),
-    ] {
-        let study = mc(scenario, method);
+        let study = mc_study(scenario, &base, 8, Sampling::Random, &["ks=norm:10%"], &[metric]);
         assert_eq!(study.runs_in_lanes(), in_lanes, "{scenario} with {method}");
         assert_eq!(study.piece_runs() > 1, in_lanes, "{scenario} with {method}");
     }
@@ -222,25 +206,28 @@ fn a_study_sunk_while_the_next_chunk_computes_stops_cleanly_on_cancel_and_on_a_f
             DiskFull
         }
     }
-    let (mut sunk, mut calls) = (Vec::<RunRecord>::new(), 0);
-    let failed = execute::<DiskFull>(
-        &study,
-        0..study.len(),
-        2,
-        &AtomicBool::new(false),
-        &mut |r: &[RunRecord]| {
-            calls += 1;
-            if calls == 2 {
-                return Err(DiskFull);
-            }
-            sunk.extend_from_slice(r);
-            Ok(())
-        },
-        &mut |_| {},
-    );
-    assert_eq!(failed, Err(DiskFull));
-    assert_eq!(calls, 2, "nothing is sunk after a failed sink");
-    as_alone(&sunk);
+    // Overlapped with two threads, and serially with one.
+    for jobs in [2, 1] {
+        let (mut sunk, mut calls) = (Vec::<RunRecord>::new(), 0);
+        let failed = execute::<DiskFull>(
+            &study,
+            0..study.len(),
+            jobs,
+            &AtomicBool::new(false),
+            &mut |r: &[RunRecord]| {
+                calls += 1;
+                if calls == 2 {
+                    return Err(DiskFull);
+                }
+                sunk.extend_from_slice(r);
+                Ok(())
+            },
+            &mut |_| {},
+        );
+        assert_eq!(failed, Err(DiskFull), "{jobs} threads");
+        assert_eq!(calls, 2, "nothing is sunk after a failed sink ({jobs} threads)");
+        as_alone(&sunk);
+    }
 }
 
 #[test]

@@ -131,8 +131,8 @@ impl Study {
         self.scenario.is_valve() && crate::solver::lanes::in_lanes(self.nominal.solver.method)
     }
 
-    /// Runs a worker takes at a time from a chunk: sixteen rounds of the lanes (64) for a study
-    /// in lanes, one for any other (a braking run is tens of milliseconds, so a piece of 64
+    /// Runs a worker takes at a time from a chunk: sixteen rounds of the study's lanes for a
+    /// study in lanes, one for any other (a braking run is tens of milliseconds, so a piece of 64
     /// would give a chunk of a few runs to one thread).
     pub fn piece_runs(&self) -> u64 {
         if self.runs_in_lanes() { PIECE_RUNS } else { 1 }
@@ -289,8 +289,9 @@ where
                 (computed, sunk)
             })
         } else {
-            let sunk = sink_behind(previous);
-            (compute(), sunk)
+            // Serially, a failed sink ends the study before the next chunk is computed.
+            sink_behind(previous)?;
+            (compute(), Ok(()))
         };
         sunk?;
         let done: Vec<RunRecord> = results.into_iter().map_while(|r| r).collect();
