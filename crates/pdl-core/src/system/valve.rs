@@ -110,7 +110,7 @@ impl<const L: usize> ModeMask<Lanes<L>> {
     /// The modes of `L` trajectories, one per lane.
     #[inline(always)]
     fn lanes(each: &[ModeMask<f64>; L]) -> Self {
-        let m = |f: fn(&ModeMask<f64>) -> bool| LaneMask(each_lane(|l| f(&each[l])));
+        let m = |f: fn(&ModeMask<f64>) -> bool| LaneMask::from_bools(each_lane(|l| f(&each[l])));
         ModeMask {
             core: CoreMask {
                 seated: m(|e| e.core.seated),
