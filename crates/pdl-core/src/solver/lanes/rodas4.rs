@@ -10,7 +10,7 @@ use super::super::rosenbrock::rodas4::*;
 use super::super::{Attempt, Driver};
 use super::{Slot, add, error_norms, scale, tolerances};
 use crate::error::SolverError;
-use crate::lanes::{Lanes, Real};
+use crate::lanes::{LaneMask, Lanes, Real};
 use crate::system::{HybridSystem, LaneLaw, Matrix, Vector};
 
 /// `I/(hγ) − J` of every lane factorised, `P A = L U` as `Lu` stores it, each lane with its own
@@ -18,16 +18,21 @@ use crate::system::{HybridSystem, LaneLaw, Matrix, Vector};
 struct LuLanes<const N: usize, const L: usize> {
     lu: [[Lanes<L>; N]; N],
     inv_diag: [Lanes<L>; N],
-    perm: [[usize; N]; L],
+    /// Row `i` of `P A` is row `source[i]` of `A` (a row index as an `f64`, exact), lane by lane.
+    source: [Lanes<L>; N],
+    /// Some lane exchanged rows (else `source` is the identity in every lane).
+    pivoted: bool,
     /// A pivot of the lane was zero or not finite: its attempt fails as the scalar one does.
-    singular: [bool; L],
+    singular: LaneMask<L>,
 }
 
 // Row and column indices as `Lu`'s loops use them, so the two read side by side.
 #[allow(clippy::needless_range_loop)]
 impl<const N: usize, const L: usize> LuLanes<N, L> {
     /// `Lu::factor_shifted(jac, d)` of every lane: the same pivots (the first largest magnitude),
-    /// the same row exchanges, the same arithmetic.
+    /// the same row exchanges, the same arithmetic. The search and the exchanges are selects
+    /// in all lanes at once (a lane by lane search branched on each lane's data, and a quarter
+    /// of the columns of a study's matrices exchange rows in some lane).
     #[inline(always)]
     fn factor_shifted(jac: &[[Lanes<L>; N]; N], d: Lanes<L>) -> Self {
         let mut a = [[Lanes::<L>::splat(0.0); N]; N];
@@ -36,31 +41,39 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
                 a[i][j] = if i == j { d - jac[i][j] } else { -jac[i][j] };
             }
         }
-        let mut perm = [std::array::from_fn(|i| i); L];
-        let mut singular = [false; L];
+        let mut source = [Lanes::<L>::splat(0.0); N];
+        for (i, s) in source.iter_mut().enumerate() {
+            *s = Lanes::splat(i as f64);
+        }
+        let mut pivoted = false;
+        let mut singular = LaneMask::from_bools([false; L]);
         let mut inv_diag = [Lanes::splat(0.0); N];
         for k in 0..N {
-            // The pivot search and the row exchange move data, lane by lane.
-            for l in 0..L {
-                let mut p = k;
-                let mut best = a[k][k].0[l].abs();
-                for (i, row) in a.iter().enumerate().skip(k + 1) {
-                    if row[k].0[l].abs() > best {
-                        best = row[k].0[l].abs();
-                        p = i;
-                    }
+            // The first largest magnitude on or below the diagonal (a NaN is never larger).
+            let mut best = a[k][k].abs();
+            let mut p = Lanes::splat(k as f64);
+            for i in k + 1..N {
+                let v = a[i][k].abs();
+                let larger = v.gt(best);
+                best = Lanes::select(larger, v, best);
+                p = Lanes::select(larger, Lanes::splat(i as f64), p);
+            }
+            // Zero, or not finite (+∞ or NaN: not below +∞).
+            singular = singular | best.eq(Lanes::splat(0.0)) | !best.lt(Lanes::splat(f64::INFINITY));
+            for i in k + 1..N {
+                let swap = p.eq(Lanes::splat(i as f64));
+                if !Lanes::any(swap) {
+                    continue;
                 }
-                if best == 0.0 || !best.is_finite() {
-                    singular[l] = true;
+                pivoted = true;
+                for j in 0..N {
+                    let (rk, ri) = (a[k][j], a[i][j]);
+                    a[k][j] = Lanes::select(swap, ri, rk);
+                    a[i][j] = Lanes::select(swap, rk, ri);
                 }
-                if p != k {
-                    for j in 0..N {
-                        let (x, y) = (a[k][j].0[l], a[p][j].0[l]);
-                        a[k][j].0[l] = y;
-                        a[p][j].0[l] = x;
-                    }
-                    perm[l].swap(p, k);
-                }
+                let (sk, si) = (source[k], source[i]);
+                source[k] = Lanes::select(swap, si, sk);
+                source[i] = Lanes::select(swap, sk, si);
             }
             let inv_pivot = Lanes::splat(1.0) / a[k][k];
             inv_diag[k] = inv_pivot;
@@ -78,7 +91,8 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
         LuLanes {
             lu: a,
             inv_diag,
-            perm,
+            source,
+            pivoted,
             singular,
         }
     }
@@ -86,10 +100,15 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
     /// `Lu::solve` of every lane.
     #[inline(always)]
     fn solve(&self, b: &[Lanes<L>; N]) -> [Lanes<L>; N] {
-        let mut x = [Lanes::<L>::splat(0.0); N];
-        for (l, perm) in self.perm.iter().enumerate() {
+        let mut x = *b;
+        if self.pivoted {
+            // `P b`: each row picks its source row's bits, lane by lane.
             for i in 0..N {
-                x[i].0[l] = b[perm[i]].0[l];
+                let mut v = b[0];
+                for j in 1..N {
+                    v = Lanes::select(self.source[i].eq(Lanes::splat(j as f64)), b[j], v);
+                }
+                x[i] = v;
             }
         }
         for i in 0..N {
@@ -234,7 +253,7 @@ pub(super) fn rodas4_lanes<'a, S, R, P, const N: usize, const L: usize>(
     for (l, slot) in slots.iter_mut().enumerate() {
         let Some(run) = slot.as_mut() else { continue };
         let Driver { lp, stepper, .. } = &mut run.driver;
-        if lu.singular[l] {
+        if lu.singular.lane(l) {
             run.attempt = Some(Err(SolverError::SingularMatrix { t_s: lp.t }));
             continue;
         }
@@ -248,5 +267,58 @@ pub(super) fn rodas4_lanes<'a, S, R, P, const N: usize, const L: usize>(
             err: lane(&k6),
             norm: Some(norms.0[l]),
         }));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LuLanes;
+    use crate::lanes::Lanes;
+    use crate::solver::lu::Lu;
+    use crate::system::{Matrix, Vector};
+
+    /// The lanes' factorisation and solve are `Lu`'s, lane by lane, to the bit: matrices that
+    /// exchange rows in some lanes and not others, at different columns, one singular (a zero
+    /// column) and one with a NaN, side by side.
+    #[test]
+    fn lanes_factorise_and_solve_as_lu_does_in_each_lane() {
+        const L: usize = 4;
+        let entry = |l: usize, i: usize, j: usize| -> f64 {
+            let base = ((i * 7 + j * 3 + l * 5) % 11) as f64 - 5.0;
+            match l {
+                0 => base + if i == j { 30.0 } else { 0.0 }, // diagonally dominant: no exchange
+                1 => base * (1.0 + j as f64),                // exchanges at several columns
+                2 if j == 2 => {
+                    if i == 2 {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                } // d I − J has a zero column
+                3 if (i, j) == (3, 1) => f64::NAN,
+                _ => base,
+            }
+        };
+        let jac: [[Lanes<L>; 4]; 4] =
+            std::array::from_fn(|i| std::array::from_fn(|j| Lanes(std::array::from_fn(|l| entry(l, i, j)))));
+        let d = Lanes([0.5, 2.0, 1.0, 3.0]);
+        let b: [Lanes<L>; 4] =
+            std::array::from_fn(|i| Lanes(std::array::from_fn(|l| (i as f64 + 1.0) * (l as f64 - 1.5))));
+        let lanes = LuLanes::<4, L>::factor_shifted(&jac, d);
+        assert!(lanes.pivoted, "lane 1 exchanges rows");
+        let x = lanes.solve(&b);
+        for l in 0..L {
+            let mut lu = Lu::<4>::new();
+            let ok = lu.factor_shifted(&Matrix::<4>::from_fn(|i, j| jac[i][j].0[l]), d.0[l]);
+            assert_eq!(!ok, lanes.singular.lane(l), "lane {l}: singular");
+            if ok {
+                let want = lu.solve(&Vector::<4>::from_fn(|i, _| b[i].0[l]));
+                for i in 0..4 {
+                    assert_eq!(x[i].0[l].to_bits(), want[i].to_bits(), "lane {l}, row {i}");
+                }
+            }
+        }
+        assert!(!lanes.singular.lane(0) && !lanes.singular.lane(1));
+        assert!(lanes.singular.lane(2) && lanes.singular.lane(3));
     }
 }
