@@ -151,6 +151,35 @@ fn only_studies_in_lanes_give_a_worker_several_runs_at_once() {
     }
 }
 
+/// A study's chunks are whole rounds of pieces, one piece for each thread, from the first one
+/// on: the first chunk of a study in lanes used to be four runs, one short piece on one thread.
+#[test]
+fn every_chunk_gives_each_thread_a_piece() {
+    let study = fig7_mc(600, Sampling::Random, &["ks=norm:10%"]);
+    let round = 2 * study.piece_runs();
+    assert!(round > 4, "a study in lanes");
+    let mut sizes = Vec::new();
+    let done = execute::<pdl_core::batch::ThreadsError>(
+        &study,
+        0..study.len(),
+        2,
+        &AtomicBool::new(false),
+        &mut |r: &[RunRecord]| {
+            sizes.push(r.len() as u64);
+            Ok(())
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(done, Completion::Finished);
+    assert_eq!(sizes.iter().sum::<u64>(), study.len());
+    let (last, whole) = sizes.split_last().unwrap();
+    assert!(!whole.is_empty(), "{sizes:?}: more than one chunk");
+    assert_eq!(whole[0], round, "{sizes:?}");
+    assert!(whole.iter().all(|n| n % round == 0), "{sizes:?}: whole rounds");
+    assert!(*last <= 65_536 && *last > 0, "{sizes:?}");
+}
+
 /// With two threads a chunk is sunk while the next one computes. A cancel raised from the sink
 /// (as Ctrl-C lands while a table is written) still ends the study with every run before the
 /// first undone one sunk, once, in order, and the last progress at that run; a sink that fails

@@ -247,7 +247,11 @@ where
     let total = runs.end.min(study.len());
     let began = Instant::now();
     let mut next = runs.start;
-    let mut chunk = (2 * jobs) as u64;
+    // A round: one piece of runs for each thread. The first chunk is two rounds of single runs
+    // or one round of pieces (a study in lanes: 2·jobs runs were one short piece, on one
+    // thread), and every chunk whole rounds, so no thread starts a chunk without a piece.
+    let round = jobs as u64 * study.piece_runs();
+    let mut chunk = round.max(2 * jobs as u64);
     let mut failed = 0;
     // The chunk computed last and not yet sunk, with the runs done and failed once it is.
     let mut behind: Option<(Vec<RunRecord>, u64, u64)> = None;
@@ -303,10 +307,10 @@ where
             return Ok(Completion::Cancelled { next });
         }
         behind = Some((done, next, failed));
-        // Size the next chunk for about CHUNK_TARGET_S of work, in whole rounds of the threads.
+        // Size the next chunk for about CHUNK_TARGET_S of work, in whole rounds.
         let rate = n_done as f64 / compute_time.as_secs_f64().max(1e-9);
         let want = (rate * CHUNK_TARGET_S).clamp(jobs as f64, 65_536.0) as u64;
-        chunk = want.div_ceil(jobs as u64) * jobs as u64;
+        chunk = want.div_ceil(round) * round;
     }
     sink_behind(behind)?;
     Ok(Completion::Finished)
