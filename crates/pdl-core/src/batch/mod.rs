@@ -250,7 +250,8 @@ where
     // A round: one piece of runs for each thread. The first chunk is two rounds of single runs
     // or one round of pieces (a study in lanes: 2·jobs runs were one short piece, on one
     // thread), and every chunk whole rounds, so no thread starts a chunk without a piece.
-    let round = jobs as u64 * study.piece_runs();
+    let piece_runs = study.piece_runs();
+    let round = jobs as u64 * piece_runs;
     let mut chunk = round.max(2 * jobs as u64);
     let mut failed = 0;
     // The chunk computed last and not yet sunk, with the runs done and failed once it is.
@@ -278,7 +279,7 @@ where
             }
         };
         let compute = || {
-            let results: Vec<Option<RunRecord>> = workers.map_pieces(next..end, study.piece_runs(), piece);
+            let results: Vec<Option<RunRecord>> = workers.map_pieces(next..end, piece_runs, piece);
             (results, t0.elapsed())
         };
         let previous = behind.take();

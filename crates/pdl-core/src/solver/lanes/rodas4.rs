@@ -18,10 +18,10 @@ use crate::system::{HybridSystem, LaneLaw, Matrix, Vector};
 struct LuLanes<const N: usize, const L: usize> {
     lu: [[Lanes<L>; N]; N],
     inv_diag: [Lanes<L>; N],
-    /// Row `i` of `P A` is row `source[i]` of `A` (a row index as an `f64`, exact), lane by lane.
-    source: [Lanes<L>; N],
-    /// Some lane exchanged rows (else `source` is the identity in every lane).
-    pivoted: bool,
+    /// Lane by lane, row `i` of `P A` is row `j` of `A` where `takes[i][j]` is set: `P` as the
+    /// masks the solves select with, built once a factorisation; `None` where no lane exchanged
+    /// rows (`P = I`).
+    takes: Option<[[LaneMask<L>; N]; N]>,
     /// A pivot of the lane was zero or not finite: its attempt fails as the scalar one does.
     singular: LaneMask<L>,
 }
@@ -41,6 +41,7 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
                 a[i][j] = if i == j { d - jac[i][j] } else { -jac[i][j] };
             }
         }
+        // Row `i` of `P A` is row `source[i]` of `A`, lane by lane (an index as an `f64`, exact).
         let mut source = [Lanes::<L>::splat(0.0); N];
         for (i, s) in source.iter_mut().enumerate() {
             *s = Lanes::splat(i as f64);
@@ -88,11 +89,13 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
                 }
             }
         }
+        // Row i's source row, as the masks the solves select with.
+        let takes =
+            pivoted.then(|| std::array::from_fn(|i| std::array::from_fn(|j| source[i].eq(Lanes::splat(j as f64)))));
         LuLanes {
             lu: a,
             inv_diag,
-            source,
-            pivoted,
+            takes,
             singular,
         }
     }
@@ -101,12 +104,12 @@ impl<const N: usize, const L: usize> LuLanes<N, L> {
     #[inline(always)]
     fn solve(&self, b: &[Lanes<L>; N]) -> [Lanes<L>; N] {
         let mut x = *b;
-        if self.pivoted {
+        if let Some(takes) = &self.takes {
             // `P b`: each row picks its source row's bits, lane by lane.
             for i in 0..N {
                 let mut v = b[0];
                 for j in 1..N {
-                    v = Lanes::select(self.source[i].eq(Lanes::splat(j as f64)), b[j], v);
+                    v = Lanes::select(takes[i][j], b[j], v);
                 }
                 x[i] = v;
             }
@@ -288,13 +291,7 @@ mod tests {
             match l {
                 0 => base + if i == j { 30.0 } else { 0.0 }, // diagonally dominant: no exchange
                 1 => base * (1.0 + j as f64),                // exchanges at several columns
-                2 if j == 2 => {
-                    if i == 2 {
-                        1.0
-                    } else {
-                        0.0
-                    }
-                } // d I − J has a zero column
+                2 if j == 2 => f64::from(i == 2),            // d I − J has a zero column (d = 1)
                 3 if (i, j) == (3, 1) => f64::NAN,
                 _ => base,
             }
@@ -305,7 +302,7 @@ mod tests {
         let b: [Lanes<L>; 4] =
             std::array::from_fn(|i| Lanes(std::array::from_fn(|l| (i as f64 + 1.0) * (l as f64 - 1.5))));
         let lanes = LuLanes::<4, L>::factor_shifted(&jac, d);
-        assert!(lanes.pivoted, "lane 1 exchanges rows");
+        assert!(lanes.takes.is_some(), "lane 1 exchanges rows");
         let x = lanes.solve(&b);
         for l in 0..L {
             let mut lu = Lu::<4>::new();
