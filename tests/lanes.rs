@@ -3,7 +3,7 @@
 //! unit and which runs share the lanes.
 
 use pdl_core::lanes::Isa;
-use pdl_core::params::{ContactModel, Method, Params};
+use pdl_core::params::{ContactModel, Method, Params, Profile};
 use pdl_core::system::valve::ValveSystem;
 use pdl_core::valve_run::{self, ValveRun};
 
@@ -36,6 +36,57 @@ fn cases(method: Method) -> Vec<Params> {
     out
 }
 
+/// Inputs of every kind the lanes read through their windows, with more breakpoints than a
+/// fig7 run: the current stepped up, down to zero (the valve shuts and the check valve opens as
+/// `p_m` falls) and chopped by a 60-knot table; `p_m` stepped at once, and a table that presses,
+/// releases and presses again.
+fn input_cases(method: Method) -> Vec<Params> {
+    let mut out = Vec::new();
+    for i in 0..18 {
+        let u = |k: u32| ((i * 6151 + k as usize * 7_283) % 1000) as f64 / 1000.0;
+        let mut p = Params::default();
+        p.solver.method = method;
+        p.valve.ks *= 0.9 + 0.2 * u(1);
+        p.inputs.t_end_s = 1.2;
+        p.inputs.current_a = match i % 3 {
+            0 => Profile::Step {
+                t_s: 0.3 + 0.5 * u(2),
+                before: 0.14,
+                after: 0.12 + 0.08 * u(3),
+            },
+            1 => Profile::Step {
+                t_s: 0.5 + 0.4 * u(2),
+                before: 0.13 + 0.04 * u(3),
+                after: 0.0,
+            },
+            _ => Profile::Table {
+                points: (0..60)
+                    .map(|k| [0.02 * k as f64, if k % 2 == 0 { 0.12 } else { 0.16 + 0.02 * u(4) }])
+                    .collect(),
+            },
+        };
+        p.inputs.pm_pa = match i % 2 {
+            0 => Profile::Step {
+                t_s: 0.05 + 0.1 * u(5),
+                before: 0.0,
+                after: (2.0 + 2.5 * u(6)) * 1e6,
+            },
+            _ => Profile::Table {
+                points: vec![
+                    [0.1, 0.0],
+                    [0.4, 4.0e6 * (0.6 + 0.4 * u(6))],
+                    [0.7, 0.5e6],
+                    [0.75, 0.5e6],
+                    [1.0, 3.0e6],
+                ],
+            },
+        };
+        p.validate().expect("a valid case");
+        out.push(p);
+    }
+    out
+}
+
 fn fingerprint(r: &Result<ValveRun, pdl_core::PdlError>) -> String {
     match r {
         Ok(run) => format!("{:?} {:?} {:?}", run.kpis, run.stats, run.y_end.as_slice()),
@@ -44,7 +95,10 @@ fn fingerprint(r: &Result<ValveRun, pdl_core::PdlError>) -> String {
 }
 
 fn check<const L: usize>(method: Method, isa: Option<Isa>) {
-    let params = cases(method);
+    check_cases::<L>(method, isa, cases(method), 23 * 20);
+}
+
+fn check_cases<const L: usize>(method: Method, isa: Option<Isa>, params: Vec<Params>, min_events: u64) {
     let systems: Vec<ValveSystem> = params.iter().map(ValveSystem::new).collect();
     let scalar: Vec<String> = params
         .iter()
@@ -63,7 +117,9 @@ fn check<const L: usize>(method: Method, isa: Option<Isa>) {
         .iter()
         .map(|r| r.as_ref().map_or(0, |r| r.stats.total_events()))
         .sum();
-    assert!(events > 23 * 20, "the cases have events to get right: {events}");
+    assert!(events > min_events, "the cases have events to get right: {events}");
+    let failed = lanes.iter().filter(|r| r.is_err()).count();
+    assert_eq!(failed, 0, "every case runs to its end");
 }
 
 #[test]
@@ -89,5 +145,16 @@ fn rodas4_in_lanes_is_the_scalar_path_to_the_bit_at_every_width_and_unit() {
 fn every_lane_method_is_the_scalar_path_to_the_bit() {
     for method in [Method::Auto, Method::Tsit5, Method::Rodas4] {
         check::<8>(method, None);
+    }
+}
+
+/// Steps, tables and a current that falls to zero, in lanes as one by one (`input_cases`).
+#[test]
+fn inputs_of_every_kind_in_lanes_are_the_scalar_path_to_the_bit() {
+    for method in [Method::Rodas4, Method::Dp5] {
+        let cases = input_cases(method);
+        let min_events = 18 * 20;
+        check_cases::<4>(method, None, cases.clone(), min_events);
+        check_cases::<8>(method, Some(Isa::Baseline), cases, min_events);
     }
 }
