@@ -6,10 +6,10 @@
 //!
 //! Above [`DENSE_UP_TO`] states the factorisation first sets aside the *passive* columns, those
 //! whose only non-zero is on the diagonal: states no derivative depends on (the braking system's
-//! energy integrals, distance and delivered volume, 9 of its 20). With the active states first,
+//! energy integrals, distance, delivered volume and SOC, 10 of its 20). With the active states first,
 //! `W = [[A, 0], [C, D]]`, `D` diagonal, so `W x = b` is `A x_a = b_a` by LU with partial
 //! pivoting and `x_p = D⁻¹ (b_p − C x_a)`: exact, as stable as the LU of `A`, and for the braking
-//! system an 11 × 11 factorisation instead of 20 × 20 (a sixth of the work).
+//! system a 10 × 10 factorisation instead of 20 × 20 (an eighth of the work).
 
 use crate::system::{Matrix, Vector};
 

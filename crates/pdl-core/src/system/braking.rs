@@ -77,8 +77,10 @@ pub mod ix {
 use ix::*;
 
 /// The Jacobian's columns that can be non-zero: the states that feed back into the dynamics (the
-/// energy integrals, the distance and the delivered volume feed nothing).
-pub const JACOBIAN_COLUMNS: [usize; 11] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, SOC, T_COIL];
+/// energy integrals, the distance and the delivered volume feed nothing, and neither does the
+/// state of charge: the battery's current is set by the power alone, docs/model.md §10.1, and the
+/// ECU reads the SOC only at its samples).
+pub const JACOBIAN_COLUMNS: [usize; 10] = [X, V, VW, VLPA, COIL, SPEED, OMEGA_F, OMEGA_R, TORQUE, T_COIL];
 
 /// Event kinds of the braking system (the first ones are the inlet valve's).
 pub mod event {
@@ -462,7 +464,13 @@ impl BrakingSystem {
                     .current_rate_a_s(y[COIL], y[T_COIL], mode.act.inlet_current_a, mode.driver)
             }
         };
-        f[TORQUE] = motor::torque_rate_nm_s(&p.motor, mode.act.command.torque_request_nm, y[TORQUE]);
+        f[TORQUE] = self.torque_row(y, mode);
+    }
+
+    /// The motor torque's row of `f`: the only row of the circuit's that reads `T_m`.
+    #[inline(always)]
+    fn torque_row(&self, y: &Vector<N>, mode: &BrakingMode) -> f64 {
+        motor::torque_rate_nm_s(&self.params.motor, mode.act.command.torque_request_nm, y[TORQUE])
     }
 
     fn evaluate(&self, t: f64, y: &Vector<N>, mode: &BrakingMode) -> (Vector<N>, Snapshot) {
@@ -515,7 +523,8 @@ impl BrakingSystem {
 
     /// The circuit's rows of `f` (the core, the hydraulic volumes, the coil's current and
     /// temperature, the motor torque): functions of `t` and of `X, V, V_w, V_lpa, I, T_coil, T_m`
-    /// only, never of the vehicle's states (the difference Jacobian relies on it).
+    /// only, never of the vehicle's states, and `T_m` only in its own row
+    /// ([`Self::torque_row`]); the difference Jacobian relies on both.
     #[inline(always)]
     fn circuit_rows(&self, t: f64, y: &Vector<N>, mode: &BrakingMode, f: &mut Vector<N>) -> Hydraulics {
         let h = self.hydraulics(t, y, mode);
@@ -759,7 +768,7 @@ impl HybridSystem<N> for BrakingSystem {
                     self.circuit_rows(t, &yp, mode, &mut fp);
                     fp
                 }
-                SPEED | OMEGA_F | OMEGA_R | SOC => {
+                SPEED | OMEGA_F | OMEGA_R | TORQUE => {
                     // A wheel's speed moves its own tyre only; the vehicle's moves both.
                     let mu = mu.map(|base| match j {
                         OMEGA_F => TyreMu {
@@ -774,10 +783,13 @@ impl HybridSystem<N> for BrakingSystem {
                         _ => base,
                     });
                     let mut fp = f0;
+                    if j == TORQUE {
+                        fp[TORQUE] = self.torque_row(&yp, mode);
+                    }
                     self.vehicle_rows(&yp, pm, pw, mu, &mut fp);
                     fp
                 }
-                // V_w (through p_w) and T_m move both.
+                // V_w (through p_w) moves both.
                 _ => self.evaluate_with(t, &yp, mode, mu).0,
             };
             for i in 0..N {
