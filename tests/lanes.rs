@@ -95,10 +95,11 @@ fn fingerprint(r: &Result<ValveRun, pdl_core::PdlError>) -> String {
 }
 
 fn check<const L: usize>(method: Method, isa: Option<Isa>) {
-    check_cases::<L>(method, isa, cases(method), 23 * 20);
+    check_cases::<L>(method, isa, cases(method), 23 * 20, 0);
 }
 
-fn check_cases<const L: usize>(method: Method, isa: Option<Isa>, params: Vec<Params>, min_events: u64) {
+/// `params` in lanes against one by one; `failing` of them must stop with an error.
+fn check_cases<const L: usize>(method: Method, isa: Option<Isa>, params: Vec<Params>, min_events: u64, failing: usize) {
     let systems: Vec<ValveSystem> = params.iter().map(ValveSystem::new).collect();
     let scalar: Vec<String> = params
         .iter()
@@ -119,7 +120,7 @@ fn check_cases<const L: usize>(method: Method, isa: Option<Isa>, params: Vec<Par
         .sum();
     assert!(events > min_events, "the cases have events to get right: {events}");
     let failed = lanes.iter().filter(|r| r.is_err()).count();
-    assert_eq!(failed, 0, "every case runs to its end");
+    assert_eq!(failed, failing, "the cases that stop with an error");
 }
 
 #[test]
@@ -154,7 +155,29 @@ fn inputs_of_every_kind_in_lanes_are_the_scalar_path_to_the_bit() {
     for method in [Method::Rodas4, Method::Dp5] {
         let cases = input_cases(method);
         let min_events = 18 * 20;
-        check_cases::<4>(method, None, cases.clone(), min_events);
-        check_cases::<8>(method, Some(Isa::Baseline), cases, min_events);
+        check_cases::<4>(method, None, cases.clone(), min_events, 0);
+        check_cases::<8>(method, Some(Isa::Baseline), cases, min_events, 0);
+    }
+}
+
+/// A lane whose run stops with an error (too many steps, too many events, a step below
+/// `h_min_s` where the core meets its seat) stops as it does alone, with the same error at the
+/// same time, and its neighbours and the runs refilled after it are untouched.
+#[test]
+fn a_lane_that_fails_fails_as_the_run_alone_and_spares_its_neighbours() {
+    for method in [Method::Rodas4, Method::Dp5] {
+        let mut params = cases(method);
+        let mut failing = 0;
+        for (i, p) in params.iter_mut().enumerate() {
+            match i % 5 {
+                1 => p.solver.max_steps = 40 + 7 * i as u64,
+                2 => p.solver.max_events = 3 + (i as u64 % 4),
+                3 => p.solver.h_min_s = 2e-5,
+                _ => continue,
+            }
+            failing += 1;
+        }
+        check_cases::<4>(method, None, params.clone(), 0, failing);
+        check_cases::<8>(method, Some(Isa::Baseline), params, 0, failing);
     }
 }
