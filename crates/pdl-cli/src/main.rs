@@ -219,8 +219,22 @@ fn one_line(text: &str) -> String {
     out
 }
 
+/// `pdl --version`: the version, and how this binary runs a study's lanes on this CPU.
+fn long_version() -> String {
+    format!(
+        "{}\nsimd: {}",
+        env!("CARGO_PKG_VERSION"),
+        pdl_core::batch::scenario::StudySimd::detect()
+    )
+}
+
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    use clap::{CommandFactory, FromArgMatches};
+    let parsed = Cli::command()
+        .long_version(long_version())
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m));
+    let cli = match parsed {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => {
             // --help and --version.

@@ -516,3 +516,23 @@ fn a_fit_that_does_not_converge_exits_1_and_still_writes_its_best_estimate() {
     let best = pdl_core::Params::from_toml_str(&text, "fitted.toml").unwrap();
     assert!(best.valve.ki != pdl_core::Params::default().valve.ki);
 }
+
+/// `pdl --version` names the version and how this binary runs a study's lanes on this CPU, the
+/// core's own report; `-V` stays one line.
+#[test]
+fn version_reports_the_vector_unit_studies_run_on() {
+    let o = pdl(&["--version"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    let report = pdl_core::batch::scenario::StudySimd::detect();
+    assert_eq!(
+        out.lines().collect::<Vec<_>>(),
+        [format!("pdl {}", env!("CARGO_PKG_VERSION")), format!("simd: {report}")]
+    );
+    assert!(
+        out.contains(&format!("side by side on {}", report.used.name())),
+        "{out}"
+    );
+    let short = pdl(&["-V"]);
+    assert_eq!(stdout(&short).lines().count(), 1, "{}", stdout(&short));
+}

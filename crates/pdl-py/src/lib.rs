@@ -870,6 +870,20 @@ fn vocabulary(kind: &str) -> PyResult<Vec<(&'static str, &'static str, &'static 
     }
 }
 
+/// How this process runs a valve study's lanes on this CPU (`pdl.simd()`): the same report as
+/// `pdl --version`'s `simd:` line, as a dict.
+#[pyfunction]
+fn simd(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let s = pdl_core::batch::scenario::StudySimd::detect();
+    let d = PyDict::new(py);
+    d.set_item("isa", s.used.name())?;
+    d.set_item("lanes", s.lanes)?;
+    d.set_item("detected_isa", s.detected.name())?;
+    d.set_item("avx512_built", s.avx512_built)?;
+    d.set_item("description", s.to_string())?;
+    Ok(d)
+}
+
 /// The compiled module.
 #[pymodule]
 fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -899,6 +913,7 @@ fn _pdl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SolverError", py.get_type::<SolverError>())?;
     m.add("InternalError", py.get_type::<InternalError>())?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
+    m.add_function(wrap_pyfunction!(simd, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

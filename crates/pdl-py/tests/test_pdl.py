@@ -377,3 +377,15 @@ def test_compare_over_tolerances_is_the_cli_s_bit_for_bit_and_calibration_brings
     assert t3.rows[2]["rmse_mpa_nominal"] == mild_nominal["rmse_mpa_nominal"]
     with pytest.raises(pdl.ParamError, match="valve.kj"):
         pdl.compare({"valve.kj": "norm:5%"}, samples=2)
+
+
+def test_simd_reports_what_the_cli_reports():
+    """`pdl.simd()` is the `simd:` line of `pdl --version`, as a dict: one report, two surfaces."""
+    s = pdl.simd()
+    assert set(s) == {"isa", "lanes", "detected_isa", "avx512_built", "description"}
+    assert s["isa"] in ("avx512", "avx2", "sse2", "baseline")
+    assert s["lanes"] == 4
+    assert f"side by side on {s['isa']}" in s["description"]
+    out = pdl_cli.run("--version")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines() == [f"pdl {pdl.__version__}", f"simd: {s['description']}"]

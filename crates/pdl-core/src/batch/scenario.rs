@@ -251,6 +251,57 @@ pub const STUDY_LANES: usize = 4;
 /// BENCHMARKS.md, "Lanes"). Results do not depend on it.
 pub const STUDY_ISA: crate::lanes::Isa = crate::lanes::Isa::Avx2;
 
+/// How this process runs a valve study's lanes on this CPU: what `pdl --version` and
+/// `pdl.simd()` report. Results never depend on it (docs/model.md §13); speed does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StudySimd {
+    /// The widest vector unit of this CPU that this build can dispatch to.
+    pub detected: crate::lanes::Isa,
+    /// The unit a valve study's lanes run on: `detected`, at most [`STUDY_ISA`].
+    pub used: crate::lanes::Isa,
+    /// Runs side by side in one lane group ([`STUDY_LANES`]).
+    pub lanes: usize,
+    /// Whether the build has the AVX-512 loop (pdl-core's `avx512` feature, off by default).
+    pub avx512_built: bool,
+}
+
+impl StudySimd {
+    /// What this process does.
+    pub fn detect() -> Self {
+        Self::on(crate::lanes::detected_isa())
+    }
+
+    /// What a process does whose CPU and build can dispatch to `detected` at most.
+    fn on(detected: crate::lanes::Isa) -> Self {
+        // A unit is wider than another when it fills more lanes; the study never goes past
+        // `STUDY_ISA` (`lanes::dispatch` takes the detected unit when it is the narrower).
+        let used = if detected.natural_lanes() > STUDY_ISA.natural_lanes() {
+            STUDY_ISA
+        } else {
+            detected
+        };
+        StudySimd {
+            detected,
+            used,
+            lanes: STUDY_LANES,
+            avx512_built: cfg!(feature = "avx512"),
+        }
+    }
+}
+
+impl std::fmt::Display for StudySimd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "valve studies run {} runs side by side on {} (this CPU's widest unit in this build: {}; AVX-512 loop {})",
+            self.lanes,
+            self.used.name(),
+            self.detected.name(),
+            if self.avx512_built { "built" } else { "not built" }
+        )
+    }
+}
+
 /// The KPIs `names` of a run from its summary table.
 fn pick<R>(table: &[Key<R>], run: &R, names: &[String]) -> Vec<f64> {
     names
@@ -266,6 +317,34 @@ fn pick<R>(table: &[Key<R>], run: &R, names: &[String]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The unit `pdl --version` and `pdl.simd()` name is the one a valve study's lanes are
+    /// dispatched to on this machine, and a CPU with more than the study uses still reports
+    /// the study's unit.
+    #[test]
+    fn the_reported_unit_is_the_one_a_study_dispatches_to() {
+        use crate::lanes::{Isa, dispatch};
+        struct Probe;
+        impl pulp::WithSimd for Probe {
+            type Output = &'static str;
+            fn with_simd<S: pulp::Simd>(self, _simd: S) -> &'static str {
+                std::any::type_name::<S>()
+            }
+        }
+        let report = StudySimd::detect();
+        let ran_on = dispatch(Some(STUDY_ISA), Probe);
+        let expected = match report.used {
+            Isa::Avx512 => "V4",
+            Isa::Avx2 => "V3",
+            Isa::Baseline => "Scalar",
+        };
+        assert!(ran_on.ends_with(expected), "{ran_on} against {report}");
+        assert_eq!(report.lanes, STUDY_LANES);
+        assert_eq!(StudySimd::on(Isa::Avx512).used, Isa::Avx2);
+        assert_eq!(StudySimd::on(Isa::Avx2).used, Isa::Avx2);
+        assert_eq!(StudySimd::on(Isa::Baseline).used, Isa::Baseline);
+        assert!(report.to_string().contains(report.used.name()));
+    }
 
     #[test]
     fn names_resolve_and_cases_match_the_figures() {

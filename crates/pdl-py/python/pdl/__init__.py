@@ -43,6 +43,7 @@ __all__ = [
     "jacobian",
     "compare",
     "Comparison",
+    "simd",
     "PdlError",
     "ParamError",
     "SolverError",
@@ -359,6 +360,15 @@ def keys(kind: str = "valve") -> List[Tuple[str, str, str]]:
     column (``"valve_columns"``, ``"braking_columns"``) as ``(name, unit, meaning)``: the
     vocabulary the CLI and these results share (docs/keys.md)."""
     return list(_pdl.vocabulary(kind))
+
+
+def simd() -> Dict[str, Any]:
+    """How this process runs a valve study's runs side by side in SIMD lanes on this CPU:
+    ``isa`` (the vector unit used: ``"avx2"``, ``"sse2"``, ``"avx512"``), ``lanes`` (runs at
+    once), ``detected_isa`` (the CPU's widest unit this build can use), ``avx512_built`` and a
+    one-line ``description`` (the ``simd:`` line of ``pdl --version``). Results never depend
+    on it, only the speed does (docs/model.md §13)."""
+    return dict(_pdl.simd())
 
 
 def _wrap_partial(e: SolverError, result: Any) -> None:

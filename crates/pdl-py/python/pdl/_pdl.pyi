@@ -26,6 +26,7 @@ __all__ = [
     "HilLink",
     "HilController",
     "hil_dbc",
+    "simd",
 ]
 
 class PdlError(Exception): ...
@@ -135,3 +136,5 @@ def evaluate(
     metrics: List[str] = ...,
     n_jobs: Any = None,
 ) -> Tuple[Any, List[Optional[str]]]: ...
+
+def simd() -> Dict[str, Any]: ...
