@@ -8,17 +8,19 @@ differ. The two paths are meant to agree to the bit (docs/model.md §13), so bot
 
     pdl mc --samples 100000 --scenario fig7 --tol valve.ks=norm:10% --tol valve.ki=norm:5% \\
         --tol valve.x0=norm:±0.05mm --tol valve.rv=norm:1% --metric KPIS --out lanes.csv
-    python benches/lanes_vs_scalar.py lanes.csv [PROCESSES]
+    python benches/lanes_vs_scalar.py lanes.csv [PROCESSES [PARAMS.toml]]
 
-The study must be of the default valve case (`--scenario fig7` or `valve`, no `--set`): the
-scalar runs start from `pdl.Params()` with only the drawn parameters changed.
+The study must be of the default valve case (`--scenario fig7` or `valve`, no `--set`), or of
+`--scenario valve --params PARAMS.toml` with the same file given here (its own inputs, say a
+stepped current): the scalar runs start from `pdl.Params()` or that file, with only the drawn
+parameters changed.
 """
 
 import csv
 import math
 import sys
 from multiprocessing import Pool
-from typing import Dict, List, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import pdl
 
@@ -26,6 +28,14 @@ import pdl
 # which is not a result), and every parameter path the CSV has (the drawn ones).
 KEYS = [name for name, _unit, _meaning in pdl.keys("valve") if name != "wall_s"]
 PATHS = {path for path, _unit in pdl.Params.paths()}
+
+# The study's `--params` file as TOML text, in every worker (None: the defaults).
+_BASE: Optional[str] = None
+
+
+def _set_base(text: Optional[str]) -> None:
+    global _BASE
+    _BASE = text
 
 
 def _same(a: str, b: object) -> Tuple[bool, float]:
@@ -42,7 +52,7 @@ def _same(a: str, b: object) -> Tuple[bool, float]:
 
 def differences(row: Dict[str, str]) -> Dict[str, Tuple[bool, float]]:
     """For every summary key the row has: whether lanes and scalar agree, and |lanes − scalar|."""
-    params = pdl.Params()
+    params = pdl.Params.from_toml_str(_BASE) if _BASE is not None else pdl.Params()
     params.update({k: float(v) for k, v in row.items() if k in PATHS})
     # One output sample: the KPIs are computed on the steps and events, not on the samples.
     scalar = pdl.simulate_valve(params, dt_out_s=1.5).summary
@@ -52,7 +62,8 @@ def differences(row: Dict[str, str]) -> Dict[str, Tuple[bool, float]]:
 def main(argv: List[str]) -> None:
     rows = [r for r in csv.DictReader(open(argv[1])) if r["status"] == "ok"]
     processes = int(argv[2]) if len(argv) > 2 else 2
-    with Pool(processes) as pool:
+    base = open(argv[3]).read() if len(argv) > 3 else None
+    with Pool(processes, initializer=_set_base, initargs=(base,)) as pool:
         results = pool.map(differences, rows, chunksize=500)
     print(f"{len(rows)} runs")
     for key in KEYS:

@@ -37,9 +37,9 @@ fn cases(method: Method) -> Vec<Params> {
 }
 
 /// Inputs of every kind the lanes read through their windows, with more breakpoints than a
-/// fig7 run: the current stepped up, down to zero (the valve shuts and the check valve opens as
-/// `p_m` falls) and chopped by a 60-knot table; `p_m` stepped at once, and a table that presses,
-/// releases and presses again.
+/// fig7 run: the current stepped up, down to zero (the de-energised inlet opens fully) and
+/// chopped by a 60-knot table; `p_m` stepped at once, and a table that presses, releases (the
+/// check valve opens) and presses again.
 fn input_cases(method: Method) -> Vec<Params> {
     let mut out = Vec::new();
     for i in 0..18 {
