@@ -483,9 +483,54 @@ pub fn dispatch<Op: pulp::WithSimd>(force: Option<Isa>, op: Op) -> Op::Output {
     Simd::vectorize(pulp::Scalar::new(), op)
 }
 
+/// The unit [`dispatch`] runs lane code on, given `force`, on this CPU and build: read back from
+/// the `pulp` type it hands the code, so a report of it cannot drift from the rule.
+pub fn dispatched_isa(force: Option<Isa>) -> Isa {
+    struct Probe;
+    impl pulp::WithSimd for Probe {
+        type Output = Isa;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) -> Isa {
+            #[cfg(target_arch = "x86_64")]
+            {
+                use std::any::TypeId;
+                #[cfg(feature = "avx512")]
+                if TypeId::of::<S>() == TypeId::of::<pulp::x86::V4>() {
+                    return Isa::Avx512;
+                }
+                if TypeId::of::<S>() == TypeId::of::<pulp::x86::V3>() {
+                    return Isa::Avx2;
+                }
+            }
+            Isa::Baseline
+        }
+    }
+    dispatch(force, Probe)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// What [`dispatch`] picks agrees with what [`detected_isa`] detects, and a unit asked for
+    /// is taken only where the CPU has it: the baseline always, AVX2 only on a CPU with it.
+    #[test]
+    fn the_dispatched_unit_is_the_detected_one_or_the_narrower_asked_for() {
+        let detected = detected_isa();
+        assert_eq!(dispatched_isa(None), detected);
+        assert_eq!(dispatched_isa(Some(Isa::Baseline)), Isa::Baseline);
+        let avx2 = if detected == Isa::Baseline {
+            Isa::Baseline
+        } else {
+            Isa::Avx2
+        };
+        assert_eq!(dispatched_isa(Some(Isa::Avx2)), avx2);
+        // pulp's AVX2 level needs more than AVX2 and FMA, so only this way round.
+        #[cfg(target_arch = "x86_64")]
+        if detected != Isa::Baseline {
+            assert!(std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"));
+        }
+    }
 
     /// [`dispatch`] of a closure, for code whose speed does not matter (a closure is not always
     /// inlined into the vector unit's function, so it may run on the baseline).

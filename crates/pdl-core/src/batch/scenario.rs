@@ -268,21 +268,9 @@ pub struct StudySimd {
 impl StudySimd {
     /// What this process does.
     pub fn detect() -> Self {
-        Self::on(crate::lanes::detected_isa())
-    }
-
-    /// What a process does whose CPU and build can dispatch to `detected` at most.
-    fn on(detected: crate::lanes::Isa) -> Self {
-        // A unit is wider than another when it fills more lanes; the study never goes past
-        // `STUDY_ISA` (`lanes::dispatch` takes the detected unit when it is the narrower).
-        let used = if detected.natural_lanes() > STUDY_ISA.natural_lanes() {
-            STUDY_ISA
-        } else {
-            detected
-        };
         StudySimd {
-            detected,
-            used,
+            detected: crate::lanes::detected_isa(),
+            used: crate::lanes::dispatched_isa(Some(STUDY_ISA)),
             lanes: STUDY_LANES,
             avx512_built: cfg!(feature = "avx512"),
         }
@@ -318,32 +306,18 @@ fn pick<R>(table: &[Key<R>], run: &R, names: &[String]) -> Vec<f64> {
 mod tests {
     use super::*;
 
-    /// The unit `pdl --version` and `pdl.simd()` name is the one a valve study's lanes are
-    /// dispatched to on this machine, and a CPU with more than the study uses still reports
-    /// the study's unit.
+    /// The report never names a unit wider than the study's or than the CPU's, and says it.
     #[test]
-    fn the_reported_unit_is_the_one_a_study_dispatches_to() {
-        use crate::lanes::{Isa, dispatch};
-        struct Probe;
-        impl pulp::WithSimd for Probe {
-            type Output = &'static str;
-            fn with_simd<S: pulp::Simd>(self, _simd: S) -> &'static str {
-                std::any::type_name::<S>()
-            }
-        }
+    fn the_report_names_the_study_s_unit() {
         let report = StudySimd::detect();
-        let ran_on = dispatch(Some(STUDY_ISA), Probe);
-        let expected = match report.used {
-            Isa::Avx512 => "V4",
-            Isa::Avx2 => "V3",
-            Isa::Baseline => "Scalar",
-        };
-        assert!(ran_on.ends_with(expected), "{ran_on} against {report}");
+        assert!(report.used.natural_lanes() <= STUDY_ISA.natural_lanes());
+        assert!(report.used.natural_lanes() <= report.detected.natural_lanes());
         assert_eq!(report.lanes, STUDY_LANES);
-        assert_eq!(StudySimd::on(Isa::Avx512).used, Isa::Avx2);
-        assert_eq!(StudySimd::on(Isa::Avx2).used, Isa::Avx2);
-        assert_eq!(StudySimd::on(Isa::Baseline).used, Isa::Baseline);
-        assert!(report.to_string().contains(report.used.name()));
+        assert!(
+            report
+                .to_string()
+                .contains(&format!("side by side on {}", report.used.name()))
+        );
     }
 
     #[test]
