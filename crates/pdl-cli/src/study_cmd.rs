@@ -16,7 +16,7 @@ use crate::progress::{ProgressMode, Reporter};
 use pdl_core::batch::design::{
     Axis, DEFAULT_STEPS, Grid, MonteCarlo, TOLERANCE_CONVENTION, Tolerance, around, parse_value, spaced,
 };
-use pdl_core::batch::summary::{Collector, Slope, Spec, StudySummary, sweep_slopes};
+use pdl_core::batch::summary::{Collector, Retention, Slope, Spec, StudySummary, sweep_slopes};
 use pdl_core::batch::{Completion, Design, RunRecord, Sampling, Study, StudyScenario, execute, robustness, table};
 use pdl_core::params::paths;
 use serde_json::{Value, json};
@@ -80,6 +80,10 @@ pub struct RunArgs {
     /// larger study is refused before it starts [default: 8 GiB].
     #[arg(long, value_name = "BYTES", default_value_t = pdl_core::limits::MAX_SUMMARY_BYTES)]
     max_summary_bytes: u64,
+    /// Keep no KPI value in memory, so memory stays flat however many runs: the summary gives
+    /// counts, mean, sd, min, max and the --spec yield, no percentiles (--out has every run).
+    #[arg(long, conflicts_with = "max_summary_bytes")]
+    no_percentiles: bool,
 }
 
 impl RunArgs {
@@ -373,17 +377,36 @@ fn run_study(
     spec: Option<Spec>,
 ) -> Result<(), CliError> {
     let jobs = pdl_core::limits::check_jobs("--jobs", c.jobs).map_err(input)?;
-    pdl_core::limits::check_summary(
-        study.len(),
-        study.metrics.len(),
-        c.max_summary_bytes,
-        "fewer runs or --metric, or --max-summary-bytes",
-    )
-    .map_err(input)?;
+    let retention = if c.no_percentiles {
+        Retention::Moments
+    } else {
+        Retention::Values
+    };
+    match retention {
+        Retention::Values => pdl_core::limits::check_summary(
+            study.len(),
+            study.metrics.len(),
+            c.max_summary_bytes,
+            "fewer runs or --metric, --max-summary-bytes, or --no-percentiles",
+        )
+        .map_err(input)?,
+        Retention::Moments if study.scenario == StudyScenario::Table3 => {
+            return Err(CliError::Input(
+                "--no-percentiles: the table3 robustness table is made of percentiles (P5 / P50 / P95); leave it out"
+                    .into(),
+            ));
+        }
+        Retention::Moments if plot.is_some() && !matches!(study.design, Design::Sweep(_)) => {
+            return Err(CliError::Input(
+                "--no-percentiles: --plot draws histograms of every run's KPIs, which it does not keep; leave out one of the two".into(),
+            ));
+        }
+        Retention::Moments => {}
+    }
     if let Some(p) = plot {
         crate::study_plot::check(study, p, c.resume)?;
     }
-    let mut collector = Collector::new(&study.metrics, spec);
+    let mut collector = Collector::keeping(&study.metrics, spec, retention);
     let mut output = open_output(study, c, &mut collector)?;
     let start = output.as_ref().map_or(0, |o| o.start);
     let stop = crate::signals::stop_flag();
@@ -571,7 +594,22 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                 );
                 outln!("convention: {TOLERANCE_CONVENTION}");
             }
-            if !matches!(study.design, Design::Sweep(_)) || kept.is_empty() {
+            if (!matches!(study.design, Design::Sweep(_)) || kept.is_empty()) && s.retention == Retention::Moments {
+                outln!("\n| metric | n | mean | sd | min | max |");
+                outln!("|---|---|---|---|---|---|");
+                for m in &s.metrics {
+                    outln!(
+                        "| {} | {} | {} | {} | {} | {} |",
+                        m.name,
+                        m.n,
+                        fmt(m.mean),
+                        fmt(m.sd),
+                        fmt(m.min),
+                        fmt(m.max)
+                    );
+                }
+                outln!("\npercentiles: not kept (--no-percentiles; --out keeps every run's KPIs)");
+            } else if !matches!(study.design, Design::Sweep(_)) || kept.is_empty() {
                 outln!("\n| metric | n | mean | sd | P1 | P5 | P50 | P95 | P99 | min | max |");
                 outln!("|---|---|---|---|---|---|---|---|---|---|---|");
                 for m in &s.metrics {
@@ -737,6 +775,7 @@ fn summary_json(study: &Study, s: &StudySummary, kept: &[RunRecord], slopes: &[S
         "ok": s.ok,
         "failures": s.failures,
         "metrics": metrics,
+        "percentiles_kept": s.retention == Retention::Values,
     });
     if let Design::MonteCarlo(mc) = &study.design {
         out["sampling"] = json!(mc.sampling.name());

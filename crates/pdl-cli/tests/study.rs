@@ -364,3 +364,131 @@ fn parquet_output_appears_when_the_study_is_done_and_resumes_like_csv() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("complete"), "{}", text(&o.stderr));
 }
+
+/// `--no-percentiles`: the same study gives the same file and the same moments and yield,
+/// without percentiles; a study too large to summarise exactly runs with it; the options that
+/// need every value are refused with exit 2 and no file.
+#[test]
+fn no_percentiles_keeps_the_moments_and_the_file_and_lifts_the_summary_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = mc_args("400", &["ks=norm:10%", "ki=norm:5%"], &out);
+        args.extend(["--summary", "json", "--spec", "dp_final_mpa in [1.1,1.3]"].map(String::from));
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = pdl(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (std::fs::read(&out).unwrap(), json)
+    };
+    let (file_all, all) = run("all.csv", &[]);
+    let (file_moments, moments) = run("moments.csv", &["--no-percentiles"]);
+    assert_eq!(file_all, file_moments, "the rows do not depend on the summary");
+    assert_eq!(
+        (all["percentiles_kept"].as_bool(), moments["percentiles_kept"].as_bool()),
+        (Some(true), Some(false))
+    );
+    assert_eq!(all["yield"], moments["yield"]);
+    assert!(all["yield"]["pass"].as_u64().unwrap() > 0);
+    let metrics = |j: &serde_json::Value| j["metrics"].as_array().unwrap().clone();
+    for (a, m) in metrics(&all).iter().zip(&metrics(&moments)) {
+        for key in ["name", "n", "nan", "mean", "sd", "min", "max"] {
+            assert_eq!(a[key], m[key], "{key} of {}", a["name"]);
+        }
+        assert!(a.get("p50").is_some() && m.get("p50").is_none(), "{m}");
+    }
+    assert!(moments["convergence"].as_array().unwrap().is_empty());
+    // The table says what it left out.
+    let out = dir.path().join("t.csv");
+    let mut args = mc_args("50", &["ks=norm:10%"], &out);
+    args.push("--no-percentiles".into());
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = pdl(&args);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let table = text(&o.stdout);
+    assert!(
+        table.contains("| metric | n | mean | sd | min | max |") && table.contains("percentiles: not kept"),
+        "{table}"
+    );
+    // Over the summary's limit, refused before any run; with --no-percentiles it starts.
+    let big = [
+        "mc",
+        "--tol",
+        "ks=norm:5%",
+        "--samples",
+        "1000000000000",
+        "--jobs",
+        "1",
+        "--progress",
+        "off",
+    ];
+    let o = pdl(&big);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--no-percentiles"), "{}", text(&o.stderr));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pdl"))
+        .args(big)
+        .arg("--no-percentiles")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "a 10¹² run study with --no-percentiles should be running"
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // What needs every value is refused, with nothing written.
+    let o_ = dir.path().join("r.csv");
+    let o_ = o_.to_str().unwrap();
+    let png = dir.path().join("h.png");
+    for (args, needle) in [
+        (
+            vec![
+                "mc",
+                "--tol",
+                "ks=norm:5%",
+                "--no-percentiles",
+                "--plot",
+                png.to_str().unwrap(),
+                "--out",
+                o_,
+            ],
+            "--plot draws histograms",
+        ),
+        (
+            vec![
+                "mc",
+                "--scenario",
+                "table3",
+                "--tol",
+                "ks=norm:5%",
+                "--no-percentiles",
+                "--out",
+                o_,
+            ],
+            "made of percentiles",
+        ),
+        (
+            vec![
+                "mc",
+                "--tol",
+                "ks=norm:5%",
+                "--no-percentiles",
+                "--max-summary-bytes",
+                "100",
+                "--out",
+                o_,
+            ],
+            "cannot be used with",
+        ),
+    ] {
+        let o = pdl(&args);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!Path::new(o_).exists() && !png.exists(), "{args:?}");
+    }
+}

@@ -3,7 +3,10 @@
 //! percentiles converge with the number of runs.
 //!
 //! The collector keeps one `f64` per run and KPI (8 MB per KPI per million runs) so that
-//! percentiles are exact; everything else about a run is streamed to the sink and dropped.
+//! percentiles are exact, or, asked to keep only moments ([`Retention::Moments`]), nothing that
+//! grows with the runs: counts, mean, standard deviation, extremes and the spec's yield are
+//! running sums either way, so the two give the same numbers for them. Everything else about a
+//! run is streamed to the sink and dropped.
 
 use std::collections::BTreeMap;
 
@@ -99,7 +102,7 @@ pub struct MetricSummary {
     pub min: f64,
     /// Largest value.
     pub max: f64,
-    /// P1, P5, P50, P95, P99.
+    /// P1, P5, P50, P95, P99 (none with [`Retention::Moments`]).
     pub percentiles: Vec<Percentile>,
 }
 
@@ -142,15 +145,31 @@ pub struct StudySummary {
     pub metrics: Vec<MetricSummary>,
     /// Yield, if a spec was given.
     pub yield_: Option<Yield>,
-    /// Percentiles at N = 100, 1000, … and at all runs.
+    /// Percentiles at N = 100, 1000, … and at all runs (none with [`Retention::Moments`]).
     pub convergence: Vec<ConvergenceRow>,
+    /// What the collector kept: with [`Retention::Moments`] every `percentiles` is empty.
+    pub retention: Retention,
+}
+
+/// What a study's summary keeps of each run's KPIs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Retention {
+    /// Every value, 8 bytes a run and KPI (checked by [`crate::limits::check_summary`]): exact
+    /// percentiles with their intervals, the convergence rows and the histograms.
+    Values,
+    /// Running moments only: memory flat in the number of runs, no percentiles (the study's
+    /// table on disk has every value).
+    Moments,
 }
 
 /// Accumulates run records into a [`StudySummary`].
 #[derive(Debug, Clone)]
 pub struct Collector {
     names: Vec<String>,
+    retention: Retention,
+    moments: Vec<Moments>,
     values: Vec<Vec<f64>>,
+    ok: u64,
     runs: u64,
     failures: BTreeMap<String, u64>,
     spec: Option<(usize, Spec)>,
@@ -158,8 +177,14 @@ pub struct Collector {
 }
 
 impl Collector {
-    /// A collector for KPIs `names` (the study's order), with an optional spec.
+    /// A collector for KPIs `names` (the study's order), with an optional spec, keeping every
+    /// value for exact percentiles.
     pub fn new(names: &[String], spec: Option<Spec>) -> Collector {
+        Collector::keeping(names, spec, Retention::Values)
+    }
+
+    /// A collector that keeps what `retention` says.
+    pub fn keeping(names: &[String], spec: Option<Spec>, retention: Retention) -> Collector {
         let spec = spec.map(|s| {
             (
                 names
@@ -171,7 +196,10 @@ impl Collector {
         });
         Collector {
             names: names.to_vec(),
+            retention,
+            moments: vec![Moments::default(); names.len()],
             values: vec![Vec::new(); names.len()],
+            ok: 0,
             runs: 0,
             failures: BTreeMap::new(),
             spec,
@@ -195,8 +223,14 @@ impl Collector {
         self.runs += 1;
         match outcome {
             Ok(values) => {
-                for (col, &v) in self.values.iter_mut().zip(values) {
-                    col.push(v);
+                self.ok += 1;
+                for (m, &v) in self.moments.iter_mut().zip(values) {
+                    m.add(v);
+                }
+                if self.retention == Retention::Values {
+                    for (col, &v) in self.values.iter_mut().zip(values) {
+                        col.push(v);
+                    }
                 }
                 if let Some((k, spec)) = &self.spec {
                     let v = values[*k];
@@ -210,22 +244,20 @@ impl Collector {
     }
 
     /// The values of KPI `k` (the study's order) counted so far: the successful runs', in the
-    /// order they were counted (NaN where a run gave none).
+    /// order they were counted (NaN where a run gave none); none with [`Retention::Moments`].
     pub fn values(&self, k: usize) -> &[f64] {
         &self.values[k]
     }
 
     /// The summary of everything counted so far.
     pub fn summary(&self) -> StudySummary {
-        let ok = self
-            .values
-            .first()
-            .map_or(self.runs - self.failures.values().sum::<u64>(), |c| c.len() as u64);
+        let ok = self.ok;
         let metrics = self
             .names
             .iter()
+            .zip(&self.moments)
             .zip(&self.values)
-            .map(|(n, v)| metric_summary(n, v))
+            .map(|((n, m), v)| metric_summary(n, m, v, self.retention))
             .collect();
         let yield_ = self.spec.as_ref().map(|(_, spec)| {
             let n = self.runs;
@@ -243,6 +275,9 @@ impl Collector {
             .take_while(|&n| n < ok)
             .collect();
         sizes.push(ok);
+        if self.retention == Retention::Moments {
+            sizes.clear();
+        }
         let convergence = sizes
             .into_iter()
             .filter(|&n| n > 0)
@@ -267,45 +302,121 @@ impl Collector {
             metrics,
             yield_,
             convergence,
+            retention: self.retention,
         }
     }
 }
 
-fn metric_summary(name: &str, values: &[f64]) -> MetricSummary {
-    let mut s: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    // Two-pass mean and variance: exact enough whatever the offset of the values.
-    let mean = if n > 0 {
-        s.iter().sum::<f64>() / n as f64
-    } else {
-        f64::NAN
+/// Running count, mean, variance and extremes of one KPI's non-NaN values, in the order they
+/// come (so the same for any thread count: the engine hands results over in run order).
+///
+/// The sums are of `x − K`, `K` the first value (inside the spread, so `Σ(x−K)²` does not
+/// cancel), each compensated (Neumaier): as exact as a two-pass mean and variance without a
+/// second pass.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    n: u64,
+    nan: u64,
+    shift: f64,
+    sum: Compensated,
+    sum_sq: Compensated,
+    min: f64,
+    max: f64,
+}
+
+impl Moments {
+    fn add(&mut self, x: f64) {
+        if x.is_nan() {
+            self.nan += 1;
+            return;
+        }
+        if self.n == 0 {
+            (self.shift, self.min, self.max) = (x, x, x);
+        }
+        self.n += 1;
+        let d = x - self.shift;
+        self.sum.add(d);
+        self.sum_sq.add(d * d);
+        // By the order the percentiles sort in (`total_cmp`: −0 before +0).
+        if x.total_cmp(&self.min).is_lt() {
+            self.min = x;
+        }
+        if x.total_cmp(&self.max).is_gt() {
+            self.max = x;
+        }
+    }
+
+    fn mean(&self) -> f64 {
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        self.shift + self.sum.value() / self.n as f64
+    }
+
+    /// Sample standard deviation (`n − 1`).
+    fn sd(&self) -> f64 {
+        if self.n < 2 {
+            return f64::NAN;
+        }
+        let n = self.n as f64;
+        let s = self.sum.value();
+        ((self.sum_sq.value() - s * s / n).max(0.0) / (n - 1.0)).sqrt()
+    }
+}
+
+/// A sum with Neumaier's compensation: the rounding error of each addition is kept and added
+/// back, so a long sum is good to about one rounding whatever its length. Written here: it is
+/// six lines, and the crates that offer it bring a numeric tower with them.
+#[derive(Debug, Clone, Copy, Default)]
+struct Compensated {
+    sum: f64,
+    error: f64,
+}
+
+impl Compensated {
+    fn add(&mut self, x: f64) {
+        let t = self.sum + x;
+        self.error += if self.sum.abs() >= x.abs() {
+            (self.sum - t) + x
+        } else {
+            (x - t) + self.sum
+        };
+        self.sum = t;
+    }
+
+    fn value(&self) -> f64 {
+        self.sum + self.error
+    }
+}
+
+fn metric_summary(name: &str, m: &Moments, values: &[f64], retention: Retention) -> MetricSummary {
+    let percentiles = match retention {
+        Retention::Values => {
+            let mut s: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+            s.sort_by(f64::total_cmp);
+            PERCENTILES
+                .iter()
+                .map(|&q| {
+                    let (lo, hi) = order_statistic_ci(&s, q);
+                    Percentile {
+                        q,
+                        value: quantile(&s, q),
+                        lo,
+                        hi,
+                    }
+                })
+                .collect()
+        }
+        Retention::Moments => Vec::new(),
     };
-    let sd = if n > 1 {
-        (s.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-    } else {
-        f64::NAN
-    };
-    let percentiles = PERCENTILES
-        .iter()
-        .map(|&q| {
-            let (lo, hi) = order_statistic_ci(&s, q);
-            Percentile {
-                q,
-                value: quantile(&s, q),
-                lo,
-                hi,
-            }
-        })
-        .collect();
     MetricSummary {
         name: name.to_string(),
-        n: n as u64,
-        nan: (values.len() - n) as u64,
-        mean,
-        sd,
-        min: s.first().copied().unwrap_or(f64::NAN),
-        max: s.last().copied().unwrap_or(f64::NAN),
+        n: m.n,
+        nan: m.nan,
+        mean: m.mean(),
+        sd: m.sd(),
+        min: if m.n > 0 { m.min } else { f64::NAN },
+        max: if m.n > 0 { m.max } else { f64::NAN },
         percentiles,
     }
 }
@@ -381,6 +492,78 @@ mod tests {
         for bad in ["a in [2,1]", "b in [1,2]", "a [1,2]", "a in 1,2"] {
             assert!(Spec::parse(bad, &names).is_err(), "{bad}");
         }
+    }
+
+    /// A collector of each retention fed the same runs.
+    fn both(names: &[String], runs: &[Result<Vec<f64>, &str>]) -> (StudySummary, StudySummary) {
+        let spec = || Some(Spec::parse("a in [0,1]", names).unwrap());
+        let mut values = Collector::keeping(names, spec(), Retention::Values);
+        let mut moments = Collector::keeping(names, spec(), Retention::Moments);
+        for r in runs {
+            let outcome = r.as_ref().map(|v| v.as_slice()).map_err(|k| *k);
+            values.add_outcome(outcome);
+            moments.add_outcome(outcome);
+        }
+        (values.summary(), moments.summary())
+    }
+
+    #[test]
+    fn keeping_moments_only_gives_the_same_numbers_without_percentiles() {
+        let names = vec!["a".to_string(), "b".to_string()];
+        // Uneven values, a NaN KPI, a failed run, signed zeros at the extremes.
+        let mut runs: Vec<Result<Vec<f64>, &str>> = (0..2500)
+            .map(|i| {
+                let x = ((i * 7919) % 1000) as f64 / 997.0;
+                Ok(vec![x, if i % 10 == 3 { f64::NAN } else { 1.0 / (1.0 + x) }])
+            })
+            .collect();
+        runs.push(Err("event_storm"));
+        runs.push(Ok(vec![-0.0, 0.0]));
+        let (v, m) = both(&names, &runs);
+        assert_eq!(v.retention, Retention::Values);
+        assert_eq!(m.retention, Retention::Moments);
+        assert_eq!((m.runs, m.ok, &m.failures), (v.runs, v.ok, &v.failures));
+        assert_eq!((m.runs, m.ok), (2502, 2501));
+        assert_eq!(m.yield_, v.yield_);
+        for (a, b) in v.metrics.iter().zip(&m.metrics) {
+            assert_eq!(a.percentiles.len(), 5);
+            assert!(b.percentiles.is_empty(), "{}", b.name);
+            let same = |x: f64, y: f64| x.to_bits() == y.to_bits();
+            assert!(same(a.mean, b.mean) && same(a.sd, b.sd), "{}", a.name);
+            assert!(same(a.min, b.min) && same(a.max, b.max), "{}", a.name);
+            assert_eq!((a.n, a.nan), (b.n, b.nan));
+        }
+        assert_eq!(m.metrics[1].nan, 250);
+        assert!(m.metrics[0].min.is_sign_negative() && m.metrics[0].min == 0.0);
+        assert!(v.convergence.len() > 1 && m.convergence.is_empty());
+    }
+
+    #[test]
+    fn the_running_moments_are_as_exact_as_two_passes() {
+        // Far from zero and first value an outlier: a naive Σx² − (Σx)²/n would lose every digit.
+        let names = vec!["a".to_string()];
+        let xs: Vec<f64> = std::iter::once(1e9 + 40.0)
+            .chain((0..1000).map(|i| 1e9 + (i % 7) as f64))
+            .collect();
+        let runs: Vec<Result<Vec<f64>, &str>> = xs.iter().map(|&x| Ok(vec![x])).collect();
+        let (_, m) = both(&names, &runs);
+        let n = xs.len() as f64;
+        let mean = xs.iter().map(|x| x - 1e9).sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - 1e9 - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let got = &m.metrics[0];
+        assert!(
+            (got.mean - (1e9 + mean)).abs() <= 1e9 * f64::EPSILON,
+            "{} {}",
+            got.mean,
+            1e9 + mean
+        );
+        assert!(
+            (got.sd - var.sqrt()).abs() < 1e-12 * var.sqrt(),
+            "{} {}",
+            got.sd,
+            var.sqrt()
+        );
+        assert!((got.min, got.max) == (1e9, 1e9 + 40.0));
     }
 }
 
