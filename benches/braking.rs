@@ -1,6 +1,7 @@
 //! Criterion benchmark of a whole braking run: the mild scenario (about 9.5 s of driving from
 //! 80 km/h) with each controller. Time per run gives the real-time factor; the throughput is in
-//! accepted steps. Group `peers_hil_mild` runs pdl and diffsol side by side on the same model.
+//! accepted steps. Group `peers_hil_mild` runs pdl and diffsol side by side on the same model
+//! (`--features peers`).
 
 // criterion_group! generates undocumented functions.
 #![allow(missing_docs)]
@@ -9,12 +10,13 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+#[cfg(feature = "peers")]
 use pdl_benches::diffsol_peer::{self, DiffsolMethod, Tolerance};
 use pdl_core::braking_run::simulate;
-use pdl_core::params::{ControllerKind, Method, Params};
+use pdl_core::params::{ControllerKind, Params};
 use pdl_core::scenario::{BrakingScenario, PEDAL_TIME_S};
-use pdl_core::solver::integrate;
-use pdl_core::system::braking::BrakingSystem;
+#[cfg(feature = "peers")]
+use pdl_core::{params::Method, solver::integrate, system::braking::BrakingSystem};
 
 fn mild(c: &mut Criterion) {
     let mut group = c.benchmark_group("hil_mild");
@@ -34,6 +36,7 @@ fn mild(c: &mut Criterion) {
 }
 
 /// The PDL mild run with pdl's solvers and diffsol's on the same right-hand side, side by side.
+#[cfg(feature = "peers")]
 fn peers(c: &mut Criterion) {
     let mut group = c.benchmark_group("peers_hil_mild");
     group.sample_size(10).measurement_time(Duration::from_secs(3));
@@ -64,6 +67,13 @@ fn peers(c: &mut Criterion) {
         }
     }
     group.finish();
+}
+
+#[cfg(not(feature = "peers"))]
+fn peers(_: &mut Criterion) {
+    eprintln!(
+        "peers_hil_mild left out: `cargo bench -p pdl-benches --features peers` runs pdl and diffsol side by side"
+    );
 }
 
 criterion_group!(benches, mild, peers);

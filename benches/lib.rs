@@ -1,5 +1,7 @@
-//! Shared set-up of the benchmarks, and the diffsol peer they are measured against.
+//! Shared set-up of the benchmarks, and the diffsol peer they are measured against (feature
+//! `peers`).
 
+#[cfg(feature = "peers")]
 pub mod diffsol_peer;
 
 use pdl_core::params::{Method, Params};

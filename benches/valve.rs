@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the fig7 3.5 MPa valve run: time per trajectory, with
 //! `Throughput::Elements(accepted steps)` so criterion also reports steps per second, and the
 //! pieces of one Rodas4 step (right-hand side, fused Jacobian, LU) against a bare step of the same
-//! size on a linear system; group `peers_fig7` runs pdl and diffsol side by side.
+//! size on a linear system; group `peers_fig7` runs pdl and diffsol side by side (`--features peers`).
 //!
 //! `cargo bench -p pdl-benches` runs everything; `cargo bench -p pdl-benches -- ci` the CI-sized
 //! group (10 samples).
@@ -13,6 +13,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+#[cfg(feature = "peers")]
 use pdl_benches::diffsol_peer::{self, DiffsolMethod, Tolerance};
 use pdl_benches::{fig7_35, fig7_35_flat};
 use pdl_core::params::{Method, SolverParams};
@@ -69,6 +70,7 @@ fn fig7(c: &mut Criterion) {
 
 /// pdl and diffsol side by side in one run, on the same model and tolerances; which pairs match
 /// in achieved error is in BENCHMARKS.md (from `benches/peers/work_precision.py`).
+#[cfg(feature = "peers")]
 fn peers(c: &mut Criterion) {
     let mut group = c.benchmark_group("peers_fig7");
     for rtol in [1e-6, 1e-8] {
@@ -105,6 +107,11 @@ fn peers(c: &mut Criterion) {
         }
     }
     group.finish();
+}
+
+#[cfg(not(feature = "peers"))]
+fn peers(_: &mut Criterion) {
+    eprintln!("peers_fig7 left out: `cargo bench -p pdl-benches --features peers` runs pdl and diffsol side by side");
 }
 
 /// The cost of being stoppable (issue 14): the fig7 run with the plain recorder against the same

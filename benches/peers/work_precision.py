@@ -14,7 +14,7 @@ braking run, the stopping distance. Times are per trajectory, min / median / max
 without output sampling for the Rust solvers (the error comes from a separate sampled run).
 
 Usage (from the repository root, numpy + scipy [+ matplotlib, scikit-sundae] installed):
-    cargo build --release -p pdl-cli -p pdl-benches
+    cargo build --release -p pdl-cli -p pdl-benches --features pdl-benches/peers
     python benches/peers/work_precision.py --md wp.md --png docs/work_precision.png
 """
 

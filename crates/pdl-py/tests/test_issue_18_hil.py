@@ -129,7 +129,12 @@ def test_cantools_reads_the_plants_frames_and_drives_it_from_the_dbc(tmp_path: p
         answered = drive_with_cantools(db, s, host, int(port))
     summary, _ = plant.finish()
     stats = json.loads((tmp_path / "stats.json").read_text())
-    assert stats["counters"]["malformed"] == 0 and stats["counters"]["received"] == answered
+    c = stats["counters"]
+    # Every period got its command (lockstep). A sample that waited past --retransmit-s (50 ms:
+    # a loaded machine, cantools in Python) was sent again, and this driver answers every copy:
+    # the plant counts the second answer as a duplicate (or late, once it has moved on).
+    assert c["malformed"] == 0 and c["received"] == c["steps"], c
+    assert c["received"] + c["duplicate"] + c["late"] == answered, (c, answered)
     assert summary["stopped"] is True and summary["regen_share"] < 1e-6
 
 
