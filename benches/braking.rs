@@ -71,9 +71,7 @@ fn peers(c: &mut Criterion) {
 
 #[cfg(not(feature = "peers"))]
 fn peers(_: &mut Criterion) {
-    eprintln!(
-        "peers_hil_mild left out: `cargo bench -p pdl-benches --features peers` runs pdl and diffsol side by side"
-    );
+    pdl_benches::peers_left_out("peers_hil_mild");
 }
 
 criterion_group!(benches, mild, peers);

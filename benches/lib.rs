@@ -6,6 +6,13 @@ pub mod diffsol_peer;
 
 use pdl_core::params::{Method, Params};
 
+/// Says, where a bench's peer group would run, that it was left out of a build without the
+/// `peers` feature (diffsol's linear algebra is most of the crate's compile time).
+#[cfg(not(feature = "peers"))]
+pub fn peers_left_out(group: &str) {
+    eprintln!("{group} left out: `cargo bench -p pdl-benches --features peers` runs pdl and diffsol side by side");
+}
+
 /// The fig7 3.5 MPa case of the paper with `method` at `rtol` (atol alike).
 pub fn fig7_35(method: Method, rtol: f64) -> Params {
     on_base(Params::default(), method, rtol)

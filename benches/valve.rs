@@ -111,7 +111,7 @@ fn peers(c: &mut Criterion) {
 
 #[cfg(not(feature = "peers"))]
 fn peers(_: &mut Criterion) {
-    eprintln!("peers_fig7 left out: `cargo bench -p pdl-benches --features peers` runs pdl and diffsol side by side");
+    pdl_benches::peers_left_out("peers_fig7");
 }
 
 /// The cost of being stoppable (issue 14): the fig7 run with the plain recorder against the same

@@ -594,7 +594,9 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                 );
                 outln!("convention: {TOLERANCE_CONVENTION}");
             }
-            if (!matches!(study.design, Design::Sweep(_)) || kept.is_empty()) && s.retention == Retention::Moments {
+            // A sweep's table above already lists every run; otherwise the study's distribution.
+            let distribution = !matches!(study.design, Design::Sweep(_)) || kept.is_empty();
+            if distribution && s.retention == Retention::Moments {
                 outln!("\n| metric | n | mean | sd | min | max |");
                 outln!("|---|---|---|---|---|---|");
                 for m in &s.metrics {
@@ -609,7 +611,7 @@ fn print_summary(study: &Study, s: &StudySummary, kept: &[RunRecord], format: St
                     );
                 }
                 outln!("\npercentiles: not kept (--no-percentiles; --out keeps every run's KPIs)");
-            } else if !matches!(study.design, Design::Sweep(_)) || kept.is_empty() {
+            } else if distribution {
                 outln!("\n| metric | n | mean | sd | P1 | P5 | P50 | P95 | P99 | min | max |");
                 outln!("|---|---|---|---|---|---|---|---|---|---|---|");
                 for m in &s.metrics {

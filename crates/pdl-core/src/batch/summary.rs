@@ -271,13 +271,14 @@ impl Collector {
                 hi,
             }
         });
-        let mut sizes: Vec<u64> = std::iter::successors(Some(100u64), |n| n.checked_mul(10))
-            .take_while(|&n| n < ok)
-            .collect();
-        sizes.push(ok);
-        if self.retention == Retention::Moments {
-            sizes.clear();
-        }
+        // The table of percentiles at growing N needs the values; a moments-only study has none.
+        let sizes: Vec<u64> = match self.retention {
+            Retention::Values => std::iter::successors(Some(100u64), |n| n.checked_mul(10))
+                .take_while(|&n| n < ok)
+                .chain(std::iter::once(ok))
+                .collect(),
+            Retention::Moments => Vec::new(),
+        };
         let convergence = sizes
             .into_iter()
             .filter(|&n| n > 0)
