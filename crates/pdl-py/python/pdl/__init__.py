@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numbers
 import os
-from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union, cast
 
 import numpy as np
 
@@ -601,10 +601,12 @@ def read_trace(path: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
 def _trace_items(traces: Union[TraceLike, Sequence[TraceLike]]) -> List[Any]:
     """Traces as the engine takes them: a path stays a path; a mapping, DataFrame or
     :class:`ValveResult` with the four columns becomes ``(name, t_s, pm_mpa, i_ma, pw_mpa)``."""
-    if isinstance(traces, (str, os.PathLike, _Trace)) or hasattr(traces, "keys") or hasattr(traces, "columns"):
-        traces = [traces]
+    one = isinstance(traces, (str, os.PathLike, _Trace)) or hasattr(traces, "keys") or hasattr(traces, "columns")
+    # A trace's own type is open (a DataFrame is one), so each item is Any; mypy 2.5 no longer
+    # narrows the union by the reassignment this loop used to iterate.
+    seq: Sequence[Any] = [traces] if one else cast(Sequence[Any], traces)
     items: List[Any] = []
-    for k, tr in enumerate(traces):
+    for k, tr in enumerate(seq):
         if isinstance(tr, (str, os.PathLike)):
             items.append(os.fspath(tr))
             continue
