@@ -602,8 +602,7 @@ def _trace_items(traces: Union[TraceLike, Sequence[TraceLike]]) -> List[Any]:
     """Traces as the engine takes them: a path stays a path; a mapping, DataFrame or
     :class:`ValveResult` with the four columns becomes ``(name, t_s, pm_mpa, i_ma, pw_mpa)``."""
     one = isinstance(traces, (str, os.PathLike, _Trace)) or hasattr(traces, "keys") or hasattr(traces, "columns")
-    # A trace's own type is open (a DataFrame is one), so each item is Any; mypy 2.5 no longer
-    # narrows the union by the reassignment this loop used to iterate.
+    # A trace's own type is open (a DataFrame is one), so each item is Any.
     seq: Sequence[Any] = [traces] if one else cast(Sequence[Any], traces)
     items: List[Any] = []
     for k, tr in enumerate(seq):
