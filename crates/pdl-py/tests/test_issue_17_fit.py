@@ -108,6 +108,25 @@ def test_fit_recovers_the_valve_with_multi_start_and_matches_the_cli(tmp_path):
     assert g.estimates == f.estimates
 
 
+def test_every_form_of_a_trace_gives_the_same_residuals(tmp_path):
+    """One trace or a list; a mapping, a ValveResult, a CSV path or read_trace's dict: the same
+    samples, so the same misfit to the bit (the one-or-many test in `_trace_items`)."""
+    p = plant()
+    r = pdl.simulate_valve(p, dt_out_s=1e-3)
+    a = {k: np.asarray(r.arrays[k]) for k in ("t_s", "pm_mpa", "i_ma", "pw_mpa")}
+    path = tmp_path / "trace.csv"
+    np.savetxt(path, np.column_stack([a[k] for k in a]), delimiter=",", header="t_s,pm_mpa,i_ma,pw_mpa", comments="", fmt="%.17g")
+    nominal = np.array([pdl.Params()[n] for n in NAMES])
+    ref = pdl.residuals(nominal, NAMES, [a])
+    assert np.sqrt(np.mean(ref**2)) > 1e-3, "the nominal valve must miss the perturbed plant"
+    for form in (a, r, [r], str(path), path, [str(path)], pdl.read_trace(path), [pdl.read_trace(path)]):
+        assert np.array_equal(pdl.residuals(nominal, NAMES, form), ref), type(form)
+    two = pdl.residuals(nominal, NAMES, [a, str(path)])
+    assert np.array_equal(two, np.concatenate([ref, ref]))
+    with pytest.raises(pdl.ParamError, match=r"traces\[1\]: must be a CSV path"):
+        pdl.residuals(nominal, NAMES, [a, 3.0])
+
+
 def test_bad_fit_input_raises_typed_picklable_errors():
     tr = traces()
     cases = [
